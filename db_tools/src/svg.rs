@@ -1,0 +1,179 @@
+//! A picture of one grasp, the way the paper's Fig. 1 shows it: the object, the hand's links
+//! and the tactile cells (active ones in red), in three orthographic views of the world.
+
+use nalgebra::Point3;
+use std::fmt::Write;
+use world::{GraspOutcome, SimWorld};
+
+const PANEL: f32 = 320.0;
+const MARGIN: f32 = 14.0;
+
+/// The three views: name and the projection of a world point to (right, up).
+const VIEWS: [(&str, fn(&Point3<f32>) -> (f32, f32)); 3] = [
+    ("top (x right, y up)", |p| (p.x, p.y)),
+    ("front (x right, z up)", |p| (p.x, p.z)),
+    ("side (y right, z up)", |p| (p.y, p.z)),
+];
+
+/// Convex hull of 2D points (monotone chain), counter-clockwise.
+fn hull_2d(mut pts: Vec<(f32, f32)>) -> Vec<(f32, f32)> {
+    pts.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
+    pts.dedup();
+    if pts.len() < 3 {
+        return pts;
+    }
+    let cross = |o: (f32, f32), a: (f32, f32), b: (f32, f32)| {
+        (a.0 - o.0) * (b.1 - o.1) - (a.1 - o.1) * (b.0 - o.0)
+    };
+    let mut hull: Vec<(f32, f32)> = Vec::new();
+    for pass in 0..2 {
+        let start = hull.len();
+        let iter: Box<dyn Iterator<Item = &(f32, f32)>> = if pass == 0 {
+            Box::new(pts.iter())
+        } else {
+            Box::new(pts.iter().rev())
+        };
+        for &p in iter {
+            while hull.len() >= start + 2
+                && cross(hull[hull.len() - 2], hull[hull.len() - 1], p) <= 0.0
+            {
+                hull.pop();
+            }
+            hull.push(p);
+        }
+        hull.pop();
+    }
+    hull
+}
+
+struct Frame {
+    min: (f32, f32),
+    scale: f32,
+    offset_x: f32,
+}
+
+impl Frame {
+    fn map(&self, (u, v): (f32, f32)) -> (f32, f32) {
+        (
+            self.offset_x + MARGIN + (u - self.min.0) * self.scale,
+            MARGIN + 20.0 + PANEL - (v - self.min.1) * self.scale,
+        )
+    }
+
+    fn polygon(&self, out: &mut String, pts: &[(f32, f32)], style: &str) {
+        let mut d = String::new();
+        for p in pts {
+            let (x, y) = self.map(*p);
+            let _ = write!(d, "{x:.1},{y:.1} ");
+        }
+        let _ = writeln!(out, r#"<polygon points="{}" {style}/>"#, d.trim_end());
+    }
+}
+
+/// An SVG document of the grasp.
+pub fn draw_grasp(sim: &SimWorld, outcome: &GraspOutcome, title: &str) -> String {
+    let object = &sim.scene.object;
+    let object_triangles: Vec<[Point3<f32>; 3]> = object
+        .outline
+        .iter()
+        .map(|t| t.map(|p| sim.scene.object_pose * p))
+        .collect();
+    let link_poses = hand::kinematics::link_poses(&outcome.joints);
+    let links: Vec<Vec<Point3<f32>>> = sim
+        .simulator
+        .colliders
+        .iter()
+        .map(|c| {
+            let pose = outcome.hand_pose * link_poses[c.link.index()];
+            c.corners.iter().map(|p| pose * p).collect()
+        })
+        .collect();
+    let active: std::collections::HashSet<usize> =
+        outcome.tactile.active_cells().into_iter().collect();
+    let cells: Vec<(bool, Vec<Point3<f32>>)> = hand::tactile_cells()
+        .iter()
+        .map(|cell| {
+            let pose = outcome.hand_pose * cell.pose_in_hand(&link_poses[cell.link.index()]);
+            let h = cell.half_extents;
+            let mut corners = Vec::new();
+            for sx in [-1.0, 1.0] {
+                for sy in [-1.0, 1.0] {
+                    for sz in [-1.0, 1.0] {
+                        corners.push(pose * Point3::new(sx * h.x, sy * h.y, sz * h.z));
+                    }
+                }
+            }
+            (active.contains(&cell.index), corners)
+        })
+        .collect();
+
+    let width = 3.0 * (PANEL + 2.0 * MARGIN);
+    let height = PANEL + 2.0 * MARGIN + 40.0;
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" viewBox="0 0 {width} {height}" font-family="sans-serif" font-size="12">"#
+    );
+    let _ = writeln!(out, r#"<rect width="100%" height="100%" fill="white"/>"#);
+    for (i, (name, project)) in VIEWS.iter().enumerate() {
+        let all: Vec<(f32, f32)> = object_triangles
+            .iter()
+            .flatten()
+            .chain(links.iter().flatten())
+            .map(project)
+            .collect();
+        let (mut lo, mut hi) = ((f32::MAX, f32::MAX), (f32::MIN, f32::MIN));
+        for &(u, v) in &all {
+            lo = (lo.0.min(u), lo.1.min(v));
+            hi = (hi.0.max(u), hi.1.max(v));
+        }
+        let span = (hi.0 - lo.0).max(hi.1 - lo.1).max(1.0);
+        let frame = Frame {
+            min: lo,
+            scale: PANEL / span,
+            offset_x: i as f32 * (PANEL + 2.0 * MARGIN),
+        };
+        let _ = writeln!(
+            out,
+            r#"<text x="{:.0}" y="16">{name}</text>"#,
+            frame.offset_x + MARGIN
+        );
+        if i > 0 && sim.scene.table {
+            let (x0, y) = frame.map((lo.0, 0.0));
+            let (x1, _) = frame.map((hi.0, 0.0));
+            let _ = writeln!(
+                out,
+                r##"<line x1="{x0:.1}" y1="{y:.1}" x2="{x1:.1}" y2="{y:.1}" stroke="#8b6d4a" stroke-width="2"/>"##
+            );
+        }
+        for t in &object_triangles {
+            let pts: Vec<_> = t.iter().map(project).collect();
+            frame.polygon(&mut out, &pts, r##"fill="#b8b8b8" stroke="none""##);
+        }
+        for link in &links {
+            let pts = hull_2d(link.iter().map(project).collect());
+            frame.polygon(
+                &mut out,
+                &pts,
+                r##"fill="#4a78b5" fill-opacity="0.35" stroke="#1d3b66" stroke-width="1""##,
+            );
+        }
+        for (is_active, corners) in &cells {
+            let pts = hull_2d(corners.iter().map(project).collect());
+            let style = if *is_active {
+                r##"fill="#e0201b" stroke="#7a0000" stroke-width="0.5""##
+            } else {
+                r##"fill="none" stroke="#1d3b66" stroke-opacity="0.4" stroke-width="0.4""##
+            };
+            frame.polygon(&mut out, &pts, style);
+        }
+    }
+    let _ = writeln!(
+        out,
+        r#"<text x="{MARGIN}" y="{:.0}">{title}: {} active cells (red)</text>"#,
+        height - 8.0,
+        active.len()
+    );
+    out.push_str("</svg>\n");
+    out
+}

@@ -1,0 +1,23 @@
+//! The simulated world the hand grasps in: objects on a table (`object`, `catalog`), grasps
+//! in the object frame (`grasp`), guarded approach and closure (`closure`), the tactile pads
+//! (`sensing`), and the quasi-static grasp analysis (`quality`). `execute` ties them into one
+//! grasp.
+//!
+//! Units: mm, radians (degrees only where a name says `_deg`), kg, N.
+
+pub mod catalog;
+pub mod closure;
+pub mod execute;
+pub mod grasp;
+pub mod object;
+pub mod quality;
+pub mod scene;
+pub mod sensing;
+
+pub use catalog::{default_objects_dir, load_object, CatalogObject, SpecError, NOVEL_OBJECTS};
+pub use closure::{ClosureSettings, FingerStop, HandSimulator, MotionError};
+pub use execute::{GraspOutcome, SimWorld, WorldSettings};
+pub use grasp::{GraspPose, GraspSpec};
+pub use object::{Object, PoseError, Primitive};
+pub use quality::{GraspAnalysis, QualitySettings};
+pub use sensing::{TactileReading, TactileSettings};

@@ -1,0 +1,530 @@
+//! Objects on the table: the paper's shape primitives, objects built from convex parts (the
+//! novel objects), and Wavefront OBJ meshes.
+//!
+//! Object frame: z up, origin at the centre of the object's footprint on the table plane
+//! (z = 0), so that a pose error <x, y, theta> turns the object about its own vertical axis.
+
+use hand::parry_bridge::{from_glam_point, to_pose, to_vec};
+use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+use parry3d::math::Vector;
+use parry3d::shape::{Shape, SharedShape};
+use serde::{Deserialize, Serialize};
+use std::f32::consts::PI;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// Density used when an object does not give its mass: 0.5 g/cm^3 (a hollow plastic or
+/// cardboard object), in kg/mm^3.
+pub const DEFAULT_DENSITY_KG_PER_MM3: f32 = 0.5e-6;
+
+/// Facets around a curved convex part (ellipsoid, frustum): the chord error is
+/// `r (1 - cos(pi / N))`, 0.2 mm on a 100 mm radius.
+const ROUND_SEGMENTS: usize = 48;
+
+/// The paper's four shape primitives (Fig. 4), dimensions in mm.
+///
+/// Placement: box width along x, depth along y, height along z; cylinder axis along z;
+/// ellipsoid semi-axis `a` along z (standing), `b` along y, `c` along x; all resting on the
+/// table.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+pub enum Primitive {
+    Box { width: f32, depth: f32, height: f32 },
+    Cylinder { diameter: f32, height: f32 },
+    Ellipsoid { a: f32, b: f32, c: f32 },
+    Sphere { diameter: f32 },
+}
+
+impl Primitive {
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Primitive::Box { .. } => "box",
+            Primitive::Cylinder { .. } => "cylinder",
+            Primitive::Ellipsoid { .. } => "ellipsoid",
+            Primitive::Sphere { .. } => "sphere",
+        }
+    }
+
+    /// The parts the primitive is made of (one).
+    pub fn part(&self) -> Part {
+        match *self {
+            Primitive::Box {
+                width,
+                depth,
+                height,
+            } => Part {
+                shape: PartShape::Box {
+                    size_mm: [width, depth, height],
+                },
+                centre_mm: [0.0, 0.0, height / 2.0],
+            },
+            Primitive::Cylinder { diameter, height } => Part {
+                shape: PartShape::Cylinder {
+                    diameter_mm: diameter,
+                    height_mm: height,
+                },
+                centre_mm: [0.0, 0.0, height / 2.0],
+            },
+            Primitive::Ellipsoid { a, b, c } => Part {
+                shape: PartShape::Ellipsoid {
+                    semi_axes_mm: [c, b, a],
+                },
+                centre_mm: [0.0, 0.0, a],
+            },
+            Primitive::Sphere { diameter } => Part {
+                shape: PartShape::Sphere {
+                    diameter_mm: diameter,
+                },
+                centre_mm: [0.0, 0.0, diameter / 2.0],
+            },
+        }
+    }
+
+    /// A one-line description, e.g. `cylinder:diameter=60,height=150`.
+    pub fn spec(&self) -> String {
+        match self {
+            Primitive::Box {
+                width,
+                depth,
+                height,
+            } => format!("box:width={width},depth={depth},height={height}"),
+            Primitive::Cylinder { diameter, height } => {
+                format!("cylinder:diameter={diameter},height={height}")
+            }
+            Primitive::Ellipsoid { a, b, c } => format!("ellipsoid:a={a},b={b},c={c}"),
+            Primitive::Sphere { diameter } => format!("sphere:diameter={diameter}"),
+        }
+    }
+}
+
+/// A convex piece of an object, placed in the object frame.
+// No `deny_unknown_fields` here: serde cannot combine it with `flatten`. `PartShape` denies
+// them instead, and `centre_mm` is taken before the rest reaches it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Part {
+    #[serde(flatten)]
+    pub shape: PartShape,
+    /// Centre of the part in the object frame, mm (the base of the part is below it).
+    pub centre_mm: [f32; 3],
+}
+
+/// Shapes a part can have. Axes of revolution are vertical (z).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "shape", rename_all = "snake_case", deny_unknown_fields)]
+pub enum PartShape {
+    Box {
+        size_mm: [f32; 3],
+    },
+    Cylinder {
+        diameter_mm: f32,
+        height_mm: f32,
+    },
+    /// A truncated cone (a bottle's shoulder, a glass's foot).
+    Frustum {
+        bottom_diameter_mm: f32,
+        top_diameter_mm: f32,
+        height_mm: f32,
+    },
+    /// Semi-axes along x, y, z.
+    Ellipsoid {
+        semi_axes_mm: [f32; 3],
+    },
+    Sphere {
+        diameter_mm: f32,
+    },
+    /// An arc of a torus in the x-z plane, centred on `centre_mm` (a mug's handle), built
+    /// from capsules; angles measured from +x towards +z.
+    TorusArc {
+        major_radius_mm: f32,
+        minor_radius_mm: f32,
+        start_deg: f32,
+        end_deg: f32,
+        segments: usize,
+    },
+}
+
+/// An object failed to build: a dimension that is not a positive number, or a bad mesh.
+#[derive(Debug, thiserror::Error)]
+pub enum ObjectError {
+    #[error("{what} must be a positive number of mm, got {value}")]
+    BadDimension { what: String, value: f32 },
+    #[error("{what}: {why}")]
+    BadPart { what: String, why: String },
+    #[error("cannot read mesh {path}: {why}")]
+    Mesh { path: PathBuf, why: String },
+}
+
+fn positive(what: &str, value: f32) -> Result<f32, ObjectError> {
+    if value.is_finite() && value > 0.0 {
+        Ok(value)
+    } else {
+        Err(ObjectError::BadDimension {
+            what: what.to_string(),
+            value,
+        })
+    }
+}
+
+fn hull(points: &[Vector3<f32>], what: &str) -> Result<SharedShape, ObjectError> {
+    let points: Vec<Vector> = points.iter().map(to_vec).collect();
+    SharedShape::convex_hull(&points).ok_or_else(|| ObjectError::BadPart {
+        what: what.to_string(),
+        why: "its points do not span a volume".to_string(),
+    })
+}
+
+fn circle(radius: f32, z: f32) -> impl Iterator<Item = Vector3<f32>> {
+    (0..ROUND_SEGMENTS).map(move |i| {
+        let t = 2.0 * PI * i as f32 / ROUND_SEGMENTS as f32;
+        Vector3::new(radius * t.cos(), radius * t.sin(), z)
+    })
+}
+
+impl PartShape {
+    /// The part's parry shapes with their poses relative to the part centre.
+    fn colliders(&self, what: &str) -> Result<Vec<(Isometry3<f32>, SharedShape)>, ObjectError> {
+        let at_centre = Isometry3::identity();
+        Ok(match *self {
+            PartShape::Box { size_mm } => {
+                let [x, y, z] = size_mm;
+                let h = |name, v| positive(&format!("{what} {name}"), v).map(|v| v / 2.0);
+                vec![(
+                    at_centre,
+                    SharedShape::cuboid(h("size x", x)?, h("size y", y)?, h("size z", z)?),
+                )]
+            }
+            PartShape::Cylinder {
+                diameter_mm,
+                height_mm,
+            } => {
+                let r = positive(&format!("{what} diameter"), diameter_mm)? / 2.0;
+                let h = positive(&format!("{what} height"), height_mm)? / 2.0;
+                // parry's cylinder stands along its local y axis; ours along z.
+                let upright = Isometry3::rotation(Vector3::x() * (PI / 2.0));
+                vec![(upright, SharedShape::cylinder(h, r))]
+            }
+            PartShape::Frustum {
+                bottom_diameter_mm,
+                top_diameter_mm,
+                height_mm,
+            } => {
+                let rb = positive(&format!("{what} bottom diameter"), bottom_diameter_mm)? / 2.0;
+                let rt = positive(&format!("{what} top diameter"), top_diameter_mm)? / 2.0;
+                let h = positive(&format!("{what} height"), height_mm)? / 2.0;
+                let points: Vec<_> = circle(rb, -h).chain(circle(rt, h)).collect();
+                vec![(at_centre, hull(&points, what)?)]
+            }
+            PartShape::Ellipsoid { semi_axes_mm } => {
+                let [a, b, c] = semi_axes_mm;
+                let a = positive(&format!("{what} semi-axis x"), a)?;
+                let b = positive(&format!("{what} semi-axis y"), b)?;
+                let c = positive(&format!("{what} semi-axis z"), c)?;
+                let rings = ROUND_SEGMENTS / 2;
+                let mut points = vec![Vector3::new(0.0, 0.0, -c), Vector3::new(0.0, 0.0, c)];
+                for ring in 1..rings {
+                    let polar = PI * ring as f32 / rings as f32;
+                    let (s, z) = (polar.sin(), -polar.cos() * c);
+                    points.extend(
+                        circle(1.0, 0.0).map(|p| Vector3::new(p.x * a * s, p.y * b * s, z)),
+                    );
+                }
+                vec![(at_centre, hull(&points, what)?)]
+            }
+            PartShape::Sphere { diameter_mm } => {
+                let r = positive(&format!("{what} diameter"), diameter_mm)? / 2.0;
+                vec![(at_centre, SharedShape::ball(r))]
+            }
+            PartShape::TorusArc {
+                major_radius_mm,
+                minor_radius_mm,
+                start_deg,
+                end_deg,
+                segments,
+            } => {
+                let major = positive(&format!("{what} major radius"), major_radius_mm)?;
+                let minor = positive(&format!("{what} minor radius"), minor_radius_mm)?;
+                if segments == 0 || !(end_deg > start_deg) {
+                    return Err(ObjectError::BadPart {
+                        what: what.to_string(),
+                        why: format!(
+                            "needs segments >= 1 and end_deg > start_deg, got {segments} segments, {start_deg}..{end_deg} deg"
+                        ),
+                    });
+                }
+                let at = |i: usize| {
+                    let t = (start_deg + (end_deg - start_deg) * i as f32 / segments as f32)
+                        .to_radians();
+                    Vector::new(major * t.cos(), 0.0, major * t.sin())
+                };
+                (0..segments)
+                    .map(|i| (at_centre, SharedShape::capsule(at(i), at(i + 1), minor)))
+                    .collect()
+            }
+        })
+    }
+}
+
+/// A rigid object: its collision shape in the object frame, and what the grasp analysis
+/// needs (mass, centre of mass, max radius).
+#[derive(Clone)]
+pub struct Object {
+    pub name: String,
+    /// Compound of convex parts, or a triangle mesh, in the object frame.
+    pub shape: SharedShape,
+    pub mass_kg: f32,
+    pub centre_of_mass: Point3<f32>,
+    /// Largest distance from the centre of mass to the surface, mm (GraspIt!'s torque scale).
+    pub max_radius_mm: f32,
+    /// Axis-aligned bounds in the object frame, mm (drawing).
+    pub aabb_min: Point3<f32>,
+    pub aabb_max: Point3<f32>,
+    /// Triangles of the surface for drawing, object frame.
+    pub outline: Arc<Vec<[Point3<f32>; 3]>>,
+}
+
+impl std::fmt::Debug for Object {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Object")
+            .field("name", &self.name)
+            .field("mass_kg", &self.mass_kg)
+            .field("centre_of_mass", &self.centre_of_mass)
+            .field("max_radius_mm", &self.max_radius_mm)
+            .finish()
+    }
+}
+
+/// Directions on which the surface is sampled for the max radius.
+fn sample_directions() -> Vec<Vector> {
+    let mut dirs = Vec::new();
+    let n = 16;
+    for i in 0..=n {
+        let polar = PI * i as f32 / n as f32;
+        for j in 0..(2 * n) {
+            let az = PI * j as f32 / n as f32;
+            dirs.push(Vector::new(
+                polar.sin() * az.cos(),
+                polar.sin() * az.sin(),
+                polar.cos(),
+            ));
+        }
+    }
+    dirs
+}
+
+fn triangles_of(shape: &dyn Shape, pose: &parry3d::math::Pose) -> Vec<[Point3<f32>; 3]> {
+    let (vertices, indices) = shape
+        .as_convex_polyhedron()
+        .map(|c| c.to_trimesh())
+        .or_else(|| shape.as_cuboid().map(|c| c.to_trimesh()))
+        .or_else(|| shape.as_cylinder().map(|c| c.to_trimesh(24)))
+        .or_else(|| shape.as_ball().map(|b| b.to_trimesh(12, 24)))
+        .or_else(|| shape.as_capsule().map(|c| c.to_trimesh(8, 8)))
+        .or_else(|| {
+            shape
+                .as_trimesh()
+                .map(|t| (t.vertices().to_vec(), t.indices().to_vec()))
+        })
+        .unwrap_or_default();
+    indices
+        .iter()
+        .map(|t| t.map(|i| from_glam_point(pose.transform_point(vertices[i as usize]))))
+        .collect()
+}
+
+impl Object {
+    /// Builds an object from parts. `mass_kg` None: from the volume at the default density.
+    pub fn from_parts(
+        name: &str,
+        parts: &[Part],
+        mass_kg: Option<f32>,
+    ) -> Result<Self, ObjectError> {
+        if parts.is_empty() {
+            return Err(ObjectError::BadPart {
+                what: name.to_string(),
+                why: "has no parts".to_string(),
+            });
+        }
+        let mut shapes = Vec::new();
+        for (i, part) in parts.iter().enumerate() {
+            let what = format!("{name} part {}", i + 1);
+            for c in part.centre_mm {
+                if !c.is_finite() {
+                    return Err(ObjectError::BadPart {
+                        what,
+                        why: format!("centre_mm {:?} is not finite", part.centre_mm),
+                    });
+                }
+            }
+            let [x, y, z] = part.centre_mm;
+            let centre = Isometry3::translation(x, y, z);
+            for (local, shape) in part.shape.colliders(&what)? {
+                shapes.push((to_pose(&(centre * local)), shape));
+            }
+        }
+        let outline: Vec<_> = shapes
+            .iter()
+            .flat_map(|(pose, s)| triangles_of(s.as_ref(), pose))
+            .collect();
+        Self::finish(name, SharedShape::compound(shapes), mass_kg, outline)
+    }
+
+    pub fn from_primitive(primitive: &Primitive) -> Result<Self, ObjectError> {
+        Self::from_parts(&primitive.spec(), &[primitive.part()], None)
+    }
+
+    /// Loads a Wavefront OBJ mesh, scales it (e.g. 1000 for a mesh in metres) and sets it on
+    /// the table: its lowest point at z = 0, its footprint centred on the origin.
+    pub fn from_obj_file(
+        path: &Path,
+        scale: f32,
+        mass_kg: Option<f32>,
+    ) -> Result<Self, ObjectError> {
+        let mesh_error = |why: String| ObjectError::Mesh {
+            path: path.to_path_buf(),
+            why,
+        };
+        if !(scale.is_finite() && scale > 0.0) {
+            return Err(mesh_error(format!(
+                "scale must be a positive number, got {scale}"
+            )));
+        }
+        let (models, _) = tobj::load_obj(
+            path,
+            &tobj::LoadOptions {
+                triangulate: true,
+                single_index: true,
+                ..Default::default()
+            },
+        )
+        .map_err(|e| mesh_error(e.to_string()))?;
+        let mut vertices: Vec<Vector> = Vec::new();
+        let mut indices: Vec<[u32; 3]> = Vec::new();
+        for model in &models {
+            let base = vertices.len() as u32;
+            let m = &model.mesh;
+            vertices.extend(
+                m.positions
+                    .chunks_exact(3)
+                    .map(|p| Vector::new(p[0], p[1], p[2]) * scale),
+            );
+            indices.extend(
+                m.indices
+                    .chunks_exact(3)
+                    .map(|t| [base + t[0], base + t[1], base + t[2]]),
+            );
+        }
+        if indices.is_empty() {
+            return Err(mesh_error("has no triangles".to_string()));
+        }
+        if vertices.iter().any(|v| !v.is_finite()) {
+            return Err(mesh_error(
+                "has a vertex that is not a finite number".to_string(),
+            ));
+        }
+        let (mut lo, mut hi) = (vertices[0], vertices[0]);
+        for v in &vertices {
+            lo = lo.min(*v);
+            hi = hi.max(*v);
+        }
+        let shift = Vector::new(-(lo.x + hi.x) / 2.0, -(lo.y + hi.y) / 2.0, -lo.z);
+        for v in &mut vertices {
+            *v += shift;
+        }
+        let outline = indices
+            .iter()
+            .map(|t| t.map(|i| from_glam_point(vertices[i as usize])))
+            .collect();
+        let mesh = parry3d::shape::TriMesh::with_flags(
+            vertices,
+            indices,
+            parry3d::shape::TriMeshFlags::ORIENTED
+                | parry3d::shape::TriMeshFlags::MERGE_DUPLICATE_VERTICES,
+        )
+        .map_err(|e| mesh_error(e.to_string()))?;
+        let name = path
+            .file_stem()
+            .map_or("mesh".to_string(), |s| s.to_string_lossy().into_owned());
+        Self::finish(&name, SharedShape::new(mesh), mass_kg, outline)
+    }
+
+    fn finish(
+        name: &str,
+        shape: SharedShape,
+        mass_kg: Option<f32>,
+        outline: Vec<[Point3<f32>; 3]>,
+    ) -> Result<Self, ObjectError> {
+        let props = shape.mass_properties(DEFAULT_DENSITY_KG_PER_MM3);
+        let com = from_glam_point(props.local_com);
+        let centre_of_mass = if com.coords.iter().all(|c| c.is_finite()) {
+            com
+        } else {
+            Point3::origin()
+        };
+        let mass = match mass_kg {
+            Some(m) if m.is_finite() && m > 0.0 => m,
+            Some(m) => {
+                return Err(ObjectError::BadPart {
+                    what: name.to_string(),
+                    why: format!("mass must be a positive number of kg, got {m}"),
+                })
+            }
+            None if props.mass() > 0.0 && props.mass().is_finite() => props.mass(),
+            None => 0.2,
+        };
+        let identity = parry3d::math::Pose::identity();
+        let aabb = shape.compute_aabb(&identity);
+        let mut max_radius: f32 = 0.0;
+        for p in outline.iter().flatten() {
+            max_radius = max_radius.max((p - centre_of_mass).norm());
+        }
+        if let Some(support) = shape.as_support_map() {
+            for d in sample_directions() {
+                let p = from_glam_point(support.local_support_point(d));
+                max_radius = max_radius.max((p - centre_of_mass).norm());
+            }
+        }
+        Ok(Object {
+            name: name.to_string(),
+            shape,
+            mass_kg: mass,
+            centre_of_mass,
+            max_radius_mm: max_radius,
+            aabb_min: from_glam_point(aabb.mins),
+            aabb_max: from_glam_point(aabb.maxs),
+            outline: Arc::new(outline),
+        })
+    }
+}
+
+/// A pose error as the paper parameterises it: a shift in the table plane and a turn about
+/// the table normal through the object's origin.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct PoseError {
+    pub x_mm: f32,
+    pub y_mm: f32,
+    pub theta_deg: f32,
+}
+
+impl std::fmt::Display for PoseError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "<x {} mm, y {} mm, theta {} deg>",
+            self.x_mm, self.y_mm, self.theta_deg
+        )
+    }
+}
+
+impl PoseError {
+    /// The true object pose for a nominal one: shifted in the table plane and turned about
+    /// the vertical through the object's origin.
+    pub fn apply_to(&self, nominal: &Isometry3<f32>) -> Isometry3<f32> {
+        let turn = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), self.theta_deg.to_radians());
+        Isometry3::from_parts(
+            Translation3::from(
+                nominal.translation.vector + Vector3::new(self.x_mm, self.y_mm, 0.0),
+            ),
+            turn * nominal.rotation,
+        )
+    }
+}

@@ -1,0 +1,189 @@
+//! Grasp analysis: the hull against brute force and closed forms, force closure of simple
+//! contact sets, and the lift / shake checks.
+
+use hand::{Finger, LinkId};
+use nalgebra::{Point3, Vector3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use world::quality::hull::{origin_depth, origin_depth_brute_force, Wrench};
+use world::quality::{analyse_grasp, contact_wrenches, ObjectContact, QualitySettings};
+
+/// The hull joggles its input by up to 1e-5 of the largest coordinate (here about 1), so a
+/// facet distance moves by at most about sqrt(6) * 1e-5.
+const JOGGLE_ERROR: f64 = 3e-5;
+
+fn unit(i: usize, s: f64) -> Wrench {
+    let mut w = Wrench::zeros();
+    w[i] = s;
+    w
+}
+
+#[test]
+fn cross_polytope_depth_is_one_over_sqrt_six() {
+    let points: Vec<Wrench> = (0..6).flat_map(|i| [unit(i, 1.0), unit(i, -1.0)]).collect();
+    let depth = origin_depth(&points);
+    assert!(
+        (depth - 1.0 / 6f64.sqrt()).abs() < JOGGLE_ERROR,
+        "depth {depth}"
+    );
+}
+
+#[test]
+fn cube_depth_is_one_and_shifted_cube_is_negative() {
+    let mut cube = Vec::new();
+    for bits in 0..64u32 {
+        cube.push(Wrench::from_fn(
+            |i, _| if bits >> i & 1 == 1 { 1.0 } else { -1.0 },
+        ));
+    }
+    let d = origin_depth(&cube);
+    assert!(
+        (d - 1.0).abs() < JOGGLE_ERROR,
+        "cube depth {d} brute {}",
+        origin_depth_brute_force(&cube)
+    );
+    let shifted: Vec<Wrench> = cube.iter().map(|p| p + unit(2, 1.5)).collect();
+    assert!(
+        (origin_depth(&shifted) + 0.5).abs() < JOGGLE_ERROR,
+        "{}",
+        origin_depth(&shifted)
+    );
+}
+
+fn random_contacts(rng: &mut ChaCha8Rng, n: usize) -> Vec<ObjectContact> {
+    // Contacts on a sphere of radius 40 around the origin, pushing towards its centre.
+    (0..n)
+        .map(|i| {
+            let d = Vector3::new(
+                rng.random_range(-1.0..1.0f32),
+                rng.random_range(-1.0..1.0f32),
+                rng.random_range(-1.0..1.0f32),
+            )
+            .normalize();
+            ObjectContact {
+                link: LinkId::ALL[i % 7],
+                position: Point3::from(d * 40.0),
+                normal: d,
+            }
+        })
+        .collect()
+}
+
+#[test]
+fn incremental_hull_matches_brute_force_on_contact_wrenches() {
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    let settings = QualitySettings {
+        cone_edges: 4,
+        torsional_radius_mm: 0.0,
+        ..QualitySettings::default()
+    };
+    let mut worst: f64 = 0.0;
+    for _ in 0..12 {
+        let contacts = random_contacts(&mut rng, 4);
+        let points: Vec<Wrench> = contact_wrenches(&contacts, &Point3::origin(), 40.0, &settings)
+            .into_iter()
+            .map(|(_, w)| w)
+            .collect();
+        let fast = origin_depth(&points);
+        let exact = origin_depth_brute_force(&points);
+        worst = worst.max((fast - exact).abs());
+        assert!(
+            (fast - exact).abs() < JOGGLE_ERROR,
+            "incremental {fast} vs brute force {exact}"
+        );
+    }
+    eprintln!("largest difference, incremental vs brute force: {worst:e}");
+}
+
+fn face_contact(link: LinkId, x: f32, y: f32, z: f32, normal: [f32; 3]) -> ObjectContact {
+    ObjectContact {
+        link,
+        position: Point3::new(x, y, z),
+        normal: Vector3::from(normal),
+    }
+}
+
+#[test]
+fn opposed_pinch_on_a_box_is_force_closure_and_one_finger_is_not() {
+    // A 60 mm box centred at the origin, pinched on its +-x faces by two fingertips.
+    let settings = QualitySettings::default();
+    let pinch = [
+        face_contact(LinkId::Distal(Finger::F1), 30.0, 0.0, 0.0, [1.0, 0.0, 0.0]),
+        face_contact(
+            LinkId::Distal(Finger::F3),
+            -30.0,
+            0.0,
+            0.0,
+            [-1.0, 0.0, 0.0],
+        ),
+    ];
+    let down = Vector3::new(0.0, 0.0, -1.0);
+    let a = analyse_grasp(&pinch, &Point3::origin(), 52.0, 0.2, &down, &settings);
+    assert!(
+        a.force_closure && a.epsilon > 0.0,
+        "pinch epsilon {}",
+        a.epsilon
+    );
+    let touch = &pinch[..1];
+    let b = analyse_grasp(touch, &Point3::origin(), 52.0, 0.2, &down, &settings);
+    assert!(
+        !b.force_closure && b.epsilon <= 0.0,
+        "single touch epsilon {}",
+        b.epsilon
+    );
+    assert!(!b.lift_ok);
+}
+
+#[test]
+fn pinch_wrenches_brute_force() {
+    let settings = QualitySettings::default();
+    let pinch = [
+        face_contact(LinkId::Distal(Finger::F1), 30.0, 0.0, 0.0, [1.0, 0.0, 0.0]),
+        face_contact(
+            LinkId::Distal(Finger::F3),
+            -30.0,
+            0.0,
+            0.0,
+            [-1.0, 0.0, 0.0],
+        ),
+    ];
+    let points: Vec<Wrench> = contact_wrenches(&pinch, &Point3::origin(), 52.0, &settings)
+        .into_iter()
+        .map(|(_, w)| w)
+        .collect();
+    let exact = origin_depth_brute_force(&points);
+    let fast = origin_depth(&points);
+    assert!(
+        (exact - fast).abs() < JOGGLE_ERROR,
+        "brute {exact} fast {fast}"
+    );
+}
+
+#[test]
+fn hull_matches_brute_force_on_a_degenerate_patch_contact() {
+    // A palm line contact (two points, one normal) against one fingertip: every contact's
+    // cone edges lie on a 2-flat and the two palm contacts share a normal, the kind of
+    // degeneracy every real grasp has.
+    let settings = QualitySettings::default();
+    let contacts = [
+        face_contact(LinkId::Palm, -30.0, 0.0, -30.0, [0.0, 0.0, -1.0]),
+        face_contact(LinkId::Palm, 30.0, 0.0, -30.0, [0.0, 0.0, -1.0]),
+        face_contact(
+            LinkId::Distal(Finger::F3),
+            0.0,
+            -5.0,
+            30.0,
+            [0.0, -0.2, 0.98],
+        ),
+    ];
+    let points: Vec<Wrench> = contact_wrenches(&contacts, &Point3::origin(), 45.0, &settings)
+        .into_iter()
+        .map(|(_, w)| w)
+        .collect();
+    let exact = origin_depth_brute_force(&points);
+    let fast = origin_depth(&points);
+    assert!(
+        (exact - fast).abs() < JOGGLE_ERROR,
+        "brute {exact} fast {fast}"
+    );
+}
