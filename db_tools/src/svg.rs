@@ -8,8 +8,11 @@ use world::{GraspOutcome, SimWorld};
 const PANEL: f32 = 320.0;
 const MARGIN: f32 = 14.0;
 
-/// The three views: name and the projection of a world point to (right, up).
-const VIEWS: [(&str, fn(&Point3<f32>) -> (f32, f32)); 3] = [
+/// Projects a world point to (right, up) in a view.
+type Projection = fn(&Point3<f32>) -> (f32, f32);
+
+/// The three views: name and projection.
+const VIEWS: [(&str, Projection); 3] = [
     ("top (x right, y up)", |p| (p.x, p.y)),
     ("front (x right, z up)", |p| (p.x, p.z)),
     ("side (y right, z up)", |p| (p.y, p.z)),

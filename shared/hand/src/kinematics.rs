@@ -187,9 +187,24 @@ pub fn finger_base(finger: Finger, spread: f32) -> Isometry3<f32> {
     );
     // F3's chain in [G] has no DH `d` on its proximal joint; F1/F2 have -0.8.
     if finger != Finger::F3 {
-        base *= Translation3::new(0.0, 0.0, barrett::PROXIMAL_AXIS_OFFSET_MM);
+        base *= Translation3::new(
+            0.0,
+            0.0,
+            axis_offset_sign(finger) * barrett::PROXIMAL_AXIS_OFFSET_MM,
+        );
     }
     base
+}
+
+/// Direction of the DH `d` offsets along a finger's joint axis. [G] applies them along +x for
+/// both F1 and F2 at spread 0, which leaves its model 1.2 mm off the mirror symmetry of the
+/// real hand; we mirror them for F1 so that F1 and F2 are exact mirror images.
+fn axis_offset_sign(finger: Finger) -> f32 {
+    if finger == Finger::F1 {
+        -1.0
+    } else {
+        1.0
+    }
 }
 
 /// Frame of the proximal link: origin on the joint axis at the knuckle, x along the link.
@@ -207,7 +222,11 @@ pub fn distal_frame(finger: Finger, spread: f32, proximal: f32, distal: f32) -> 
     proximal_frame(finger, spread, proximal)
         * Translation3::new(barrett::PROXIMAL_LENGTH_MM, 0.0, 0.0)
         * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), distal + barrett::DISTAL_THETA_OFFSET)
-        * Translation3::new(0.0, 0.0, barrett::DISTAL_AXIS_OFFSET_MM)
+        * Translation3::new(
+            0.0,
+            0.0,
+            axis_offset_sign(finger) * barrett::DISTAL_AXIS_OFFSET_MM,
+        )
 }
 
 /// Pose of every link in the hand frame, in `LinkId::ALL` order.

@@ -74,7 +74,16 @@ fn cuboid(
     LinkCollider {
         link,
         local: Isometry3::from_parts(Translation3::from(centre), Default::default()),
-        shape: SharedShape::cuboid(half.x, half.y, half.z),
+        // A convex hull, not `SharedShape::cuboid`: parry 0.31's dedicated cuboid-cuboid
+        // distance returned 23.9 mm for a 0.76 mm gap between a link and a box object, where
+        // GJK on the same boxes as polyhedra answers right (see world's closure tests).
+        shape: SharedShape::convex_hull(
+            &box_corners(Vector3::zeros(), half)
+                .iter()
+                .map(|p| to_vec(&p.coords))
+                .collect::<Vec<_>>(),
+        )
+        .expect("a box with positive extents has a hull"),
         corners: box_corners(centre, half),
         surface_samples,
     }

@@ -1,6 +1,8 @@
 //! Forward kinematics against values worked out by hand from the GraspIt! BH8-280 numbers
 //! in `shared/reference/barrett-bh8-280.md`, and the tactile layout against its counts.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly by design
+
 use hand::kinematics::{fingertip, link_poses};
 use hand::{tactile_cells, Finger, HandJoints, LinkId, CELL_COUNT};
 use nalgebra::Point3;
@@ -30,8 +32,9 @@ fn f3_fingertip_open_hand() {
 #[test]
 fn f1_fingertip_spread_90_half_closed() {
     // Spread 90 deg swings F1's knuckle 50 mm out along +x from its spread axis at
-    // (25, 0, -3.32): knuckle (75, 0, -3.32), outward +x, joint axis -y, offsets -0.8 (proximal)
-    // and +0.2 (distal) along that axis. Proximal 90 deg -> 87.54 deg from +x towards +z;
+    // (25, 0, -3.32): knuckle (75, 0, -3.32), outward +x, joint axis -y, offsets +0.8 (proximal)
+    // and -0.2 (distal) along that axis (GraspIt!'s -0.8 / +0.2, mirrored for F1 so that F1 and
+    // F2 are mirror images). Proximal 90 deg -> 87.54 deg from +x towards +z;
     // distal 30 deg -> 87.54 + 30 + 42.46 = 160 deg.
     let j = HandJoints {
         spread: 90.0 * DEG,
@@ -42,7 +45,7 @@ fn f1_fingertip_spread_90_half_closed() {
     let d = 160.0 * DEG;
     let expected = Point3::new(
         75.0 + 70.0 * p.cos() + 59.0 * d.cos(),
-        0.8 - 0.2,
+        -0.8 + 0.2,
         -3.32 + 70.0 * p.sin() + 59.0 * d.sin(),
     );
     close(fingertip(Finger::F1, &j), expected);
@@ -77,19 +80,11 @@ fn f1_and_f2_mirror_each_other_at_every_spread() {
         };
         let a = fingertip(Finger::F1, &j);
         let b = fingertip(Finger::F2, &j);
-        // Mirror about x = 0, except GraspIt!'s -0.8 / +0.2 mm offsets along each finger's
-        // joint axis: both axes are +x at spread 0 (F1 at 24.4, F2 at -25.6) and turn with
-        // the spread, so the model is 0.6 mm off mirror symmetry per finger.
-        let s = spread_deg * DEG;
+        assert!((a.x + b.x).abs() < 1e-3, "spread {spread_deg}: {a:?} {b:?}");
         assert!(
-            (a.x + b.x + 1.2 * s.cos()).abs() < 1e-3,
-            "spread {spread_deg}: {a:?} {b:?}"
+            (a.y - b.y).abs() < 1e-3 && (a.z - b.z).abs() < 1e-3,
+            "{a:?} {b:?}"
         );
-        assert!(
-            (a.y - b.y - 1.2 * s.sin()).abs() < 1e-3,
-            "spread {spread_deg}: {a:?} {b:?}"
-        );
-        assert!((a.z - b.z).abs() < 1e-3);
     }
 }
 

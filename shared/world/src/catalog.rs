@@ -165,12 +165,14 @@ pub fn parse_primitive(spec: &str) -> Result<Primitive, SpecError> {
             let [diameter] = take_numbers(spec, body, ["diameter"])?;
             Primitive::Sphere { diameter }
         }
-        _ => return Err(bad(
-            spec,
-            format!(
+        _ => {
+            return Err(bad(
+                spec,
+                format!(
                 "unknown object kind {kind:?}: use box, cylinder, ellipsoid, sphere, novel or mesh"
             ),
-        )),
+            ))
+        }
     })
 }
 
@@ -197,14 +199,13 @@ pub fn load_object(spec: &str, objects_dir: &Path) -> Result<CatalogObject, Spec
     }
 }
 
-/// A side grasp on a mesh's bounding box: palm against its -y side at mid-height.
+/// A side grasp on a mesh's bounding box: palm against its -y side at mid-height, or high
+/// enough for the palm (vertical, 89 mm across) to clear the table.
 fn bounding_box_grasp(object: &Object) -> GraspSpec {
+    let clear_of_table = hand::barrett::PALM_HALF_EXTENTS_MM[0] + 2.0;
+    let height = ((object.aabb_min.z + object.aabb_max.z) / 2.0).max(clear_of_table);
     GraspSpec {
-        position_mm: [
-            0.0,
-            object.aabb_min.y,
-            (object.aabb_min.z + object.aabb_max.z) / 2.0,
-        ],
+        position_mm: [0.0, object.aabb_min.y, height],
         approach: [0.0, 1.0, 0.0],
         palm_y: [1.0, 0.0, 0.0],
         spread_deg: 0.0,

@@ -8,6 +8,7 @@
 pub mod catalog;
 pub mod closure;
 pub mod execute;
+pub mod geometry;
 pub mod grasp;
 pub mod object;
 pub mod quality;

@@ -4,6 +4,7 @@
 //! Object frame: z up, origin at the centre of the object's footprint on the table plane
 //! (z = 0), so that a pose error <x, y, theta> turns the object about its own vertical axis.
 
+use crate::geometry::ObjectShape;
 use hand::parry_bridge::{from_glam_point, to_pose, to_vec};
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use parry3d::math::Vector;
@@ -188,10 +189,18 @@ impl PartShape {
             PartShape::Box { size_mm } => {
                 let [x, y, z] = size_mm;
                 let h = |name, v| positive(&format!("{what} {name}"), v).map(|v| v / 2.0);
-                vec![(
-                    at_centre,
-                    SharedShape::cuboid(h("size x", x)?, h("size y", y)?, h("size z", z)?),
-                )]
+                let (hx, hy, hz) = (h("size x", x)?, h("size y", y)?, h("size z", z)?);
+                // A hull rather than parry's cuboid: see `hand::links` on parry 0.31's
+                // cuboid-cuboid distance.
+                let mut corners = Vec::new();
+                for sx in [-hx, hx] {
+                    for sy in [-hy, hy] {
+                        for sz in [-hz, hz] {
+                            corners.push(Vector3::new(sx, sy, sz));
+                        }
+                    }
+                }
+                vec![(at_centre, hull(&corners, what)?)]
             }
             PartShape::Cylinder {
                 diameter_mm,
@@ -243,7 +252,9 @@ impl PartShape {
             } => {
                 let major = positive(&format!("{what} major radius"), major_radius_mm)?;
                 let minor = positive(&format!("{what} minor radius"), minor_radius_mm)?;
-                if segments == 0 || !(end_deg > start_deg) {
+                if segments == 0
+                    || end_deg.partial_cmp(&start_deg) != Some(std::cmp::Ordering::Greater)
+                {
                     return Err(ObjectError::BadPart {
                         what: what.to_string(),
                         why: format!(
@@ -269,8 +280,8 @@ impl PartShape {
 #[derive(Clone)]
 pub struct Object {
     pub name: String,
-    /// Compound of convex parts, or a triangle mesh, in the object frame.
-    pub shape: SharedShape,
+    /// Convex parts, or a triangle mesh, in the object frame.
+    pub shape: ObjectShape,
     pub mass_kg: f32,
     pub centre_of_mass: Point3<f32>,
     /// Largest distance from the centre of mass to the surface, mm (GraspIt!'s torque scale).
@@ -365,7 +376,7 @@ impl Object {
             .iter()
             .flat_map(|(pose, s)| triangles_of(s.as_ref(), pose))
             .collect();
-        Self::finish(name, SharedShape::compound(shapes), mass_kg, outline)
+        Self::finish(name, ObjectShape::new(shapes), mass_kg, outline)
     }
 
     pub fn from_primitive(primitive: &Primitive) -> Result<Self, ObjectError> {
@@ -444,12 +455,20 @@ impl Object {
         let name = path
             .file_stem()
             .map_or("mesh".to_string(), |s| s.to_string_lossy().into_owned());
-        Self::finish(&name, SharedShape::new(mesh), mass_kg, outline)
+        Self::finish(
+            &name,
+            ObjectShape::new(vec![(
+                parry3d::math::Pose::identity(),
+                SharedShape::new(mesh),
+            )]),
+            mass_kg,
+            outline,
+        )
     }
 
     fn finish(
         name: &str,
-        shape: SharedShape,
+        shape: ObjectShape,
         mass_kg: Option<f32>,
         outline: Vec<[Point3<f32>; 3]>,
     ) -> Result<Self, ObjectError> {
@@ -471,16 +490,19 @@ impl Object {
             None if props.mass() > 0.0 && props.mass().is_finite() => props.mass(),
             None => 0.2,
         };
-        let identity = parry3d::math::Pose::identity();
-        let aabb = shape.compute_aabb(&identity);
+        let aabb = shape.local_aabb();
         let mut max_radius: f32 = 0.0;
         for p in outline.iter().flatten() {
             max_radius = max_radius.max((p - centre_of_mass).norm());
         }
-        if let Some(support) = shape.as_support_map() {
-            for d in sample_directions() {
-                let p = from_glam_point(support.local_support_point(d));
-                max_radius = max_radius.max((p - centre_of_mass).norm());
+        for (pose, part) in shape.parts() {
+            if let Some(support) = part.as_support_map() {
+                for d in sample_directions() {
+                    let local = pose.inverse_transform_vector(d);
+                    let p =
+                        from_glam_point(pose.transform_point(support.local_support_point(local)));
+                    max_radius = max_radius.max((p - centre_of_mass).norm());
+                }
             }
         }
         Ok(Object {

@@ -34,14 +34,7 @@ impl Scene {
     /// Distance from a shape at a world pose to the nearest obstacle (object or table),
     /// 0 when they touch or overlap.
     pub fn clearance(&self, shape: &dyn Shape, pose: &parry3d::math::Pose) -> f32 {
-        let object = parry3d::query::distance(
-            pose,
-            shape,
-            &to_pose(&self.object_pose),
-            self.object.shape.as_ref(),
-        )
-        .map(|d| d.distance)
-        .unwrap_or(0.0);
+        let object = self.object_distance(shape, pose);
         if !self.table {
             return object;
         }
@@ -58,13 +51,8 @@ impl Scene {
 
     /// Distance from a shape at a world pose to the object alone.
     pub fn object_distance(&self, shape: &dyn Shape, pose: &parry3d::math::Pose) -> f32 {
-        parry3d::query::distance(
-            pose,
-            shape,
-            &to_pose(&self.object_pose),
-            self.object.shape.as_ref(),
-        )
-        .map(|d| d.distance)
-        .unwrap_or(0.0)
+        self.object
+            .shape
+            .distance(&to_pose(&self.object_pose), shape, pose)
     }
 }

@@ -121,14 +121,13 @@ impl HandSimulator {
             let pose = to_pose(&(hand_pose * cell_in_hand));
             let h = cell.half_extents;
             let shape = Cuboid::new(parry3d::math::Vector::new(h.x, h.y, h.z));
-            let found = parry3d::query::contact(
-                &pose,
-                &shape,
-                &object_pose,
-                scene.object.shape.as_ref(),
-                reach,
-            );
-            let Ok(Some(contact)) = found else { continue };
+            let Some(contact) = scene
+                .object
+                .shape
+                .contact(&object_pose, &shape, &pose, reach)
+            else {
+                continue;
+            };
             let distance = contact.dist.max(0.0);
             if distance > reach {
                 continue;
@@ -157,22 +156,21 @@ impl HandSimulator {
         let link_poses = hand::kinematics::link_poses(joints);
         let world_to_hand = hand_pose.inverse();
         let object_pose = to_pose(&scene.object_pose);
-        let object = scene.object.shape.as_ref();
+        let object = &scene.object.shape;
         let touching = 2.0 * self.settings.contact_tolerance_mm;
         let mut out = Vec::new();
         for link in LinkId::ALL {
             let c = &self.colliders[link.index()];
             let link_in_world = hand_pose * link_poses[link.index()];
             let pose = c.shape_pose(&link_in_world);
-            let Ok(Some(nearest)) =
-                parry3d::query::contact(&pose, c.shape.as_ref(), &object_pose, object, touching)
+            let Some(nearest) = object.contact(&object_pose, c.shape.as_ref(), &pose, touching)
             else {
                 continue;
             };
             let mut patch = Vec::new();
             for sample in &c.surface_samples {
                 let p = to_glam_point_world(&(link_in_world * sample));
-                let projection = object.project_point(&object_pose, p, false);
+                let projection = object.project_point(&object_pose, p);
                 let offset = p - projection.point;
                 let distance = offset.length();
                 if distance > PATCH_DISTANCE_MM {
@@ -220,16 +218,11 @@ impl HandSimulator {
             .filter_map(|&link| {
                 let c = &self.colliders[link.index()];
                 let pose = c.shape_pose(&(hand_pose * link_poses[link.index()]));
-                parry3d::query::contact(
-                    &pose,
-                    c.shape.as_ref(),
-                    &object_pose,
-                    scene.object.shape.as_ref(),
-                    0.0,
-                )
-                .ok()
-                .flatten()
-                .map(|contact| (-contact.dist).max(0.0))
+                scene
+                    .object
+                    .shape
+                    .contact(&object_pose, c.shape.as_ref(), &pose, 0.0)
+                    .map(|contact| (-contact.dist).max(0.0))
             })
             .fold(0.0, f32::max)
     }

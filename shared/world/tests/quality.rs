@@ -1,6 +1,8 @@
 //! Grasp analysis: the hull against brute force and closed forms, force closure of simple
 //! contact sets, and the lift / shake checks.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly by design
+
 use hand::{Finger, LinkId};
 use nalgebra::{Point3, Vector3};
 use rand::{Rng, SeedableRng};

@@ -1,0 +1,117 @@
+//! The object's collision geometry as a list of parts, each queried on its own.
+//!
+//! Not parry's `Compound`: while chasing a finger that closed into a box we saw its distance
+//! disagree with the same query on its one part (the cause was parry 0.31's cuboid-cuboid
+//! distance, see `hand::links`). Objects have a handful of parts, so a loop with an AABB cut
+//! is as fast, keeps every query a plain convex-convex one, and names the part it hit.
+
+use parry3d::bounding_volume::{Aabb, BoundingVolume};
+use parry3d::mass_properties::MassProperties;
+use parry3d::math::{Pose, Vector};
+use parry3d::query::{Contact, PointProjection};
+use parry3d::shape::{Shape, SharedShape};
+
+/// Parts in the object frame.
+#[derive(Clone)]
+pub struct ObjectShape {
+    parts: Vec<(Pose, SharedShape)>,
+}
+
+impl std::fmt::Debug for ObjectShape {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "ObjectShape({} parts)", self.parts.len())
+    }
+}
+
+impl ObjectShape {
+    pub fn new(parts: Vec<(Pose, SharedShape)>) -> Self {
+        ObjectShape { parts }
+    }
+
+    pub fn parts(&self) -> &[(Pose, SharedShape)] {
+        &self.parts
+    }
+
+    /// Mass properties of the union at a density (overlapping parts count twice).
+    pub fn mass_properties(&self, density: f32) -> MassProperties {
+        self.parts
+            .iter()
+            .map(|(pose, shape)| shape.mass_properties(density).transform_by(pose))
+            .sum()
+    }
+
+    /// Bounds in the object frame.
+    pub fn local_aabb(&self) -> Aabb {
+        let mut parts = self.parts.iter().map(|(p, s)| s.compute_aabb(p));
+        let first = parts
+            .next()
+            .unwrap_or_else(|| Aabb::new(Vector::ZERO, Vector::ZERO));
+        parts.fold(first, |a, b| a.merged(&b))
+    }
+
+    /// Distance from `shape` at `pose` to the object at `object_pose` (0 when they overlap).
+    pub fn distance(&self, object_pose: &Pose, shape: &dyn Shape, pose: &Pose) -> f32 {
+        let shape_aabb = shape.compute_aabb(pose);
+        let mut best = f32::MAX;
+        for (local, part) in &self.parts {
+            let part_pose = *object_pose * *local;
+            if aabb_gap(&part.compute_aabb(&part_pose), &shape_aabb) >= best {
+                continue;
+            }
+            let d = parry3d::query::distance(pose, shape, &part_pose, part.as_ref())
+                .map(|d| d.distance)
+                .unwrap_or(0.0);
+            best = best.min(d);
+        }
+        best
+    }
+
+    /// The deepest (or nearest, within `prediction`) contact between `shape` at `pose` and
+    /// the object; shape 1 is `shape`, shape 2 the object.
+    pub fn contact(
+        &self,
+        object_pose: &Pose,
+        shape: &dyn Shape,
+        pose: &Pose,
+        prediction: f32,
+    ) -> Option<Contact> {
+        let shape_aabb = shape.compute_aabb(pose).loosened(prediction);
+        let mut best: Option<Contact> = None;
+        for (local, part) in &self.parts {
+            let part_pose = *object_pose * *local;
+            if !part.compute_aabb(&part_pose).intersects(&shape_aabb) {
+                continue;
+            }
+            if let Ok(Some(c)) =
+                parry3d::query::contact(pose, shape, &part_pose, part.as_ref(), prediction)
+            {
+                if best.as_ref().is_none_or(|b| c.dist < b.dist) {
+                    best = Some(c);
+                }
+            }
+        }
+        best
+    }
+
+    /// The nearest surface point to `point` (world), and whether `point` is inside a part.
+    pub fn project_point(&self, object_pose: &Pose, point: Vector) -> PointProjection {
+        let mut best: Option<(f32, PointProjection)> = None;
+        for (local, part) in &self.parts {
+            let part_pose = *object_pose * *local;
+            let p = part.project_point(&part_pose, point, false);
+            let d = (p.point - point).length();
+            // Inside any convex part is inside the union: prefer that answer.
+            let key = if p.is_inside { -1.0 / (1.0 + d) } else { d };
+            if best.as_ref().is_none_or(|(k, _)| key < *k) {
+                best = Some((key, p));
+            }
+        }
+        best.map_or(PointProjection::new(false, point), |(_, p)| p)
+    }
+}
+
+/// Gap between two boxes (0 when they overlap): a lower bound on the distance of what they hold.
+fn aabb_gap(a: &Aabb, b: &Aabb) -> f32 {
+    let gap = (a.mins - b.maxs).max(b.mins - a.maxs).max(Vector::ZERO);
+    gap.length()
+}
