@@ -1,6 +1,7 @@
-//! `tgrasp-db`: tools around the tactile experience database. For now: `probe`, which runs
-//! one simulated grasp and reports what the hand felt and whether the grasp holds.
+//! `tgrasp-db`: tools around the tactile experience database: build, inspect and verify the
+//! file, and probe one simulated grasp.
 
+mod database;
 mod probe;
 mod svg;
 
@@ -23,6 +24,12 @@ enum Command {
     /// Run one simulated grasp (approach, guarded closure, tactile reading, grasp analysis)
     /// and print what came out.
     Probe(probe::ProbeArgs),
+    /// Build the experience database from a config (uses every core, shows progress).
+    Build(database::BuildArgs),
+    /// Summarise a database file: format, build parameters, counts, contacts per entry.
+    Inspect(database::InspectArgs),
+    /// Fully check a database file: structure and checksum.
+    Verify(database::VerifyArgs),
 }
 
 fn main() -> ExitCode {
@@ -35,6 +42,9 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Probe(args) => probe::run(&args),
+        Command::Build(args) => database::build(&args),
+        Command::Inspect(args) => database::inspect(&args),
+        Command::Verify(args) => database::verify(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -154,6 +154,7 @@ pub fn run(args: &ProbeArgs) -> Result<()> {
         .execute(&goal, grasp.spread)
         .with_context(|| format!("grasping {} with pose error {pose_error}", item.spec))?;
     let analysis = sim.analyse(&outcome);
+    let object_contacts = sim.object_contacts(&outcome);
     let cells = hand::tactile_cells();
     let mut contact_pads: Vec<&'static str> =
         outcome
@@ -191,21 +192,12 @@ pub fn run(args: &ProbeArgs) -> Result<()> {
             .map(|c| c.normal.into())
             .collect(),
         contact_pads,
-        touching_links: outcome
-            .object_contacts
-            .iter()
-            .map(|c| c.link.name())
-            .collect(),
-        link_contacts_mm: outcome
-            .object_contacts
+        touching_links: object_contacts.iter().map(|c| c.link.name()).collect(),
+        link_contacts_mm: object_contacts
             .iter()
             .map(|c| c.position.coords.into())
             .collect(),
-        link_contact_normals: outcome
-            .object_contacts
-            .iter()
-            .map(|c| c.normal.into())
-            .collect(),
+        link_contact_normals: object_contacts.iter().map(|c| c.normal.into()).collect(),
         epsilon: analysis.epsilon,
         force_closure: analysis.force_closure,
         lift_ok: analysis.lift_ok,

@@ -30,8 +30,6 @@ pub struct GraspOutcome {
     pub joints: HandJoints,
     pub finger_stops: [FingerStop; 3],
     pub tactile: TactileReading,
-    /// Link-object contacts (ground truth, for the analysis only), hand frame.
-    pub object_contacts: Vec<ObjectContact>,
 }
 
 /// A simulated world: the hand and one object on the table.
@@ -76,16 +74,19 @@ impl SimWorld {
         let tactile =
             self.simulator
                 .read_tactile(&self.scene, &hand_pose, &joints, &self.settings.tactile);
-        let object_contacts = self
-            .simulator
-            .object_contacts(&self.scene, &hand_pose, &joints);
         GraspOutcome {
             hand_pose,
             joints,
             finger_stops,
             tactile,
-            object_contacts,
         }
+    }
+
+    /// Link-object contact patches of a closed grasp (ground truth for the analysis; the
+    /// pipeline only ever sees the tactile contacts), hand frame.
+    pub fn object_contacts(&self, outcome: &GraspOutcome) -> Vec<ObjectContact> {
+        self.simulator
+            .object_contacts(&self.scene, &outcome.hand_pose, &outcome.joints)
     }
 
     /// The quasi-static analysis of a closed grasp.
@@ -99,7 +100,7 @@ impl SimWorld {
         let com = world_to_hand * (self.scene.object_pose * object.centre_of_mass);
         let gravity = world_to_hand.rotation * Vector3::new(0.0, 0.0, -1.0);
         analyse_grasp(
-            &outcome.object_contacts,
+            &self.object_contacts(outcome),
             &com,
             object.max_radius_mm,
             object.mass_kg,

@@ -7,6 +7,7 @@
 
 pub mod catalog;
 pub mod closure;
+pub mod ellipsoid;
 pub mod execute;
 pub mod geometry;
 pub mod grasp;

@@ -228,16 +228,10 @@ impl PartShape {
                 let a = positive(&format!("{what} semi-axis x"), a)?;
                 let b = positive(&format!("{what} semi-axis y"), b)?;
                 let c = positive(&format!("{what} semi-axis z"), c)?;
-                let rings = ROUND_SEGMENTS / 2;
-                let mut points = vec![Vector3::new(0.0, 0.0, -c), Vector3::new(0.0, 0.0, c)];
-                for ring in 1..rings {
-                    let polar = PI * ring as f32 / rings as f32;
-                    let (s, z) = (polar.sin(), -polar.cos() * c);
-                    points.extend(
-                        circle(1.0, 0.0).map(|p| Vector3::new(p.x * a * s, p.y * b * s, z)),
-                    );
-                }
-                vec![(at_centre, hull(&points, what)?)]
+                vec![(
+                    at_centre,
+                    SharedShape::new(crate::ellipsoid::Ellipsoid::new(a, b, c)),
+                )]
             }
             PartShape::Sphere { diameter_mm } => {
                 let r = positive(&format!("{what} diameter"), diameter_mm)? / 2.0;
@@ -330,6 +324,12 @@ fn triangles_of(shape: &dyn Shape, pose: &parry3d::math::Pose) -> Vec<[Point3<f3
         .or_else(|| shape.as_cylinder().map(|c| c.to_trimesh(24)))
         .or_else(|| shape.as_ball().map(|b| b.to_trimesh(12, 24)))
         .or_else(|| shape.as_capsule().map(|c| c.to_trimesh(8, 8)))
+        .or_else(|| {
+            shape.as_shape::<crate::ellipsoid::Ellipsoid>().map(|e| {
+                let (v, i) = parry3d::shape::Ball::new(1.0).to_trimesh(12, 24);
+                (v.into_iter().map(|p| p * e.semi_axes).collect(), i)
+            })
+        })
         .or_else(|| {
             shape
                 .as_trimesh()

@@ -1,0 +1,41 @@
+//! `bench`: tactile-grasp's benchmarks. Each part measures side by side in one run (ratios,
+//! since machines are shared and noisy) and writes `<part>.json` and `<part>.md` under the
+//! output folder.
+//!
+//!     cargo run --release -p bench -- db-open [--db data/experience.rkyv] [--out bench/results]
+
+mod db_open;
+mod report;
+
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "bench",
+    about = "tactile-grasp benchmarks (JSON and Markdown under bench/results/)"
+)]
+struct Cli {
+    #[command(subcommand)]
+    part: Part,
+}
+
+#[derive(Subcommand, Debug)]
+enum Part {
+    /// Opening the database: memory map + header check + archive validation versus reading
+    /// and deserialising the same content with postcard, at 1x and 4x size.
+    DbOpen {
+        /// The full database (build it with `tgrasp-db build`).
+        #[arg(long, default_value = "data/experience.rkyv")]
+        db: PathBuf,
+        /// Where results go.
+        #[arg(long, default_value = "bench/results")]
+        out: PathBuf,
+    },
+}
+
+fn main() -> anyhow::Result<()> {
+    match Cli::parse().part {
+        Part::DbOpen { db, out } => db_open::run(&db, &out),
+    }
+}

@@ -1,0 +1,172 @@
+//! `build`, `inspect` and `verify`: making and checking the experience database file.
+
+use anyhow::{Context, Result};
+use clap::Args;
+use experience::{ExperienceDb, Progress};
+use indicatif::{ProgressBar, ProgressStyle};
+use serde::Serialize;
+use std::path::PathBuf;
+use std::sync::atomic::Ordering;
+use std::time::{Duration, Instant};
+
+#[derive(Args, Debug)]
+pub struct BuildArgs {
+    /// The build config: primitives, candidate grasps, perturbation grid.
+    #[arg(long, default_value = "configs/db.toml")]
+    pub config: PathBuf,
+    /// Where to write the database (atomically: a temporary file renamed into place).
+    #[arg(long, default_value = "data/experience.rkyv")]
+    pub out: PathBuf,
+    /// Worker threads (default: every core).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// No progress bar (for logs and tests).
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+pub fn build(args: &BuildArgs) -> Result<()> {
+    let config = config::DbConfig::load(&args.config)?;
+    let text = std::fs::read_to_string(&args.config)
+        .with_context(|| format!("reading {}", args.config.display()))?;
+    let threads = args
+        .threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    anyhow::ensure!(threads >= 1, "--threads must be at least 1");
+    let progress = Progress::default();
+    let started = Instant::now();
+    let data = std::thread::scope(|scope| {
+        let worker = scope.spawn(|| experience::build(&config, &text, threads, &progress));
+        if !args.quiet {
+            let bar = ProgressBar::new(1);
+            bar.set_style(
+                ProgressStyle::with_template(
+                    "{msg} [{elapsed_precise}] {wide_bar} {pos}/{len} grasps ({per_sec}, ETA {eta})",
+                )
+                .expect("a valid template"),
+            );
+            bar.set_message("building");
+            while !worker.is_finished() {
+                bar.set_length(progress.total.load(Ordering::Relaxed).max(1) as u64);
+                bar.set_position(progress.done.load(Ordering::Relaxed) as u64);
+                std::thread::sleep(Duration::from_millis(100));
+            }
+            bar.finish_and_clear();
+        }
+        worker.join().expect("the build thread panicked")
+    })?;
+    let header = experience::write_database(&data, &args.out)?;
+    eprintln!(
+        "wrote {}: {} models, {} stable grasps, {} local entries, {:.1} MB in {:.1} s on {threads} threads",
+        args.out.display(),
+        header.models,
+        header.stable_grasps,
+        header.local_entries,
+        (header.payload_len + experience::file::HEADER_LEN as u64) as f64 / 1e6,
+        started.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
+
+#[derive(Args, Debug)]
+pub struct InspectArgs {
+    /// The database file.
+    pub path: PathBuf,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Serialize)]
+struct Summary {
+    path: String,
+    format_version: u32,
+    file_bytes: u64,
+    models: usize,
+    models_by_kind: [usize; 4],
+    stable_grasps: usize,
+    local_entries: usize,
+    local_entries_per_stable_grasp: f64,
+    contacts_per_entry_min: usize,
+    contacts_per_entry_mean: f64,
+    contacts_per_entry_max: usize,
+    entries_without_contacts: usize,
+    build_config: String,
+}
+
+pub fn inspect(args: &InspectArgs) -> Result<()> {
+    let db = ExperienceDb::open(&args.path)?;
+    let d = db.data();
+    let n = d.entry_count();
+    let counts: Vec<usize> = (0..n).map(|j| d.entry_contact_count(j)).collect();
+    let mut by_kind = [0usize; 4];
+    for m in d.models.iter() {
+        if let Some(k) = by_kind.get_mut(m.kind.to_native() as usize) {
+            *k += 1;
+        }
+    }
+    let summary = Summary {
+        path: args.path.display().to_string(),
+        format_version: db.header().format_version,
+        file_bytes: db.file_len(),
+        models: d.models.len(),
+        models_by_kind: by_kind,
+        stable_grasps: d.stable.len(),
+        local_entries: n,
+        local_entries_per_stable_grasp: n as f64 / d.stable.len().max(1) as f64,
+        contacts_per_entry_min: counts.iter().copied().min().unwrap_or(0),
+        contacts_per_entry_mean: counts.iter().sum::<usize>() as f64 / n.max(1) as f64,
+        contacts_per_entry_max: counts.iter().copied().max().unwrap_or(0),
+        entries_without_contacts: counts.iter().filter(|&&c| c == 0).count(),
+        build_config: d.build_config.to_string(),
+    };
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&summary)?);
+    } else {
+        let s = &summary;
+        println!("database        {}", s.path);
+        println!("format version  {}", s.format_version);
+        println!("file size       {:.1} MB", s.file_bytes as f64 / 1e6);
+        println!(
+            "models          {} (boxes {}, cylinders {}, ellipsoids {}, spheres {})",
+            s.models,
+            s.models_by_kind[0],
+            s.models_by_kind[1],
+            s.models_by_kind[2],
+            s.models_by_kind[3]
+        );
+        println!("stable grasps   {}", s.stable_grasps);
+        println!(
+            "local entries   {} ({} per stable grasp)",
+            s.local_entries, s.local_entries_per_stable_grasp
+        );
+        println!(
+            "contacts/entry  min {}, mean {:.1}, max {} ({} entries without contact)",
+            s.contacts_per_entry_min,
+            s.contacts_per_entry_mean,
+            s.contacts_per_entry_max,
+            s.entries_without_contacts
+        );
+        println!("build config:\n{}", s.build_config);
+    }
+    Ok(())
+}
+
+#[derive(Args, Debug)]
+pub struct VerifyArgs {
+    /// The database file.
+    pub path: PathBuf,
+}
+
+pub fn verify(args: &VerifyArgs) -> Result<()> {
+    let db = ExperienceDb::open(&args.path)?;
+    db.verify()?;
+    println!(
+        "{}: ok ({} stable grasps, {} local entries, checksum {:#010x})",
+        args.path.display(),
+        db.header().stable_grasps,
+        db.header().local_entries,
+        db.header().checksum
+    );
+    Ok(())
+}

@@ -1,0 +1,301 @@
+//! Building the database: find the stable grasps on every primitive model, then simulate the
+//! grasps perturbed around each one on the configured grid, on every core.
+//!
+//! Deterministic: the simulation has no randomness and every result lands at the index of
+//! its job, whatever thread ran it, so the same config gives the same bytes.
+
+use crate::schema::{
+    quantise_normal, quantise_reading, ExperienceData, ModelRecord, StableGraspRecord, READINGS,
+};
+use config::DbConfig;
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Arc;
+use world::grasp::primitive_grasp;
+use world::{GraspOutcome, GraspPose, Object, PoseError, Primitive, SimWorld};
+
+/// A build that cannot go on.
+#[derive(Debug, thiserror::Error)]
+pub enum BuildError {
+    #[error("model {model}: {why}")]
+    Model { model: String, why: String },
+    #[error("no stable grasp on {0}: every candidate failed force closure, lift or shake")]
+    NoStableGrasp(String),
+}
+
+/// Counts finished simulations, for a progress bar on another thread.
+#[derive(Debug, Default)]
+pub struct Progress {
+    pub done: AtomicUsize,
+    pub total: AtomicUsize,
+}
+
+/// One simulated grasp as stored.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GraspRecord {
+    pub joints: [f32; 7],
+    pub readings: [u8; READINGS],
+    pub contacts: Vec<[f32; 3]>,
+    pub normals: Vec<[i8; 3]>,
+}
+
+impl GraspRecord {
+    pub fn from_outcome(outcome: &GraspOutcome) -> Self {
+        let mut readings = [0u8; READINGS];
+        for (r, &v) in readings.iter_mut().zip(&outcome.tactile.readings) {
+            *r = quantise_reading(v);
+        }
+        GraspRecord {
+            joints: outcome.joints.recorded(),
+            readings,
+            contacts: outcome
+                .tactile
+                .contacts
+                .iter()
+                .map(|c| c.position.coords.into())
+                .collect(),
+            normals: outcome
+                .tactile
+                .contacts
+                .iter()
+                .map(|c| {
+                    [
+                        quantise_normal(c.normal.x),
+                        quantise_normal(c.normal.y),
+                        quantise_normal(c.normal.z),
+                    ]
+                })
+                .collect(),
+        }
+    }
+
+    /// A grasp that could not be made (the approach was blocked): no contacts, hand open.
+    fn blocked(spread: f32) -> Self {
+        GraspRecord {
+            joints: hand::HandJoints::open(spread).recorded(),
+            readings: [0; READINGS],
+            contacts: Vec::new(),
+            normals: Vec::new(),
+        }
+    }
+}
+
+/// Pose as `[x, y, z, qw, qx, qy, qz]`.
+pub fn pose_to_array(p: &Isometry3<f32>) -> [f32; 7] {
+    let q = p.rotation.quaternion();
+    let t = p.translation.vector;
+    [t.x, t.y, t.z, q.w, q.i, q.j, q.k]
+}
+
+/// The adjustment that undoes a pose error for a hand planned at `hand` (object frame, the
+/// object nominally at the world origin): `Adj = hand^-1 * E * hand`, the hand motion in its
+/// own frame after which the hand is back at `hand` relative to the moved object.
+pub fn undoing_adjustment(hand: &Isometry3<f32>, error: &PoseError) -> Isometry3<f32> {
+    hand.inverse() * error.apply_to(&Isometry3::identity()) * hand
+}
+
+fn model_record(p: &Primitive) -> ModelRecord {
+    let (kind, dims_mm) = match *p {
+        Primitive::Box {
+            width,
+            depth,
+            height,
+        } => (0, [width, depth, height]),
+        Primitive::Cylinder { diameter, height } => (1, [diameter, height, 0.0]),
+        Primitive::Ellipsoid { a, b, c } => (2, [a, b, c]),
+        Primitive::Sphere { diameter } => (3, [diameter, 0.0, 0.0]),
+    };
+    ModelRecord { kind, dims_mm }
+}
+
+struct Stable {
+    model: usize,
+    grasp_index: usize,
+    pose: GraspPose,
+    object: Arc<Object>,
+    record: GraspRecord,
+    epsilon: f32,
+}
+
+/// The grid points of the config, in storage order (x slowest, then y, theta, spread).
+pub fn grid_points(config: &DbConfig) -> Vec<[f32; 4]> {
+    let g = &config.grid;
+    let mut out = Vec::with_capacity(g.len());
+    for x in g.x_mm.values() {
+        for y in g.y_mm.values() {
+            for t in g.theta_deg.values() {
+                for &s in &g.spread_deg {
+                    out.push([x, y, t.to_radians(), s.to_radians()]);
+                }
+            }
+        }
+    }
+    out
+}
+
+/// Runs `work(i)` for every `i < n` on `threads` threads and returns the results in order.
+fn parallel_map<T: Send>(n: usize, threads: usize, work: impl Fn(usize) -> T + Sync) -> Vec<T> {
+    let next = AtomicUsize::new(0);
+    let chunk = 64;
+    let mut parts: Vec<Vec<(usize, T)>> = std::thread::scope(|scope| {
+        let handles: Vec<_> = (0..threads.max(1))
+            .map(|_| {
+                scope.spawn(|| {
+                    let mut mine = Vec::new();
+                    loop {
+                        let start = next.fetch_add(chunk, Ordering::Relaxed);
+                        if start >= n {
+                            break;
+                        }
+                        for i in start..(start + chunk).min(n) {
+                            mine.push((i, work(i)));
+                        }
+                    }
+                    mine
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().expect("a build worker panicked"))
+            .collect()
+    });
+    let mut all: Vec<(usize, T)> = parts.drain(..).flatten().collect();
+    all.sort_by_key(|(i, _)| *i);
+    all.into_iter().map(|(_, t)| t).collect()
+}
+
+fn spread_in_range(spread: f32) -> f32 {
+    spread.clamp(hand::barrett::SPREAD_RANGE.0, hand::barrett::SPREAD_RANGE.1)
+}
+
+/// Builds the database content from a config (and its text, stored for `inspect`).
+pub fn build(
+    config: &DbConfig,
+    config_text: &str,
+    threads: usize,
+    progress: &Progress,
+) -> Result<ExperienceData, BuildError> {
+    let models = config.primitives.models();
+    let candidates = &config.stable_grasps.candidates;
+    let table = config.stable_grasps.table;
+    let settings = config.world;
+    let grid = grid_points(config);
+    progress.total.store(
+        models.len() * candidates.len() + models.len() * grid.len(),
+        Ordering::Relaxed,
+    );
+
+    // Stable grasps: every candidate on every model, kept when it holds.
+    let objects: Vec<Arc<Object>> = models
+        .iter()
+        .map(|m| {
+            Object::from_primitive(m)
+                .map(Arc::new)
+                .map_err(|e| BuildError::Model {
+                    model: m.spec(),
+                    why: e.to_string(),
+                })
+        })
+        .collect::<Result<_, _>>()?;
+    let tries = parallel_map(models.len() * candidates.len(), threads, |i| {
+        let (m, c) = (i / candidates.len(), i % candidates.len());
+        let result = primitive_grasp(&models[m], &candidates[c])
+            .and_then(|spec| spec.to_pose().ok())
+            .and_then(|pose| {
+                let sim = SimWorld::new(objects[m].clone(), PoseError::default(), table, settings);
+                let outcome = sim.execute(&pose.hand_in_object, pose.spread).ok()?;
+                let a = sim.analyse(&outcome);
+                (a.force_closure && a.lift_ok && a.shake_ok).then(|| Stable {
+                    model: m,
+                    grasp_index: c,
+                    pose,
+                    object: objects[m].clone(),
+                    record: GraspRecord::from_outcome(&outcome),
+                    epsilon: a.epsilon as f32,
+                })
+            });
+        progress.done.fetch_add(1, Ordering::Relaxed);
+        result
+    });
+    let stable: Vec<Stable> = tries.into_iter().flatten().collect();
+    for (m, model) in models.iter().enumerate() {
+        if !stable.iter().any(|s| s.model == m) {
+            return Err(BuildError::NoStableGrasp(model.spec()));
+        }
+    }
+    // Jobs we will not run (models without as many stable grasps as candidates) are done.
+    progress.total.store(
+        models.len() * candidates.len() + stable.len() * grid.len(),
+        Ordering::Relaxed,
+    );
+
+    // Local experience: every stable grasp perturbed at every grid point.
+    let entries = parallel_map(stable.len() * grid.len(), threads, |i| {
+        let (s, g) = (&stable[i / grid.len()], grid[i % grid.len()]);
+        let error = PoseError {
+            x_mm: g[0],
+            y_mm: g[1],
+            theta_deg: g[2].to_degrees(),
+        };
+        let spread = spread_in_range(s.pose.spread + g[3]);
+        let sim = SimWorld::new(s.object.clone(), error, table, settings);
+        let record = match sim.execute(&s.pose.hand_in_object, spread) {
+            Ok(outcome) => GraspRecord::from_outcome(&outcome),
+            Err(_) => GraspRecord::blocked(spread),
+        };
+        let adj = undoing_adjustment(&s.pose.hand_in_object, &error);
+        let mut adjustment = [0f32; 8];
+        adjustment[..7].copy_from_slice(&pose_to_array(&adj));
+        adjustment[7] = s.pose.spread - spread;
+        progress.done.fetch_add(1, Ordering::Relaxed);
+        (g, adjustment, record)
+    });
+
+    let mut data = ExperienceData {
+        build_config: config_text.to_string(),
+        models: models.iter().map(model_record).collect(),
+        ..Default::default()
+    };
+    data.stable_contact_offsets.push(0);
+    for (k, s) in stable.iter().enumerate() {
+        data.stable.push(StableGraspRecord {
+            model: s.model as u32,
+            grasp: s.grasp_index as u32,
+            hand_pose: pose_to_array(&s.pose.hand_in_object),
+            joints: s.record.joints,
+            epsilon: s.epsilon,
+            local_start: (k * grid.len()) as u32,
+            local_count: grid.len() as u32,
+        });
+        data.stable_readings.extend_from_slice(&s.record.readings);
+        data.stable_contacts
+            .extend(s.record.contacts.iter().flatten());
+        data.stable_normals
+            .extend(s.record.normals.iter().flatten());
+        data.stable_contact_offsets
+            .push((data.stable_contacts.len() / 3) as u32);
+    }
+    data.local_contact_offsets.push(0);
+    for (g, adjustment, record) in &entries {
+        data.local_perturbations.extend_from_slice(g);
+        data.local_adjustments.extend_from_slice(adjustment);
+        data.local_joints.extend_from_slice(&record.joints);
+        data.local_readings.extend_from_slice(&record.readings);
+        data.local_contacts.extend(record.contacts.iter().flatten());
+        data.local_normals.extend(record.normals.iter().flatten());
+        data.local_contact_offsets
+            .push((data.local_contacts.len() / 3) as u32);
+    }
+    Ok(data)
+}
+
+/// The hand pose (object frame) a stored adjustment leads to from a planned pose.
+pub fn apply_adjustment(planned: &Isometry3<f32>, adjustment: &[f32; 8]) -> Isometry3<f32> {
+    let [x, y, z, w, i, j, k, _] = *adjustment;
+    let adj = Isometry3::from_parts(
+        Translation3::from(Vector3::new(x, y, z)),
+        UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, i, j, k)),
+    );
+    planned * adj
+}

@@ -1,0 +1,11 @@
+//! The tactile experience database: what it holds (`schema`), how it is built (`build`),
+//! the file with its header (`file`), and reading it in place (`reader`).
+
+pub mod build;
+pub mod file;
+pub mod reader;
+pub mod schema;
+
+pub use build::{build, BuildError, Progress};
+pub use file::{write_database, DbError, ExperienceDb, Header};
+pub use schema::{ArchivedExperienceData, ExperienceData};

@@ -1,0 +1,147 @@
+//! Reading the archive in place: shape checks run once at open, then plain slice accessors.
+
+use crate::schema::{ArchivedExperienceData, ADJUSTMENT_LEN, JOINTS, PERTURBATION_LEN, READINGS};
+use rkyv::Archived;
+
+/// An archived f32 (little-endian; free to read on little-endian machines).
+pub type F32 = Archived<f32>;
+
+fn offsets_ok(offsets: &[Archived<u32>], records: usize, contacts: usize) -> Result<(), String> {
+    if offsets.len() != records + 1 {
+        return Err(format!(
+            "{} contact offsets for {records} records",
+            offsets.len()
+        ));
+    }
+    let mut last = 0u32;
+    for o in offsets {
+        let o = o.to_native();
+        if o < last {
+            return Err("contact offsets go backwards".to_string());
+        }
+        last = o;
+    }
+    if offsets[0].to_native() != 0 || last as usize != contacts {
+        return Err(format!(
+            "contact offsets end at {last}, there are {contacts} contacts"
+        ));
+    }
+    Ok(())
+}
+
+/// Checks that every array has the length the others imply, so that no accessor can index
+/// out of bounds.
+pub fn check_shape(d: &ArchivedExperienceData) -> Result<(), String> {
+    let stable = d.stable.len();
+    let entries = d.local_joints.len() / JOINTS;
+    let expect = |name: &str, len: usize, want: usize| {
+        if len == want {
+            Ok(())
+        } else {
+            Err(format!("{name} has {len} values, expected {want}"))
+        }
+    };
+    expect("local_joints", d.local_joints.len(), entries * JOINTS)?;
+    expect(
+        "stable_readings",
+        d.stable_readings.len(),
+        stable * READINGS,
+    )?;
+    expect("local_readings", d.local_readings.len(), entries * READINGS)?;
+    expect(
+        "local_adjustments",
+        d.local_adjustments.len(),
+        entries * ADJUSTMENT_LEN,
+    )?;
+    expect(
+        "local_perturbations",
+        d.local_perturbations.len(),
+        entries * PERTURBATION_LEN,
+    )?;
+    if !d.stable_contacts.len().is_multiple_of(3) || !d.local_contacts.len().is_multiple_of(3) {
+        return Err("contact arrays are not x, y, z triples".to_string());
+    }
+    expect(
+        "stable_normals",
+        d.stable_normals.len(),
+        d.stable_contacts.len(),
+    )?;
+    expect(
+        "local_normals",
+        d.local_normals.len(),
+        d.local_contacts.len(),
+    )?;
+    offsets_ok(
+        &d.stable_contact_offsets,
+        stable,
+        d.stable_contacts.len() / 3,
+    )?;
+    offsets_ok(
+        &d.local_contact_offsets,
+        entries,
+        d.local_contacts.len() / 3,
+    )?;
+    let mut next = 0u64;
+    for (i, s) in d.stable.iter().enumerate() {
+        let (start, count) = (
+            s.local_start.to_native() as u64,
+            s.local_count.to_native() as u64,
+        );
+        if start != next || start + count > entries as u64 {
+            return Err(format!(
+                "stable grasp {i}: local entries {start}..{} do not follow on",
+                start + count
+            ));
+        }
+        if s.model.to_native() as usize >= d.models.len() {
+            return Err(format!(
+                "stable grasp {i}: model {} does not exist",
+                s.model
+            ));
+        }
+        next = start + count;
+    }
+    if next != entries as u64 {
+        return Err(format!(
+            "stable grasps cover {next} of {entries} local entries"
+        ));
+    }
+    Ok(())
+}
+
+fn range(offsets: &[Archived<u32>], i: usize) -> std::ops::Range<usize> {
+    offsets[i].to_native() as usize * 3..offsets[i + 1].to_native() as usize * 3
+}
+
+impl ArchivedExperienceData {
+    pub fn entry_count(&self) -> usize {
+        self.local_joints.len() / JOINTS
+    }
+
+    /// Contacts of local entry `j` as x, y, z triples (hand frame, mm).
+    pub fn entry_contacts(&self, j: usize) -> &[F32] {
+        &self.local_contacts[range(&self.local_contact_offsets, j)]
+    }
+
+    pub fn entry_contact_count(&self, j: usize) -> usize {
+        (self.local_contact_offsets[j + 1].to_native() - self.local_contact_offsets[j].to_native())
+            as usize
+    }
+
+    pub fn entry_joints(&self, j: usize) -> [f32; JOINTS] {
+        std::array::from_fn(|k| self.local_joints[j * JOINTS + k].to_native())
+    }
+
+    pub fn entry_adjustment(&self, j: usize) -> [f32; ADJUSTMENT_LEN] {
+        std::array::from_fn(|k| self.local_adjustments[j * ADJUSTMENT_LEN + k].to_native())
+    }
+
+    pub fn entry_perturbation(&self, j: usize) -> [f32; PERTURBATION_LEN] {
+        std::array::from_fn(|k| self.local_perturbations[j * PERTURBATION_LEN + k].to_native())
+    }
+
+    /// Contacts of stable grasp `i` as x, y, z triples (hand frame, mm).
+    pub fn stable_contacts_of(&self, i: usize) -> &[F32] {
+        &self.stable_contacts[range(&self.stable_contact_offsets, i)]
+    }
+}

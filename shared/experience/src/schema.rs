@@ -1,0 +1,133 @@
+//! What the database holds, as flat arrays of plain numbers (contacts as one array plus
+//! offsets), not a Vec per record: rkyv then validates it in microseconds and the query reads
+//! it in place.
+//!
+//! Units: mm, radians. Poses are `[x, y, z, qw, qx, qy, qz]`. Tactile readings are quantised
+//! to u8 (reading * 255). Contact normals are quantised to i8 (component * 127).
+
+use rkyv::{Archive, Deserialize, Serialize};
+
+/// Tactile readings per grasp (K = 96).
+pub const READINGS: usize = hand::CELL_COUNT;
+/// Joint values per grasp (N = 7).
+pub const JOINTS: usize = hand::RECORDED_JOINTS;
+/// Numbers per adjustment: position (3), orientation quaternion wxyz (4), spread (1).
+pub const ADJUSTMENT_LEN: usize = 8;
+/// Numbers per grid perturbation: x mm, y mm, theta rad, spread offset rad.
+pub const PERTURBATION_LEN: usize = 4;
+
+/// One shape primitive model.
+#[derive(
+    Archive,
+    Serialize,
+    Deserialize,
+    serde::Serialize,
+    serde::Deserialize,
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+)]
+#[rkyv(derive(Debug))]
+pub struct ModelRecord {
+    /// 0 box (width, depth, height), 1 cylinder (diameter, height, 0), 2 ellipsoid (a, b, c),
+    /// 3 sphere (diameter, 0, 0).
+    pub kind: u32,
+    pub dims_mm: [f32; 3],
+}
+
+/// One stable grasp and where its local experience lies in the entry arrays.
+#[derive(
+    Archive,
+    Serialize,
+    Deserialize,
+    serde::Serialize,
+    serde::Deserialize,
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+)]
+#[rkyv(derive(Debug))]
+pub struct StableGraspRecord {
+    /// Index into `models`.
+    pub model: u32,
+    /// Index of the candidate grasp name in the build config (`stable_grasps.candidates`).
+    pub grasp: u32,
+    /// Planned hand pose in the object frame.
+    pub hand_pose: [f32; 7],
+    /// The 7 joint values after closure.
+    pub joints: [f32; JOINTS],
+    /// Ferrari-Canny epsilon of the grasp.
+    pub epsilon: f32,
+    /// First local entry and number of entries.
+    pub local_start: u32,
+    pub local_count: u32,
+}
+
+/// The database content.
+#[derive(
+    Archive,
+    Serialize,
+    Deserialize,
+    serde::Serialize,
+    serde::Deserialize,
+    Debug,
+    Clone,
+    PartialEq,
+    Default,
+)]
+pub struct ExperienceData {
+    /// The build config (TOML) the file was built from.
+    pub build_config: String,
+    pub models: Vec<ModelRecord>,
+    pub stable: Vec<StableGraspRecord>,
+    /// READINGS per stable grasp.
+    pub stable_readings: Vec<u8>,
+    /// Contacts of stable grasp i: `stable_contact_offsets[i] .. [i + 1]` (len stable + 1).
+    pub stable_contact_offsets: Vec<u32>,
+    /// x, y, z per contact, hand frame.
+    pub stable_contacts: Vec<f32>,
+    pub stable_normals: Vec<i8>,
+    /// PERTURBATION_LEN per local entry: the grid point that made it.
+    pub local_perturbations: Vec<f32>,
+    /// ADJUSTMENT_LEN per local entry: Adj, the hand motion (hand frame) that undoes it.
+    pub local_adjustments: Vec<f32>,
+    /// JOINTS per local entry.
+    pub local_joints: Vec<f32>,
+    /// READINGS per local entry.
+    pub local_readings: Vec<u8>,
+    /// Contacts of entry j: `local_contact_offsets[j] .. [j + 1]` (len entries + 1).
+    pub local_contact_offsets: Vec<u32>,
+    /// x, y, z per contact, hand frame.
+    pub local_contacts: Vec<f32>,
+    pub local_normals: Vec<i8>,
+}
+
+// Layouts are part of the file format: a change here must bump FORMAT_VERSION.
+const _: () = assert!(std::mem::size_of::<ArchivedModelRecord>() == 16);
+const _: () = assert!(std::mem::size_of::<ArchivedStableGraspRecord>() == 76);
+
+/// Describes the archived layout; its hash goes into the header so that a reader built from a
+/// different schema refuses the file.
+pub const SCHEMA_DESCRIPTION: &str = "ModelRecord{kind:u32,dims_mm:[f32;3]}=16;\
+StableGraspRecord{model:u32,grasp:u32,hand_pose:[f32;7],joints:[f32;7],epsilon:f32,local_start:u32,local_count:u32}=76;\
+ExperienceData{build_config:String,models,stable,stable_readings:u8x96,stable_contact_offsets:u32,stable_contacts:f32x3,\
+stable_normals:i8x3,local_perturbations:f32x4,local_adjustments:f32x8,local_joints:f32x7,local_readings:u8x96,\
+local_contact_offsets:u32,local_contacts:f32x3,local_normals:i8x3}";
+
+impl ExperienceData {
+    pub fn local_entries(&self) -> usize {
+        self.local_joints.len() / JOINTS
+    }
+}
+
+/// Quantises a tactile reading in [0, 1].
+pub fn quantise_reading(r: f32) -> u8 {
+    (r.clamp(0.0, 1.0) * 255.0).round() as u8
+}
+
+/// Quantises a unit-vector component.
+pub fn quantise_normal(c: f32) -> i8 {
+    (c.clamp(-1.0, 1.0) * 127.0).round() as i8
+}

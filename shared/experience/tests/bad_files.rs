@@ -1,0 +1,164 @@
+//! Damaged database files: every kind gives an error naming the file and the problem, never
+//! a panic; random corruption never panics the reader.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly by design
+
+use experience::{build, write_database, DbError, ExperienceDb, Progress};
+use proptest::prelude::*;
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+const TINY_CONFIG: &str = r#"
+[primitives]
+box_width_mm = { from = 60, to = 60, step = 5 }
+box_depth_mm = 50.0
+box_height_mm = 150.0
+cylinder_diameter_mm = { from = 60, to = 60, step = 5 }
+cylinder_height_mm = 150.0
+ellipsoid_b_mm = { from = 50, to = 50, step = 5 }
+ellipsoid_a_mm = 100.0
+ellipsoid_c_mm = 40.0
+sphere_diameter_mm = { from = 70, to = 70, step = 5 }
+
+[stable_grasps]
+candidates = ["side"]
+table = false
+
+[grid]
+x_mm = { from = -10, to = 10, step = 10 }
+y_mm = { from = 0, to = 0, step = 5 }
+theta_deg = { from = 0, to = 0, step = 5 }
+spread_deg = [0.0]
+"#;
+
+/// One good file's bytes, built once per test binary.
+fn good_bytes() -> &'static [u8] {
+    static BYTES: OnceLock<Vec<u8>> = OnceLock::new();
+    BYTES.get_or_init(|| {
+        let config = config::DbConfig::parse(TINY_CONFIG, Path::new("tiny.toml")).unwrap();
+        let data = build(&config, TINY_CONFIG, 2, &Progress::default()).unwrap();
+        let path = scratch("good");
+        write_database(&data, &path).unwrap();
+        let bytes = std::fs::read(&path).unwrap();
+        std::fs::remove_file(&path).unwrap();
+        bytes
+    })
+}
+
+fn scratch(tag: &str) -> PathBuf {
+    let thread =
+        format!("{:?}", std::thread::current().id()).replace(|c: char| !c.is_ascii_digit(), "");
+    std::env::temp_dir().join(format!(
+        "tgrasp-bad-{}-{tag}-{thread}.rkyv",
+        std::process::id()
+    ))
+}
+
+/// Opens (and if that works, verifies) a file with these bytes.
+fn open_bytes(tag: &str, bytes: &[u8]) -> Result<ExperienceDb, DbError> {
+    let path = scratch(tag);
+    std::fs::write(&path, bytes).unwrap();
+    let result = ExperienceDb::open(&path).and_then(|db| db.verify().map(|()| db));
+    std::fs::remove_file(&path).unwrap();
+    result
+}
+
+fn message(tag: &str, bytes: &[u8]) -> String {
+    let e = open_bytes(tag, bytes).expect_err("a damaged file must not open and verify");
+    let text = e.to_string();
+    assert!(
+        text.contains(&format!("-{tag}-")),
+        "error does not name the file: {text}"
+    );
+    assert!(!text.contains('\n'), "one line: {text}");
+    text
+}
+
+#[test]
+fn good_file_opens_and_verifies() {
+    let db = open_bytes("good-open", good_bytes()).unwrap();
+    assert_eq!(db.data().entry_count(), 4 * 3);
+}
+
+#[test]
+fn truncated_file() {
+    let b = good_bytes();
+    assert!(message("truncated", &b[..b.len() - 100]).contains("truncated"));
+    assert!(message("truncated-header", &b[..40]).contains("truncated"));
+}
+
+#[test]
+fn empty_file_and_directory() {
+    assert!(message("empty", &[]).contains("empty file"));
+    let dir = std::env::temp_dir().join(format!("tgrasp-bad-dir-{}.rkyv", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let e = ExperienceDb::open(&dir).unwrap_err().to_string();
+    std::fs::remove_dir(&dir).unwrap();
+    assert!(
+        e.contains("is a directory") && e.contains("tgrasp-bad-dir"),
+        "{e}"
+    );
+}
+
+#[test]
+fn wrong_magic() {
+    let mut b = good_bytes().to_vec();
+    b[0..8].copy_from_slice(b"NOTADBXX");
+    assert!(message("magic", &b).contains("bad magic"));
+}
+
+#[test]
+fn newer_format_version() {
+    let mut b = good_bytes().to_vec();
+    b[8..12].copy_from_slice(&99u32.to_le_bytes());
+    let m = message("version", &b);
+    assert!(m.contains("format version 99 is newer"), "{m}");
+}
+
+#[test]
+fn checksum_mismatch() {
+    let mut b = good_bytes().to_vec();
+    b[56] ^= 0xff;
+    assert!(message("checksum", &b).contains("checksum mismatch"));
+}
+
+#[test]
+fn bit_flips_inside_the_archive_are_caught() {
+    // Every byte of the payload, flipped in turn (strided to keep the test quick): open
+    // refuses the structural ones, verify's checksum the rest.
+    let good = good_bytes();
+    let mut caught = 0;
+    for i in (experience::file::HEADER_LEN..good.len()).step_by(37) {
+        let mut b = good.to_vec();
+        b[i] ^= 0x10;
+        let m = message("flip", &b);
+        assert!(
+            m.contains("checksum mismatch") || m.contains("damaged"),
+            "{m}"
+        );
+        caught += 1;
+    }
+    assert!(caught > 50);
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(200))]
+    #[test]
+    fn random_corruption_never_panics(flips in prop::collection::vec((any::<usize>(), any::<u8>()), 1..20), cut in any::<usize>()) {
+        let mut b = good_bytes().to_vec();
+        for (at, value) in flips {
+            let i = at % b.len();
+            b[i] = value;
+        }
+        if cut % 4 == 0 {
+            b.truncate(cut % (b.len() + 1));
+        }
+        // Whatever happens, no panic; if it opens, reading every entry does not panic.
+        if let Ok(db) = open_bytes("random", &b) {
+            let d = db.data();
+            for j in 0..d.entry_count() {
+                let _ = (d.entry_contacts(j).len(), d.entry_joints(j), d.entry_adjustment(j));
+            }
+        }
+    }
+}
