@@ -335,8 +335,12 @@ impl ExperienceDb {
         unsafe { rkyv::access_unchecked::<ArchivedExperienceData>(&self.map[HEADER_LEN..]) }
     }
 
-    /// Full check: structure (done at open) and the checksum over every payload byte.
+    /// Full check: every contact offset, and the checksum over every payload byte.
     pub fn verify(&self) -> Result<(), DbError> {
+        crate::reader::check_offsets(self.data()).map_err(|why| DbError::Corrupt {
+            path: self.path.clone(),
+            why,
+        })?;
         let computed = crc32fast::hash(&self.map[HEADER_LEN..]);
         if computed != self.header.checksum {
             return Err(DbError::ChecksumMismatch {

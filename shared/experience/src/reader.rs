@@ -29,8 +29,27 @@ fn offsets_ok(offsets: &[Archived<u32>], records: usize, contacts: usize) -> Res
     Ok(())
 }
 
-/// Checks that every array has the length the others imply, so that no accessor can index
-/// out of bounds.
+/// Walks every contact offset: each record's contacts follow the previous one's and the last
+/// ends at the end of the contact array. O(entries): `verify` runs it, `open` does not need
+/// to, since the accessors slice with checked ranges.
+pub fn check_offsets(d: &ArchivedExperienceData) -> Result<(), String> {
+    let entries = d.local_joints.len() / JOINTS;
+    let stable = d.stable.len();
+    offsets_ok(
+        &d.stable_contact_offsets,
+        stable,
+        d.stable_contacts.len() / 3,
+    )?;
+    offsets_ok(
+        &d.local_contact_offsets,
+        entries,
+        d.local_contacts.len() / 3,
+    )?;
+    Ok(())
+}
+
+/// Checks, in time independent of the number of entries, that every array has the length
+/// the others imply, so that no accessor can index out of bounds.
 pub fn check_shape(d: &ArchivedExperienceData) -> Result<(), String> {
     let stable = d.stable.len();
     let entries = d.local_joints.len() / JOINTS;
@@ -71,15 +90,15 @@ pub fn check_shape(d: &ArchivedExperienceData) -> Result<(), String> {
         d.local_normals.len(),
         d.local_contacts.len(),
     )?;
-    offsets_ok(
-        &d.stable_contact_offsets,
-        stable,
-        d.stable_contacts.len() / 3,
+    expect(
+        "stable_contact_offsets",
+        d.stable_contact_offsets.len(),
+        stable + 1,
     )?;
-    offsets_ok(
-        &d.local_contact_offsets,
-        entries,
-        d.local_contacts.len() / 3,
+    expect(
+        "local_contact_offsets",
+        d.local_contact_offsets.len(),
+        entries + 1,
     )?;
     let mut next = 0u64;
     for (i, s) in d.stable.iter().enumerate() {
@@ -109,8 +128,14 @@ pub fn check_shape(d: &ArchivedExperienceData) -> Result<(), String> {
     Ok(())
 }
 
-fn range(offsets: &[Archived<u32>], i: usize) -> std::ops::Range<usize> {
-    offsets[i].to_native() as usize * 3..offsets[i + 1].to_native() as usize * 3
+/// The contacts of record `i`; empty when the offsets are damaged (which `verify` reports).
+fn contacts_of<'a>(contacts: &'a [F32], offsets: &[Archived<u32>], i: usize) -> &'a [F32] {
+    let (Some(a), Some(b)) = (offsets.get(i), offsets.get(i + 1)) else {
+        return &[];
+    };
+    contacts
+        .get(a.to_native() as usize * 3..b.to_native() as usize * 3)
+        .unwrap_or(&[])
 }
 
 impl ArchivedExperienceData {
@@ -120,12 +145,11 @@ impl ArchivedExperienceData {
 
     /// Contacts of local entry `j` as x, y, z triples (hand frame, mm).
     pub fn entry_contacts(&self, j: usize) -> &[F32] {
-        &self.local_contacts[range(&self.local_contact_offsets, j)]
+        contacts_of(&self.local_contacts, &self.local_contact_offsets, j)
     }
 
     pub fn entry_contact_count(&self, j: usize) -> usize {
-        (self.local_contact_offsets[j + 1].to_native() - self.local_contact_offsets[j].to_native())
-            as usize
+        self.entry_contacts(j).len() / 3
     }
 
     pub fn entry_joints(&self, j: usize) -> [f32; JOINTS] {
@@ -142,6 +166,6 @@ impl ArchivedExperienceData {
 
     /// Contacts of stable grasp `i` as x, y, z triples (hand frame, mm).
     pub fn stable_contacts_of(&self, i: usize) -> &[F32] {
-        &self.stable_contacts[range(&self.stable_contact_offsets, i)]
+        contacts_of(&self.stable_contacts, &self.stable_contact_offsets, i)
     }
 }
