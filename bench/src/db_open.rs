@@ -32,7 +32,7 @@ struct DbOpenReport {
 }
 
 /// The same content `factor` times over: stable grasps repeated with their local entries.
-fn scaled(data: &ExperienceData, factor: u32) -> ExperienceData {
+pub fn scaled(data: &ExperienceData, factor: u32) -> ExperienceData {
     let mut out = data.clone();
     let entries = data.local_entries() as u32;
     let contacts = (data.local_contacts.len() / 3) as u32;
@@ -59,6 +59,10 @@ fn scaled(data: &ExperienceData, factor: u32) -> ExperienceData {
         out.local_readings.extend_from_slice(&data.local_readings);
         out.local_contacts.extend_from_slice(&data.local_contacts);
         out.local_normals.extend_from_slice(&data.local_normals);
+        out.local_pad_bounds
+            .extend_from_slice(&data.local_pad_bounds);
+        out.local_pad_counts
+            .extend_from_slice(&data.local_pad_counts);
         out.local_contact_offsets.extend(
             data.local_contact_offsets[1..]
                 .iter()

@@ -3,8 +3,10 @@
 //! output folder.
 //!
 //!     cargo run --release -p bench -- db-open [--db data/experience.rkyv] [--out bench/results]
+//!     cargo run --release -p bench -- query   [--db data/experience.rkyv] [--out bench/results]
 
 mod db_open;
+mod query_latency;
 mod report;
 
 use clap::{Parser, Subcommand};
@@ -32,10 +34,22 @@ enum Part {
         #[arg(long, default_value = "bench/results")]
         out: PathBuf,
     },
+    /// Query latency on one core, reference versus fast path, at 0.25x, 0.5x, 1x and 4x the
+    /// database.
+    Query {
+        #[arg(long, default_value = "data/experience.rkyv")]
+        db: PathBuf,
+        #[arg(long, default_value = "bench/results")]
+        out: PathBuf,
+        /// Queries per size (simulated grasps with random pose errors).
+        #[arg(long, default_value_t = 200)]
+        queries: usize,
+    },
 }
 
 fn main() -> anyhow::Result<()> {
     match Cli::parse().part {
         Part::DbOpen { db, out } => db_open::run(&db, &out),
+        Part::Query { db, out, queries } => query_latency::run(&db, &out, queries),
     }
 }

@@ -1,6 +1,7 @@
 //! `tgrasp-db`: tools around the tactile experience database: build, inspect and verify the
 //! file, and probe one simulated grasp.
 
+mod adjust;
 mod database;
 mod probe;
 mod svg;
@@ -30,6 +31,12 @@ enum Command {
     Inspect(database::InspectArgs),
     /// Fully check a database file: structure and checksum.
     Verify(database::VerifyArgs),
+    /// Close the hand on an object with a pose error and query the database (Algorithm 1):
+    /// the decision, the nearest distance, the chosen stable grasp and the adjustment.
+    Query(adjust::QueryArgs),
+    /// Random pose errors on primitives or novel objects: close, query, adjust, close again;
+    /// report decisions, residual pose errors and force closure before and after.
+    EvalAdjust(adjust::EvalArgs),
 }
 
 fn main() -> ExitCode {
@@ -45,6 +52,8 @@ fn main() -> ExitCode {
         Command::Build(args) => database::build(&args),
         Command::Inspect(args) => database::inspect(&args),
         Command::Verify(args) => database::verify(&args),
+        Command::Query(args) => adjust::query(&args),
+        Command::EvalAdjust(args) => adjust::eval_adjust(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -50,7 +50,7 @@ fn parse_on_off(text: &str) -> Result<bool, String> {
     }
 }
 
-fn parse_pose_error(text: &str) -> Result<PoseError, String> {
+pub fn parse_pose_error(text: &str) -> Result<PoseError, String> {
     let values: Vec<&str> = text.split(',').map(str::trim).collect();
     let [x, y, theta] = values.as_slice() else {
         return Err(format!(

@@ -37,6 +37,8 @@ pub struct GraspRecord {
     pub readings: [u8; READINGS],
     pub contacts: Vec<[f32; 3]>,
     pub normals: Vec<[i8; 3]>,
+    /// The tactile cell of each contact.
+    pub cells: Vec<u8>,
 }
 
 impl GraspRecord {
@@ -53,6 +55,12 @@ impl GraspRecord {
                 .contacts
                 .iter()
                 .map(|c| c.position.coords.into())
+                .collect(),
+            cells: outcome
+                .tactile
+                .contacts
+                .iter()
+                .map(|c| c.cell as u8)
                 .collect(),
             normals: outcome
                 .tactile
@@ -76,6 +84,7 @@ impl GraspRecord {
             readings: [0; READINGS],
             contacts: Vec::new(),
             normals: Vec::new(),
+            cells: Vec::new(),
         }
     }
 }
@@ -284,6 +293,9 @@ pub fn build(
         data.local_readings.extend_from_slice(&record.readings);
         data.local_contacts.extend(record.contacts.iter().flatten());
         data.local_normals.extend(record.normals.iter().flatten());
+        let (boxes, counts) = crate::schema::pad_bounds(&record.contacts, &record.cells);
+        data.local_pad_bounds.extend_from_slice(&boxes);
+        data.local_pad_counts.extend_from_slice(&counts);
         data.local_contact_offsets
             .push((data.local_contacts.len() / 3) as u32);
     }

@@ -3,6 +3,7 @@
 
 pub mod build;
 pub mod file;
+pub mod query;
 pub mod reader;
 pub mod schema;
 

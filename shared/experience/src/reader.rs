@@ -1,6 +1,9 @@
 //! Reading the archive in place: shape checks run once at open, then plain slice accessors.
 
-use crate::schema::{ArchivedExperienceData, ADJUSTMENT_LEN, JOINTS, PERTURBATION_LEN, READINGS};
+use crate::schema::{
+    ArchivedExperienceData, ADJUSTMENT_LEN, JOINTS, PADS, PAD_BOUNDS_LEN, PERTURBATION_LEN,
+    READINGS,
+};
 use rkyv::Archived;
 
 /// An archived f32 (little-endian; free to read on little-endian machines).
@@ -86,6 +89,12 @@ pub fn check_shape(d: &ArchivedExperienceData) -> Result<(), String> {
         d.stable_contacts.len(),
     )?;
     expect(
+        "local_pad_bounds",
+        d.local_pad_bounds.len(),
+        entries * PAD_BOUNDS_LEN,
+    )?;
+    expect("local_pad_counts", d.local_pad_counts.len(), entries * PADS)?;
+    expect(
         "local_normals",
         d.local_normals.len(),
         d.local_contacts.len(),
@@ -150,6 +159,14 @@ impl ArchivedExperienceData {
 
     pub fn entry_contact_count(&self, j: usize) -> usize {
         self.entry_contacts(j).len() / 3
+    }
+
+    /// The boxes around entry `j`'s contacts on each pad, and the count per pad.
+    pub fn entry_pad_bounds(&self, j: usize) -> ([f32; PAD_BOUNDS_LEN], [u8; PADS]) {
+        (
+            std::array::from_fn(|k| self.local_pad_bounds[j * PAD_BOUNDS_LEN + k].to_native()),
+            std::array::from_fn(|k| self.local_pad_counts[j * PADS + k]),
+        )
     }
 
     pub fn entry_joints(&self, j: usize) -> [f32; JOINTS] {

@@ -15,6 +15,10 @@ pub const JOINTS: usize = hand::RECORDED_JOINTS;
 pub const ADJUSTMENT_LEN: usize = 8;
 /// Numbers per grid perturbation: x mm, y mm, theta rad, spread offset rad.
 pub const PERTURBATION_LEN: usize = 4;
+/// Tactile pads: F1, F2, F3 fingertips, palm (cell index / 24).
+pub const PADS: usize = 4;
+/// Numbers per entry's pad boxes: for each pad min x, y, z, max x, y, z.
+pub const PAD_BOUNDS_LEN: usize = 6 * PADS;
 
 /// One shape primitive model.
 #[derive(
@@ -102,6 +106,13 @@ pub struct ExperienceData {
     /// x, y, z per contact, hand frame.
     pub local_contacts: Vec<f32>,
     pub local_normals: Vec<i8>,
+    /// PAD_BOUNDS_LEN per local entry: for each pad (F1, F2, F3 tips, palm) the box around
+    /// its contacts (min x y z, max x y z), for the query's lower bounds. A pad without
+    /// contacts has an empty box (min = +inf, max = -inf).
+    pub local_pad_bounds: Vec<f32>,
+    /// PADS per local entry: contacts on each pad. Contacts are stored in cell order, so
+    /// they come pad by pad.
+    pub local_pad_counts: Vec<u8>,
 }
 
 // Layouts are part of the file format: a change here must bump FORMAT_VERSION.
@@ -114,12 +125,32 @@ pub const SCHEMA_DESCRIPTION: &str = "ModelRecord{kind:u32,dims_mm:[f32;3]}=16;\
 StableGraspRecord{model:u32,grasp:u32,hand_pose:[f32;7],joints:[f32;7],epsilon:f32,local_start:u32,local_count:u32}=76;\
 ExperienceData{build_config:String,models,stable,stable_readings:u8x96,stable_contact_offsets:u32,stable_contacts:f32x3,\
 stable_normals:i8x3,local_perturbations:f32x4,local_adjustments:f32x8,local_joints:f32x7,local_readings:u8x96,\
-local_contact_offsets:u32,local_contacts:f32x3,local_normals:i8x3}";
+local_contact_offsets:u32,local_contacts:f32x3,local_normals:i8x3,local_pad_bounds:f32x24,local_pad_counts:u8x4}";
 
 impl ExperienceData {
     pub fn local_entries(&self) -> usize {
         self.local_joints.len() / JOINTS
     }
+}
+
+/// The box around each pad's contacts, and the count per pad, for contacts tagged with their
+/// tactile cell.
+pub fn pad_bounds(contacts: &[[f32; 3]], cells: &[u8]) -> ([f32; PAD_BOUNDS_LEN], [u8; PADS]) {
+    let mut b = [0f32; PAD_BOUNDS_LEN];
+    for p in 0..PADS {
+        b[6 * p..6 * p + 3].fill(f32::INFINITY);
+        b[6 * p + 3..6 * p + 6].fill(f32::NEG_INFINITY);
+    }
+    let mut counts = [0u8; PADS];
+    for (c, &cell) in contacts.iter().zip(cells) {
+        let p = (cell as usize / hand::CELLS_PER_PAD).min(PADS - 1);
+        counts[p] = counts[p].saturating_add(1);
+        for k in 0..3 {
+            b[6 * p + k] = b[6 * p + k].min(c[k]);
+            b[6 * p + 3 + k] = b[6 * p + 3 + k].max(c[k]);
+        }
+    }
+    (b, counts)
 }
 
 /// Quantises a tactile reading in [0, 1].

@@ -3,42 +3,19 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly by design
 
-use experience::{build, write_database, DbError, ExperienceDb, Progress};
+mod common;
+
+use experience::{DbError, ExperienceDb};
 use proptest::prelude::*;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::OnceLock;
-
-const TINY_CONFIG: &str = r#"
-[primitives]
-box_width_mm = { from = 60, to = 60, step = 5 }
-box_depth_mm = 50.0
-box_height_mm = 150.0
-cylinder_diameter_mm = { from = 60, to = 60, step = 5 }
-cylinder_height_mm = 150.0
-ellipsoid_b_mm = { from = 50, to = 50, step = 5 }
-ellipsoid_a_mm = 100.0
-ellipsoid_c_mm = 40.0
-sphere_diameter_mm = { from = 70, to = 70, step = 5 }
-
-[stable_grasps]
-candidates = ["side"]
-table = false
-
-[grid]
-x_mm = { from = -10, to = 10, step = 10 }
-y_mm = { from = 0, to = 0, step = 5 }
-theta_deg = { from = 0, to = 0, step = 5 }
-spread_deg = [0.0]
-"#;
 
 /// One good file's bytes, built once per test binary.
 fn good_bytes() -> &'static [u8] {
     static BYTES: OnceLock<Vec<u8>> = OnceLock::new();
     BYTES.get_or_init(|| {
-        let config = config::DbConfig::parse(TINY_CONFIG, Path::new("tiny.toml")).unwrap();
-        let data = build(&config, TINY_CONFIG, 2, &Progress::default()).unwrap();
         let path = scratch("good");
-        write_database(&data, &path).unwrap();
+        common::build_to(common::TINY_CONFIG, &path, 2);
         let bytes = std::fs::read(&path).unwrap();
         std::fs::remove_file(&path).unwrap();
         bytes

@@ -2,42 +2,13 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly by design
 
-use experience::{build, write_database, ExperienceDb, Progress};
-use std::path::{Path, PathBuf};
+use experience::ExperienceDb;
 
-pub const SMALL_CONFIG: &str = r#"
-[primitives]
-box_width_mm = { from = 60, to = 60, step = 5 }
-box_depth_mm = 50.0
-box_height_mm = 150.0
-cylinder_diameter_mm = { from = 50, to = 60, step = 10 }
-cylinder_height_mm = 150.0
-ellipsoid_b_mm = { from = 50, to = 50, step = 5 }
-ellipsoid_a_mm = 100.0
-ellipsoid_c_mm = 40.0
-sphere_diameter_mm = { from = 70, to = 70, step = 5 }
+mod common;
+use common::{temp_dir, SMALL_CONFIG};
 
-[stable_grasps]
-candidates = ["side"]
-table = false
-
-[grid]
-x_mm = { from = -10, to = 10, step = 10 }
-y_mm = { from = -10, to = 10, step = 10 }
-theta_deg = { from = -10, to = 10, step = 10 }
-spread_deg = [0.0, 5.0]
-"#;
-
-fn temp_dir(tag: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("tgrasp-exp-{tag}-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
-fn build_to(path: &Path, threads: usize) {
-    let config = config::DbConfig::parse(SMALL_CONFIG, Path::new("small.toml")).unwrap();
-    let data = build(&config, SMALL_CONFIG, threads, &Progress::default()).unwrap();
-    write_database(&data, path).unwrap();
+fn build_to(path: &std::path::Path, threads: usize) {
+    common::build_to(SMALL_CONFIG, path, threads);
 }
 
 #[test]

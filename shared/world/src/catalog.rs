@@ -23,6 +23,9 @@ pub struct CatalogObject {
     /// paper's GraspIt! primitive models were: they still rest on the table plane (their
     /// frame), but a table under a 50 mm sphere would leave the Barrett no force-closure grasp.
     pub on_table: bool,
+    /// Turning the object about its vertical axis leaves it unchanged (cylinders, spheres,
+    /// bottles): a pose error's turn cannot be felt, nor does it need undoing.
+    pub vertical_symmetry: bool,
 }
 
 impl CatalogObject {
@@ -194,6 +197,10 @@ pub fn load_object(spec: &str, objects_dir: &Path) -> Result<CatalogObject, Spec
                 object,
                 grasps,
                 on_table: false,
+                vertical_symmetry: matches!(
+                    primitive,
+                    Primitive::Cylinder { .. } | Primitive::Sphere { .. }
+                ),
             })
         }
     }
@@ -244,6 +251,7 @@ fn load_mesh_spec(spec: &str, body: &str) -> Result<CatalogObject, SpecError> {
         object,
         grasps: vec![("side".to_string(), grasp)],
         on_table: true,
+        vertical_symmetry: false,
     })
 }
 
@@ -263,6 +271,9 @@ struct NovelObjectFile {
     mesh: Option<MeshRef>,
     /// Named grasps, hand pose in the object frame; `default` is used unless named.
     grasps: BTreeMap<String, GraspSpec>,
+    /// The object looks the same turned about its vertical axis (a bottle, a glass).
+    #[serde(default)]
+    symmetric_about_vertical: bool,
 }
 
 #[derive(Debug, Deserialize)]
@@ -315,6 +326,7 @@ pub fn load_novel_file(name: &str, path: &Path) -> Result<CatalogObject, SpecErr
         object: Arc::new(object),
         grasps,
         on_table: true,
+        vertical_symmetry: file.symmetric_about_vertical,
     })
 }
 

@@ -24,8 +24,11 @@ pub struct ClosureSettings {
     pub contact_tolerance_mm: f32,
     /// Smallest joint step, degrees (at 150 mm from the axis, 0.25 deg is 0.65 mm).
     pub min_step_deg: f32,
-    /// The approach starts this far behind the goal along the palm normal, mm.
+    /// The first approach starts this far behind the goal along the palm normal, mm.
     pub approach_backoff_mm: f32,
+    /// After an adjustment the hand moves to this far from the new goal, with the goal's
+    /// orientation, then approaches guarded (the paper: 50 mm).
+    pub adjustment_backoff_mm: f32,
     /// Bisection steps when a minimum step overlaps.
     pub bisection_steps: u32,
 }
@@ -36,6 +39,7 @@ impl Default for ClosureSettings {
             contact_tolerance_mm: 0.1,
             min_step_deg: 0.25,
             approach_backoff_mm: 120.0,
+            adjustment_backoff_mm: 50.0,
             bisection_steps: 12,
         }
     }
@@ -126,7 +130,17 @@ impl HandSimulator {
         goal: &Isometry3<f32>,
         spread: f32,
     ) -> Result<Isometry3<f32>, MotionError> {
-        let backoff = self.settings.approach_backoff_mm;
+        self.guarded_approach_from(scene, goal, spread, self.settings.approach_backoff_mm)
+    }
+
+    /// The guarded approach from `backoff` mm behind the goal.
+    pub fn guarded_approach_from(
+        &self,
+        scene: &Scene,
+        goal: &Isometry3<f32>,
+        spread: f32,
+        backoff: f32,
+    ) -> Result<Isometry3<f32>, MotionError> {
         let tolerance = self.settings.contact_tolerance_mm;
         let at = |travelled: f32| goal * Translation3::new(0.0, 0.0, travelled - backoff);
         if self.open_hand_clearance(scene, &at(0.0), spread) <= tolerance {

@@ -68,6 +68,57 @@ impl SimWorld {
         Ok(self.close_at(hand_pose, spread))
     }
 
+    /// Applies a hand adjustment as the paper does: open, back off, set the spread, move to
+    /// `adjustment_backoff_mm` from the new goal with its orientation, guarded approach, close.
+    /// `planned` is the goal before the adjustment; `motion` the adjustment in the hand frame.
+    /// Returns the new goal, the new spread and the outcome.
+    pub fn adjust(
+        &self,
+        planned: &Isometry3<f32>,
+        spread: f32,
+        motion: &Isometry3<f32>,
+        spread_delta: f32,
+    ) -> (Isometry3<f32>, f32, Result<GraspOutcome, MotionError>) {
+        let goal = planned * motion;
+        let spread = (spread + spread_delta)
+            .clamp(hand::barrett::SPREAD_RANGE.0, hand::barrett::SPREAD_RANGE.1);
+        let backoff = self.settings.closure.adjustment_backoff_mm;
+        let outcome = self
+            .simulator
+            .guarded_approach_from(&self.scene, &goal, spread, backoff)
+            .map(|pose| self.close_at(pose, spread));
+        (goal, spread, outcome)
+    }
+
+    /// How far a planned hand pose is from a grasp defined in the object frame, given the
+    /// true object pose: (position mm, orientation degrees).
+    ///
+    /// For an object symmetric about its vertical axis (a cylinder, a sphere), turning the
+    /// hand about that axis gives the same grasp: the residual is then taken after the turn
+    /// that best lines the hand up with the grasp.
+    pub fn residual(
+        &self,
+        planned: &Isometry3<f32>,
+        grasp: &Isometry3<f32>,
+        vertical_symmetry: bool,
+    ) -> (f32, f32) {
+        let mut relative = self.scene.object_pose.inverse() * planned;
+        if vertical_symmetry {
+            let (a, b) = (relative.translation.vector, grasp.translation.vector);
+            let turn = b.y.atan2(b.x) - a.y.atan2(a.x);
+            let turn = if a.xy().norm() > 1e-3 && b.xy().norm() > 1e-3 {
+                turn
+            } else {
+                0.0
+            };
+            relative = Isometry3::rotation(Vector3::z() * turn) * relative;
+        }
+        (
+            (relative.translation.vector - grasp.translation.vector).norm(),
+            relative.rotation.angle_to(&grasp.rotation).to_degrees(),
+        )
+    }
+
     /// Closes the hand where it is.
     pub fn close_at(&self, hand_pose: Isometry3<f32>, spread: f32) -> GraspOutcome {
         let (joints, finger_stops) = self.simulator.close(&self.scene, &hand_pose, spread);

@@ -1,0 +1,242 @@
+//! Query latency: Algorithm 1 on simulated grasps, reference versus fast path, versus size.
+
+use crate::report::{self, Percentiles};
+use anyhow::{Context, Result};
+use experience::query::{ActualGrasp, ExperienceQuery, QuerySettings};
+use experience::{ExperienceData, ExperienceDb};
+use rand::{Rng, SeedableRng};
+use serde::Serialize;
+use std::path::Path;
+use std::time::Instant;
+use world::{load_object, PoseError, SimWorld, WorldSettings};
+
+/// Every `step`-th stable grasp with its local entries (a smaller database of the same kind).
+fn subset(data: &ExperienceData, step: usize) -> ExperienceData {
+    let mut out = ExperienceData {
+        build_config: data.build_config.clone(),
+        models: data.models.clone(),
+        ..Default::default()
+    };
+    out.stable_contact_offsets.push(0);
+    out.local_contact_offsets.push(0);
+    for (i, s) in data
+        .stable
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| i % step == 0)
+    {
+        let mut s = *s;
+        let (a, b) = (
+            data.stable_contact_offsets[i] as usize,
+            data.stable_contact_offsets[i + 1] as usize,
+        );
+        out.stable_readings
+            .extend_from_slice(&data.stable_readings[i * 96..(i + 1) * 96]);
+        out.stable_contacts
+            .extend_from_slice(&data.stable_contacts[3 * a..3 * b]);
+        out.stable_normals
+            .extend_from_slice(&data.stable_normals[3 * a..3 * b]);
+        out.stable_contact_offsets
+            .push((out.stable_contacts.len() / 3) as u32);
+        let (start, count) = (s.local_start as usize, s.local_count as usize);
+        s.local_start = out.local_entries() as u32;
+        out.stable.push(s);
+        let span = |len: usize| start * len..(start + count) * len;
+        out.local_perturbations
+            .extend_from_slice(&data.local_perturbations[span(4)]);
+        out.local_adjustments
+            .extend_from_slice(&data.local_adjustments[span(8)]);
+        out.local_joints
+            .extend_from_slice(&data.local_joints[span(7)]);
+        out.local_readings
+            .extend_from_slice(&data.local_readings[span(96)]);
+        out.local_pad_bounds
+            .extend_from_slice(&data.local_pad_bounds[span(24)]);
+        out.local_pad_counts
+            .extend_from_slice(&data.local_pad_counts[span(4)]);
+        for j in start..start + count {
+            let (a, b) = (
+                data.local_contact_offsets[j] as usize,
+                data.local_contact_offsets[j + 1] as usize,
+            );
+            out.local_contacts
+                .extend_from_slice(&data.local_contacts[3 * a..3 * b]);
+            out.local_normals
+                .extend_from_slice(&data.local_normals[3 * a..3 * b]);
+            out.local_contact_offsets
+                .push((out.local_contacts.len() / 3) as u32);
+        }
+    }
+    out
+}
+
+struct Sample {
+    spread: f32,
+    contacts: Vec<[f32; 3]>,
+    cells: Vec<u8>,
+}
+
+/// Actual grasps: each database model in turn, closed with a random pose error.
+fn samples(data: &experience::ArchivedExperienceData, n: usize) -> Result<Vec<Sample>> {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    let dir = world::default_objects_dir();
+    let mut out = Vec::with_capacity(n);
+    for i in 0..n {
+        let stable = i % data.stable.len();
+        let m = &data.models[data.stable[stable].model.to_native() as usize];
+        let d = m.dims_mm.map(|v| v.to_native());
+        let spec = match m.kind.to_native() {
+            0 => format!("box:width={},depth={},height={}", d[0], d[1], d[2]),
+            1 => format!("cylinder:diameter={},height={}", d[0], d[1]),
+            2 => format!("ellipsoid:a={},b={},c={}", d[0], d[1], d[2]),
+            _ => format!("sphere:diameter={}", d[0]),
+        };
+        let item = load_object(&spec, &dir)?;
+        let grasp = item.grasp(None)?.to_pose()?;
+        let error = PoseError {
+            x_mm: rng.random_range(-30.0..=30.0),
+            y_mm: rng.random_range(-30.0..=30.0),
+            theta_deg: rng.random_range(-20.0..=20.0),
+        };
+        let sim = SimWorld::new(
+            item.object.clone(),
+            error,
+            item.on_table,
+            WorldSettings::default(),
+        );
+        if let Ok(o) = sim.execute(&grasp.hand_in_object, grasp.spread) {
+            out.push(Sample {
+                spread: o.joints.spread,
+                contacts: o
+                    .tactile
+                    .contacts
+                    .iter()
+                    .map(|c| c.position.coords.into())
+                    .collect(),
+                cells: o.tactile.contacts.iter().map(|c| c.cell as u8).collect(),
+            });
+        }
+    }
+    Ok(out)
+}
+
+#[derive(Serialize)]
+struct SizeResult {
+    scale: f64,
+    stable_grasps: usize,
+    local_entries: usize,
+    reference: Percentiles,
+    fast: Percentiles,
+    speedup_p50: f64,
+    /// Queries where the fast path's neighbours or adjustment differed (must be 0).
+    mismatches: usize,
+}
+
+#[derive(Serialize)]
+struct QueryReport {
+    part: &'static str,
+    machine: report::Machine,
+    commit: String,
+    date: String,
+    settings: QuerySettings,
+    queries: usize,
+    sizes: Vec<SizeResult>,
+}
+
+pub fn run(db_path: &Path, out: &Path, queries: usize) -> Result<()> {
+    let db =
+        ExperienceDb::open(db_path).with_context(|| format!("opening {}", db_path.display()))?;
+    let full: ExperienceData = rkyv::deserialize::<ExperienceData, rkyv::rancor::Error>(db.data())?;
+    let samples = samples(db.data(), queries)?;
+    drop(db);
+    let settings = QuerySettings::default();
+    let scratch = std::env::temp_dir().join(format!("tgrasp-bench-query-{}", std::process::id()));
+    std::fs::create_dir_all(&scratch)?;
+    let mut sizes = Vec::new();
+    for (scale, content) in [
+        (0.25, subset(&full, 4)),
+        (0.5, subset(&full, 2)),
+        (1.0, full.clone()),
+        (4.0, crate::db_open::scaled(&full, 4)),
+    ] {
+        let path = scratch.join(format!("x{scale}.rkyv"));
+        experience::write_database(&content, &path)?;
+        drop(content);
+        let db = ExperienceDb::open(&path)?;
+        let q = ExperienceQuery::new(db.data(), settings);
+        // Touch every page once, as a running experience_query process has.
+        let warm: u64 = db
+            .data()
+            .local_contacts
+            .iter()
+            .step_by(1024)
+            .map(|v| v.to_native() as u64)
+            .sum();
+        std::hint::black_box(warm);
+        let (mut reference, mut fast, mut mismatches) = (Vec::new(), Vec::new(), 0);
+        for s in &samples {
+            let actual = ActualGrasp {
+                spread: s.spread,
+                contacts: &s.contacts,
+                cells: &s.cells,
+            };
+            let t = Instant::now();
+            let r = q.query_reference(&actual);
+            reference.push(t.elapsed());
+            let t = Instant::now();
+            let f = q.query(&actual);
+            fast.push(t.elapsed());
+            if r.chosen_stable != f.chosen_stable
+                || r.best_entries != f.best_entries
+                || (r.adjustment.position_mm - f.adjustment.position_mm).norm() > 1e-4
+            {
+                mismatches += 1;
+            }
+        }
+        let (r, f) = (report::percentiles(&reference), report::percentiles(&fast));
+        eprintln!(
+            "{scale}x: reference p50 {:.0} us, fast p50 {:.0} p99 {:.0} max {:.0} us, {mismatches} mismatches",
+            r.p50_us, f.p50_us, f.p99_us, f.max_us
+        );
+        sizes.push(SizeResult {
+            scale,
+            stable_grasps: db.data().stable.len(),
+            local_entries: db.data().entry_count(),
+            reference: r,
+            fast: f,
+            speedup_p50: r.p50_us / f.p50_us,
+            mismatches,
+        });
+    }
+    std::fs::remove_dir_all(&scratch)?;
+    let report = QueryReport {
+        part: "query",
+        machine: report::machine(),
+        commit: report::commit(),
+        date: report::date(),
+        settings,
+        queries: samples.len(),
+        sizes,
+    };
+    let mut md = format!(
+        "### Query latency (Algorithm 1, one core)\n\ncommit `{}`, {}, {} ({} cores); {} simulated grasps with random pose errors; k = {}, {} best entries\n\n\
+         | size | stable grasps | entries | reference p50 / p99 | fast p50 / p99 / max | speed-up (p50) | mismatches |\n|---|---|---|---|---|---|---|\n",
+        report.commit, report.date, report.machine.cpu, report.machine.cores, report.queries, settings.k, settings.best_entries
+    );
+    for s in &report.sizes {
+        md += &format!(
+            "| {}x | {} | {} | {:.0} / {:.0} us | {:.0} / {:.0} / {:.0} us | {:.1}x | {} |\n",
+            s.scale,
+            s.stable_grasps,
+            s.local_entries,
+            s.reference.p50_us,
+            s.reference.p99_us,
+            s.fast.p50_us,
+            s.fast.p99_us,
+            s.fast.max_us,
+            s.speedup_p50,
+            s.mismatches
+        );
+    }
+    report::write(out, "query", &report, &md)
+}

@@ -1,0 +1,295 @@
+//! The query: Eq. 1 on hand-computed examples, the fast path against the reference, the
+//! rotation average, and the decisions of Fig. 2.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly by design
+
+mod common;
+
+use experience::query::{
+    grasp_distance, weighted_average, ActualGrasp, Decision, ExperienceQuery, QuerySettings,
+};
+use experience::ExperienceDb;
+use nalgebra::{UnitQuaternion, Vector3};
+use rand::{Rng, SeedableRng};
+use std::sync::OnceLock;
+use world::{load_object, PoseError, SimWorld, WorldSettings};
+
+/// Archived f32s from plain ones, through a tiny archive.
+fn archived(values: &[f32]) -> rkyv::util::AlignedVec {
+    rkyv::to_bytes::<rkyv::rancor::Error>(&values.to_vec()).unwrap()
+}
+
+fn distance(alpha: f32, a: &[[f32; 3]], sa: f32, b: &[f32], sb: f32) -> f32 {
+    let bytes = archived(b);
+    let b =
+        rkyv::access::<rkyv::vec::ArchivedVec<rkyv::Archived<f32>>, rkyv::rancor::Error>(&bytes)
+            .unwrap();
+    grasp_distance(
+        alpha,
+        &ActualGrasp {
+            spread: sa,
+            contacts: a,
+            cells: &[],
+        },
+        sb,
+        b,
+    )
+}
+
+#[test]
+fn eq1_on_hand_computed_examples() {
+    // a = {(0,0,0), (10,0,0)}, b = {(0,3,0)}, spreads 0.01 rad apart, alpha 100:
+    // 100 * 0.01 = 1; a -> b: 3 + sqrt(109) = 13.4403; b -> a: 3.
+    // D = 1 + 13.4403 / 2 + 3 / 2 = 9.2202.
+    let d = distance(
+        100.0,
+        &[[0.0, 0.0, 0.0], [10.0, 0.0, 0.0]],
+        0.01,
+        &[0.0, 3.0, 0.0],
+        0.0,
+    );
+    assert!((d - 9.2202).abs() < 1e-3, "{d}");
+    // Identical sets, same spread: 0. Swapping the sides changes nothing (the sum is symmetric).
+    let s = [[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]];
+    assert_eq!(
+        distance(100.0, &s, 0.2, &[1.0, 2.0, 3.0, 4.0, 5.0, 6.0], 0.2),
+        0.0
+    );
+    let d1 = distance(
+        100.0,
+        &[[0.0, 0.0, 0.0]],
+        0.0,
+        &[0.0, 0.0, 4.0, 3.0, 0.0, 0.0],
+        0.0,
+    );
+    // a -> b: 3; b -> a: 4 + 3. D = 1.5 + 3.5 = 5.
+    assert!((d1 - 5.0).abs() < 1e-5, "{d1}");
+    let d2 = distance(
+        100.0,
+        &[[0.0, 0.0, 4.0], [3.0, 0.0, 0.0]],
+        0.0,
+        &[0.0, 0.0, 0.0],
+        0.0,
+    );
+    assert!((d1 - d2).abs() < 1e-6);
+    // No contacts on one side: infinitely far; on neither: the spread term alone.
+    assert_eq!(
+        distance(100.0, &[], 0.0, &[1.0, 1.0, 1.0], 0.0),
+        f32::INFINITY
+    );
+    assert_eq!(
+        distance(100.0, &[[1.0, 1.0, 1.0]], 0.0, &[], 0.0),
+        f32::INFINITY
+    );
+    assert!((distance(100.0, &[], 0.05, &[], 0.0) - 5.0).abs() < 1e-5);
+}
+
+fn adj(q: UnitQuaternion<f32>, p: [f32; 3], s: f32) -> [f32; 8] {
+    let c = q.quaternion();
+    [p[0], p[1], p[2], c.w, c.i, c.j, c.k, s]
+}
+
+#[test]
+fn rotation_average_of_equal_rotations_is_that_rotation() {
+    let q = UnitQuaternion::from_euler_angles(0.3, -0.2, 1.1);
+    // Also with the opposite sign on one of them: q and -q are the same rotation.
+    let mut flipped = adj(q, [1.0, 2.0, 3.0], 0.1);
+    for v in &mut flipped[3..7] {
+        *v = -*v;
+    }
+    let a = weighted_average(&[
+        (1.0, adj(q, [1.0, 2.0, 3.0], 0.1)),
+        (3.0, flipped),
+        (0.5, adj(q, [1.0, 2.0, 3.0], 0.1)),
+    ]);
+    assert!(a.orientation.angle_to(&q) < 1e-5);
+    assert!((a.position_mm - Vector3::new(1.0, 2.0, 3.0)).norm() < 1e-5);
+    assert!((a.spread_rad - 0.1).abs() < 1e-6);
+}
+
+#[test]
+fn rotation_average_of_two_rotations_lies_on_the_geodesic() {
+    let q1 = UnitQuaternion::from_euler_angles(0.1, 0.2, 0.3);
+    let q2 = UnitQuaternion::from_euler_angles(-0.4, 0.5, 1.2);
+    let total = q1.angle_to(&q2);
+    for w in [0.1f32, 0.3, 0.5, 0.8] {
+        let a = weighted_average(&[
+            (1.0 - w, adj(q1, [0.0; 3], 0.0)),
+            (w, adj(q2, [0.0; 3], 0.0)),
+        ]);
+        let (to1, to2) = (a.orientation.angle_to(&q1), a.orientation.angle_to(&q2));
+        assert!(
+            (to1 + to2 - total).abs() < 1e-4,
+            "w {w}: {to1} + {to2} != {total}"
+        );
+        // Equal weights meet in the middle; more weight pulls towards q2.
+        if w == 0.5 {
+            assert!((to1 - to2).abs() < 1e-4);
+        }
+        assert_eq!(to1 < to2, w < 0.5, "w {w}");
+    }
+}
+
+struct Fixture {
+    db: ExperienceDb,
+}
+
+fn fixture() -> &'static Fixture {
+    static F: OnceLock<Fixture> = OnceLock::new();
+    F.get_or_init(|| {
+        let path = common::temp_dir("query").join("small.rkyv");
+        common::build_to(common::SMALL_CONFIG, &path, 2);
+        let db = ExperienceDb::open(&path).unwrap();
+        // The map keeps the data alive; the file can go.
+        std::fs::remove_file(&path).unwrap();
+        Fixture { db }
+    })
+}
+
+fn model_spec(db: &ExperienceDb, stable: usize) -> String {
+    let m = &db.data().models[db.data().stable[stable].model.to_native() as usize];
+    let d = m.dims_mm.map(|v| v.to_native());
+    match m.kind.to_native() {
+        0 => format!("box:width={},depth={},height={}", d[0], d[1], d[2]),
+        1 => format!("cylinder:diameter={},height={}", d[0], d[1]),
+        2 => format!("ellipsoid:a={},b={},c={}", d[0], d[1], d[2]),
+        _ => format!("sphere:diameter={}", d[0]),
+    }
+}
+
+/// A closed grasp on a model of the database with a pose error: (spread, contacts, cells).
+fn feel(
+    db: &ExperienceDb,
+    stable: usize,
+    error: PoseError,
+) -> Option<(f32, Vec<[f32; 3]>, Vec<u8>)> {
+    let item = load_object(&model_spec(db, stable), &world::default_objects_dir()).unwrap();
+    let grasp = item.grasp(None).unwrap().to_pose().unwrap();
+    let sim = SimWorld::new(
+        item.object.clone(),
+        error,
+        item.on_table,
+        WorldSettings::default(),
+    );
+    let o = sim.execute(&grasp.hand_in_object, grasp.spread).ok()?;
+    let c = &o.tactile.contacts;
+    Some((
+        o.joints.spread,
+        c.iter().map(|c| c.position.coords.into()).collect(),
+        c.iter().map(|c| c.cell as u8).collect(),
+    ))
+}
+
+#[test]
+fn fast_path_equals_reference_on_random_queries() {
+    let f = fixture();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+    let mut compared = 0;
+    let mut adjusted = 0;
+    for settings in [
+        QuerySettings::default(),
+        QuerySettings {
+            k: 2,
+            t2: 1000.0,
+            ..QuerySettings::default()
+        },
+        QuerySettings {
+            k: 3,
+            best_entries: 3,
+            ..QuerySettings::default()
+        },
+    ] {
+        let q = ExperienceQuery::new(f.db.data(), settings);
+        for i in 0..25 {
+            let error = PoseError {
+                x_mm: rng.random_range(-12.0..12.0),
+                y_mm: rng.random_range(-12.0..12.0),
+                theta_deg: rng.random_range(-12.0..12.0),
+            };
+            let Some((spread, contacts, cells)) = feel(&f.db, i % f.db.data().stable.len(), error)
+            else {
+                continue;
+            };
+            let actual = ActualGrasp {
+                spread,
+                contacts: &contacts,
+                cells: &cells,
+            };
+            let (r, fast) = (q.query_reference(&actual), q.query(&actual));
+            assert_eq!(r.decision, fast.decision);
+            assert_eq!(r.neighbours, fast.neighbours);
+            assert_eq!(r.chosen_stable, fast.chosen_stable);
+            assert_eq!(r.best_entries, fast.best_entries, "{error}");
+            assert!((r.adjustment.position_mm - fast.adjustment.position_mm).norm() < 1e-4);
+            assert!(
+                r.adjustment
+                    .orientation
+                    .angle_to(&fast.adjustment.orientation)
+                    < 1e-4
+            );
+            assert!((r.adjustment.spread_rad - fast.adjustment.spread_rad).abs() < 1e-4);
+            compared += 1;
+            adjusted += (r.decision == Decision::Adjust) as usize;
+        }
+    }
+    assert!(
+        compared >= 60 && adjusted >= 10,
+        "{compared} queries, {adjusted} adjustments"
+    );
+}
+
+#[test]
+fn decisions_follow_the_thresholds() {
+    let f = fixture();
+    let q = ExperienceQuery::new(f.db.data(), QuerySettings::default());
+    // Exactly a stable grasp's contacts: distance 0 < t1, close enough.
+    let d = f.db.data();
+    let stable: Vec<[f32; 3]> = d
+        .stable_contacts_of(0)
+        .chunks(3)
+        .map(|c| [c[0].to_native(), c[1].to_native(), c[2].to_native()])
+        .collect();
+    let cells = vec![0u8; stable.len()];
+    let spread = d.stable[0].joints[0].to_native();
+    let r = q.query(&ActualGrasp {
+        spread,
+        contacts: &stable,
+        cells: &cells,
+    });
+    assert_eq!(r.decision, Decision::CloseEnough);
+    assert_eq!(r.nearest_stable_distance, 0.0);
+    // On the grid, off the stable grasp: adjust, and the adjustment undoes the perturbation.
+    let (spread, contacts, cells) = feel(
+        &f.db,
+        0,
+        PoseError {
+            x_mm: 10.0,
+            y_mm: -10.0,
+            theta_deg: 10.0,
+        },
+    )
+    .unwrap();
+    let r = q.query(&ActualGrasp {
+        spread,
+        contacts: &contacts,
+        cells: &cells,
+    });
+    assert_eq!(r.decision, Decision::Adjust, "{r:?}");
+    assert!(r.best_entries[0].1 < 1e-3);
+    assert!(r.nearest_stable_distance > 10.0);
+    // Contacts where no grasp has any: no similar experience; no contacts at all: the same.
+    let far = [[500.0, 500.0, 500.0]];
+    let r = q.query(&ActualGrasp {
+        spread: 0.0,
+        contacts: &far,
+        cells: &[0],
+    });
+    assert_eq!(r.decision, Decision::NoSimilarExperience);
+    assert!(r.nearest_distance > 30.0);
+    let r = q.query(&ActualGrasp {
+        spread: 0.0,
+        contacts: &[],
+        cells: &[],
+    });
+    assert_eq!(r.decision, Decision::NoSimilarExperience);
+}
