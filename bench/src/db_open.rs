@@ -69,6 +69,10 @@ pub fn scaled(data: &ExperienceData, factor: u32) -> ExperienceData {
                 .map(|o| o + k * contacts),
         );
     }
+    out.block_pad_bounds.clear();
+    out.block_pad_counts.clear();
+    out.block_spreads.clear();
+    experience::build::add_blocks(&mut out);
     out
 }
 

@@ -67,6 +67,7 @@ fn subset(data: &ExperienceData, step: usize) -> ExperienceData {
                 .push((out.local_contacts.len() / 3) as u32);
         }
     }
+    experience::build::add_blocks(&mut out);
     out
 }
 
@@ -191,6 +192,15 @@ pub fn run(db_path: &Path, out: &Path, queries: usize) -> Result<()> {
                 || (r.adjustment.position_mm - f.adjustment.position_mm).norm() > 1e-4
             {
                 mismatches += 1;
+                eprintln!(
+                    "mismatch: reference {:?} {:?} {:?} / fast {:?} {:?} {:?}",
+                    r.decision,
+                    r.chosen_stable,
+                    r.best_entries,
+                    f.decision,
+                    f.chosen_stable,
+                    f.best_entries
+                );
             }
         }
         let (r, f) = (report::percentiles(&reference), report::percentiles(&fast));

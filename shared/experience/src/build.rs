@@ -299,7 +299,48 @@ pub fn build(
         data.local_contact_offsets
             .push((data.local_contacts.len() / 3) as u32);
     }
+    add_blocks(&mut data);
     Ok(data)
+}
+
+/// The per-block bounds of the query (see `ExperienceData::block_pad_bounds`).
+pub fn add_blocks(data: &mut ExperienceData) {
+    use crate::schema::{BLOCK_ENTRIES, JOINTS, PADS, PAD_BOUNDS_LEN};
+    let entries = data.local_entries();
+    for start in (0..entries).step_by(BLOCK_ENTRIES) {
+        let mut boxes = [0f32; PAD_BOUNDS_LEN];
+        for p in 0..PADS {
+            boxes[6 * p..6 * p + 3].fill(f32::INFINITY);
+            boxes[6 * p + 3..6 * p + 6].fill(f32::NEG_INFINITY);
+        }
+        let mut min_counts = [u8::MAX; PADS];
+        let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
+        let mut any = false;
+        for j in start..(start + BLOCK_ENTRIES).min(entries) {
+            let spread = data.local_joints[j * JOINTS];
+            lo = lo.min(spread);
+            hi = hi.max(spread);
+            let counts = &data.local_pad_counts[j * PADS..(j + 1) * PADS];
+            if counts.iter().all(|&c| c == 0) {
+                continue;
+            }
+            any = true;
+            let b = &data.local_pad_bounds[j * PAD_BOUNDS_LEN..(j + 1) * PAD_BOUNDS_LEN];
+            for p in 0..PADS {
+                min_counts[p] = min_counts[p].min(counts[p]);
+                for k in 0..3 {
+                    boxes[6 * p + k] = boxes[6 * p + k].min(b[6 * p + k]);
+                    boxes[6 * p + 3 + k] = boxes[6 * p + 3 + k].max(b[6 * p + 3 + k]);
+                }
+            }
+        }
+        if !any {
+            min_counts = [0; PADS];
+        }
+        data.block_pad_bounds.extend_from_slice(&boxes);
+        data.block_pad_counts.extend_from_slice(&min_counts);
+        data.block_spreads.extend_from_slice(&[lo, hi]);
+    }
 }
 
 /// The hand pose (object frame) a stored adjustment leads to from a planned pose.

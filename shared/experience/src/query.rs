@@ -18,7 +18,7 @@
 //! least the distance to the neighbour set's bounding box.
 
 use crate::reader::F32;
-use crate::schema::{pad_bounds, ArchivedExperienceData, PADS, PAD_BOUNDS_LEN};
+use crate::schema::{pad_bounds, ArchivedExperienceData, BLOCK_ENTRIES, PADS, PAD_BOUNDS_LEN};
 use nalgebra::{Matrix4, Quaternion, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -200,29 +200,37 @@ impl SoaContacts {
         }
     }
 
-    /// A cheaper, looser bound of the chamfer part from the pad boxes alone: every contact
-    /// on a pad is at least as far from the other side as that pad's box is from the other
-    /// side's nearest pad box.
+    /// A cheaper, looser bound of the chamfer part from pad boxes alone: every contact on
+    /// a pad is at least as far from the other side as that pad's box is from the other
+    /// side's nearest (non-empty) pad box. `counts` weigh the other side's pads: an entry's
+    /// own counts, or a block's fewest.
     fn pad_bound(&self, boxes: &[f32; PAD_BOUNDS_LEN], counts: &[u8; PADS]) -> f32 {
+        // Squared gaps between every actual pad box and every other box (inf when empty).
+        let mut gap2 = [[f32::INFINITY; PADS]; PADS];
+        for (p, row) in gap2.iter_mut().enumerate() {
+            if self.pad_counts[p] == 0 {
+                continue;
+            }
+            let a = &self.pad_boxes[6 * p..6 * p + 6];
+            for (q, g) in row.iter_mut().enumerate() {
+                let b = &boxes[6 * q..6 * q + 6];
+                let (gx, gy, gz) = (
+                    (a[0] - b[3]).max(b[0] - a[3]).max(0.0),
+                    (a[1] - b[4]).max(b[1] - a[4]).max(0.0),
+                    (a[2] - b[5]).max(b[2] - a[5]).max(0.0),
+                );
+                *g = gx * gx + gy * gy + gz * gz;
+            }
+        }
         let mut sum = 0.0;
         for p in 0..PADS {
-            for (mine, theirs, n) in [
-                (&self.pad_boxes, boxes, self.pad_counts[p]),
-                (boxes, &self.pad_boxes, counts[p]),
-            ] {
-                if n == 0 {
-                    continue;
-                }
-                let other_counts = if std::ptr::eq(mine, &self.pad_boxes) {
-                    counts
-                } else {
-                    &self.pad_counts
-                };
-                let mut best = f32::INFINITY;
-                for q in (0..PADS).filter(|&q| other_counts[q] > 0) {
-                    best = best.min(box_box(&mine[6 * p..6 * p + 6], &theirs[6 * q..6 * q + 6]));
-                }
-                sum += n as f32 * best;
+            if self.pad_counts[p] > 0 {
+                let best = gap2[p].iter().copied().fold(f32::INFINITY, f32::min);
+                sum += self.pad_counts[p] as f32 * best.sqrt();
+            }
+            if counts[p] > 0 {
+                let best = (0..PADS).map(|a| gap2[a][p]).fold(f32::INFINITY, f32::min);
+                sum += counts[p] as f32 * best.sqrt();
             }
         }
         0.5 * sum
@@ -236,7 +244,9 @@ impl SoaContacts {
         for m in 0..self.x.len() {
             let p = [self.x[m], self.y[m], self.z[m]];
             let mut best = f32::INFINITY;
-            for q in (0..PADS).filter(|&q| counts[q] > 0) {
+            // Every pad that holds contacts (for a block: in any of its entries, so by the
+            // box, not by the fewest count).
+            for q in (0..PADS).filter(|&q| boxes[6 * q] <= boxes[6 * q + 3]) {
                 best = best.min(point_box(p, &boxes[6 * q..6 * q + 6]));
             }
             term_a += best;
@@ -457,35 +467,83 @@ impl<'db> ExperienceQuery<'db> {
     /// Besides each neighbourhood's own fifth-best distance, an entry farther than the best
     /// reference distance found so far cannot matter: every entry of a winning neighbourhood
     /// is within its sum.
+    /// The bounds the fast path computes for entry `j`, and its exact distance: (block pad
+    /// bound, block chamfer bound, entry pad bound, entry chamfer bound, exact). For tests.
+    pub fn bounds_of(&self, actual: &ActualGrasp, j: usize) -> [f32; 5] {
+        let soa = SoaContacts::new(actual);
+        let (bb, bc, bs) = self.data.block_bounds(j / BLOCK_ENTRIES);
+        let gap = (bs[0] - actual.spread).max(actual.spread - bs[1]).max(0.0) * self.settings.alpha;
+        let (eb, ec) = self.data.entry_pad_bounds(j);
+        let base = self.settings.alpha * (actual.spread - self.entry_spread(j)).abs();
+        [
+            gap + soa.pad_bound(&bb, &bc),
+            gap + soa.chamfer_bound(&bb, &bc),
+            base + soa.pad_bound(&eb, &ec),
+            base + soa.chamfer_bound(&eb, &ec),
+            grasp_distance(
+                self.settings.alpha,
+                actual,
+                self.entry_spread(j),
+                self.data.entry_contacts(j),
+            ),
+        ]
+    }
+
     pub fn query(&self, actual: &ActualGrasp) -> QueryResult {
         let mut soa = SoaContacts::new(actual);
         let mut best_reference = f32::INFINITY;
         let n = self.settings.best_entries;
+        let alpha = self.settings.alpha;
         self.run(actual, |i| {
             let mut best = Best::new(n);
-            for j in self.local_range(i) {
-                let contacts = self.data.entry_contacts(j);
-                if contacts.is_empty() {
-                    continue; // infinitely far from a grasp with contacts
-                }
-                let bar = best
-                    .bar()
+            let range = self.local_range(i);
+            if range.is_empty() {
+                return best.items;
+            }
+            let bar_now = |best: &Best| {
+                best.bar()
                     .min(with_slack(best_reference))
-                    .min(with_slack(self.settings.t2));
-                let base = self.settings.alpha * (actual.spread - self.entry_spread(j)).abs();
-                if base > bar {
+                    .min(with_slack(self.settings.t2))
+            };
+            // Blocks of neighbouring grid entries first: skip a block whose bound fails.
+            for block in range.start / BLOCK_ENTRIES..=(range.end - 1) / BLOCK_ENTRIES {
+                let (boxes, min_counts, spreads) = self.data.block_bounds(block);
+                if (0..PADS).all(|q| boxes[6 * q] > boxes[6 * q + 3]) {
+                    continue; // every pad box empty: no entry of the block has contacts
+                }
+                let bar = bar_now(&best);
+                let spread_gap = (spreads[0] - actual.spread)
+                    .max(actual.spread - spreads[1])
+                    .max(0.0);
+                let base = alpha * spread_gap;
+                if base + soa.pad_bound(&boxes, &min_counts) > bar
+                    || base + soa.chamfer_bound(&boxes, &min_counts) > bar
+                {
                     continue;
                 }
-                let (boxes, counts) = self.data.entry_pad_bounds(j);
-                if base + soa.pad_bound(&boxes, &counts) > bar {
-                    continue;
-                }
-                if base + soa.chamfer_bound(&boxes, &counts) > bar {
-                    continue;
-                }
-                if let Some(d) = soa.distance_within(base, contacts, bar) {
-                    if d <= self.settings.t2 {
-                        best.offer(d, j);
+                let first = (block * BLOCK_ENTRIES).max(range.start);
+                let last = ((block + 1) * BLOCK_ENTRIES).min(range.end);
+                for j in first..last {
+                    let contacts = self.data.entry_contacts(j);
+                    if contacts.is_empty() {
+                        continue; // infinitely far from a grasp with contacts
+                    }
+                    let bar = bar_now(&best);
+                    let base = alpha * (actual.spread - self.entry_spread(j)).abs();
+                    if base > bar {
+                        continue;
+                    }
+                    let (boxes, counts) = self.data.entry_pad_bounds(j);
+                    if base + soa.pad_bound(&boxes, &counts) > bar {
+                        continue;
+                    }
+                    if base + soa.chamfer_bound(&boxes, &counts) > bar {
+                        continue;
+                    }
+                    if let Some(d) = soa.distance_within(base, contacts, bar) {
+                        if d <= self.settings.t2 {
+                            best.offer(d, j);
+                        }
                     }
                 }
             }

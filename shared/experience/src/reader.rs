@@ -1,8 +1,8 @@
 //! Reading the archive in place: shape checks run once at open, then plain slice accessors.
 
 use crate::schema::{
-    ArchivedExperienceData, ADJUSTMENT_LEN, JOINTS, PADS, PAD_BOUNDS_LEN, PERTURBATION_LEN,
-    READINGS,
+    ArchivedExperienceData, ADJUSTMENT_LEN, BLOCK_ENTRIES, JOINTS, PADS, PAD_BOUNDS_LEN,
+    PERTURBATION_LEN, READINGS,
 };
 use rkyv::Archived;
 
@@ -94,6 +94,14 @@ pub fn check_shape(d: &ArchivedExperienceData) -> Result<(), String> {
         entries * PAD_BOUNDS_LEN,
     )?;
     expect("local_pad_counts", d.local_pad_counts.len(), entries * PADS)?;
+    let blocks = entries.div_ceil(BLOCK_ENTRIES);
+    expect(
+        "block_pad_bounds",
+        d.block_pad_bounds.len(),
+        blocks * PAD_BOUNDS_LEN,
+    )?;
+    expect("block_pad_counts", d.block_pad_counts.len(), blocks * PADS)?;
+    expect("block_spreads", d.block_spreads.len(), blocks * 2)?;
     expect(
         "local_normals",
         d.local_normals.len(),
@@ -159,6 +167,18 @@ impl ArchivedExperienceData {
 
     pub fn entry_contact_count(&self, j: usize) -> usize {
         self.entry_contacts(j).len() / 3
+    }
+
+    /// Block `b`'s union pad boxes, fewest contacts per pad, and spread range.
+    pub fn block_bounds(&self, b: usize) -> ([f32; PAD_BOUNDS_LEN], [u8; PADS], [f32; 2]) {
+        (
+            std::array::from_fn(|k| self.block_pad_bounds[b * PAD_BOUNDS_LEN + k].to_native()),
+            std::array::from_fn(|k| self.block_pad_counts[b * PADS + k]),
+            [
+                self.block_spreads[2 * b].to_native(),
+                self.block_spreads[2 * b + 1].to_native(),
+            ],
+        )
     }
 
     /// The boxes around entry `j`'s contacts on each pad, and the count per pad.

@@ -19,6 +19,9 @@ pub const PERTURBATION_LEN: usize = 4;
 pub const PADS: usize = 4;
 /// Numbers per entry's pad boxes: for each pad min x, y, z, max x, y, z.
 pub const PAD_BOUNDS_LEN: usize = 6 * PADS;
+/// Local entries per block of the query's block bounds (3 turns x 3 spreads on the default
+/// grid).
+pub const BLOCK_ENTRIES: usize = 9;
 
 /// One shape primitive model.
 #[derive(
@@ -113,6 +116,15 @@ pub struct ExperienceData {
     /// PADS per local entry: contacts on each pad. Contacts are stored in cell order, so
     /// they come pad by pad.
     pub local_pad_counts: Vec<u8>,
+    /// Entries grouped BLOCK_ENTRIES at a time (in storage order: neighbouring grid points):
+    /// per block, the union of its entries' pad boxes (PAD_BOUNDS_LEN), ...
+    pub block_pad_bounds: Vec<f32>,
+    /// ... the fewest contacts any of its entries with contacts has on each pad (PADS; 0
+    /// also when no entry has any: the boxes tell that) ...
+    pub block_pad_counts: Vec<u8>,
+    /// ... and the smallest and largest spread of its entries (2). A block whose lower bound
+    /// cannot beat the query's current bar is skipped whole.
+    pub block_spreads: Vec<f32>,
 }
 
 // Layouts are part of the file format: a change here must bump FORMAT_VERSION.
@@ -125,7 +137,7 @@ pub const SCHEMA_DESCRIPTION: &str = "ModelRecord{kind:u32,dims_mm:[f32;3]}=16;\
 StableGraspRecord{model:u32,grasp:u32,hand_pose:[f32;7],joints:[f32;7],epsilon:f32,local_start:u32,local_count:u32}=76;\
 ExperienceData{build_config:String,models,stable,stable_readings:u8x96,stable_contact_offsets:u32,stable_contacts:f32x3,\
 stable_normals:i8x3,local_perturbations:f32x4,local_adjustments:f32x8,local_joints:f32x7,local_readings:u8x96,\
-local_contact_offsets:u32,local_contacts:f32x3,local_normals:i8x3,local_pad_bounds:f32x24,local_pad_counts:u8x4}";
+local_contact_offsets:u32,local_contacts:f32x3,local_normals:i8x3,local_pad_bounds:f32x24,local_pad_counts:u8x4,block9_pad_bounds:f32x24,block_pad_counts:u8x4,block_spreads:f32x2}";
 
 impl ExperienceData {
     pub fn local_entries(&self) -> usize {

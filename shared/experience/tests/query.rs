@@ -134,16 +134,25 @@ struct Fixture {
     db: ExperienceDb,
 }
 
+fn open_built(config: &str, name: &str) -> Fixture {
+    let dir = common::temp_dir("query");
+    let path = dir.join(name);
+    common::build_to(config, &path, 2);
+    let db = ExperienceDb::open(&path).unwrap();
+    // The map keeps the data alive; the file can go.
+    std::fs::remove_file(&path).unwrap();
+    let _ = std::fs::remove_dir(&dir);
+    Fixture { db }
+}
+
 fn fixture() -> &'static Fixture {
     static F: OnceLock<Fixture> = OnceLock::new();
-    F.get_or_init(|| {
-        let path = common::temp_dir("query").join("small.rkyv");
-        common::build_to(common::SMALL_CONFIG, &path, 2);
-        let db = ExperienceDb::open(&path).unwrap();
-        // The map keeps the data alive; the file can go.
-        std::fs::remove_file(&path).unwrap();
-        Fixture { db }
-    })
+    F.get_or_init(|| open_built(common::SMALL_CONFIG, "small.rkyv"))
+}
+
+fn wide_fixture() -> &'static Fixture {
+    static F: OnceLock<Fixture> = OnceLock::new();
+    F.get_or_init(|| open_built(common::WIDE_CONFIG, "wide.rkyv"))
 }
 
 fn model_spec(db: &ExperienceDb, stable: usize) -> String {
@@ -182,7 +191,12 @@ fn feel(
 
 #[test]
 fn fast_path_equals_reference_on_random_queries() {
-    let f = fixture();
+    for f in [fixture(), wide_fixture()] {
+        fast_equals_reference(f);
+    }
+}
+
+fn fast_equals_reference(f: &Fixture) {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
     let mut compared = 0;
     let mut adjusted = 0;
@@ -200,11 +214,12 @@ fn fast_path_equals_reference_on_random_queries() {
         },
     ] {
         let q = ExperienceQuery::new(f.db.data(), settings);
-        for i in 0..25 {
+        for i in 0..60 {
+            // Beyond the small grid too: partial contacts, pads that come and go.
             let error = PoseError {
-                x_mm: rng.random_range(-12.0..12.0),
-                y_mm: rng.random_range(-12.0..12.0),
-                theta_deg: rng.random_range(-12.0..12.0),
+                x_mm: rng.random_range(-30.0..30.0),
+                y_mm: rng.random_range(-30.0..30.0),
+                theta_deg: rng.random_range(-20.0..20.0),
             };
             let Some((spread, contacts, cells)) = feel(&f.db, i % f.db.data().stable.len(), error)
             else {
@@ -292,4 +307,82 @@ fn decisions_follow_the_thresholds() {
         cells: &[],
     });
     assert_eq!(r.decision, Decision::NoSimilarExperience);
+}
+
+/// A database written by hand: one stable grasp whose local entries are `entries`
+/// (spread, contacts with their cells), blocks added as the builder does.
+fn synthetic(entries: &[(f32, Vec<([f32; 3], u8)>)]) -> ExperienceDb {
+    use experience::schema::{pad_bounds, ExperienceData, ModelRecord, StableGraspRecord};
+    let mut d = ExperienceData {
+        models: vec![ModelRecord {
+            kind: 1,
+            dims_mm: [60.0, 150.0, 0.0],
+        }],
+        ..Default::default()
+    };
+    d.stable.push(StableGraspRecord {
+        model: 0,
+        grasp: 0,
+        hand_pose: [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+        joints: [0.0; 7],
+        epsilon: 0.1,
+        local_start: 0,
+        local_count: entries.len() as u32,
+    });
+    d.stable_readings = vec![0; 96];
+    d.stable_contact_offsets = vec![0, 1];
+    d.stable_contacts = vec![0.0, 0.0, 0.0];
+    d.stable_normals = vec![0, 0, 127];
+    d.local_contact_offsets.push(0);
+    for (spread, contacts) in entries {
+        let points: Vec<[f32; 3]> = contacts.iter().map(|c| c.0).collect();
+        let cells: Vec<u8> = contacts.iter().map(|c| c.1).collect();
+        d.local_perturbations.extend_from_slice(&[0.0; 4]);
+        d.local_adjustments
+            .extend_from_slice(&[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0]);
+        d.local_joints
+            .extend_from_slice(&[*spread, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
+        d.local_readings.extend_from_slice(&[0; 96]);
+        d.local_contacts.extend(points.iter().flatten());
+        d.local_normals
+            .extend(std::iter::repeat_n(0i8, points.len() * 3));
+        d.local_contact_offsets
+            .push((d.local_contacts.len() / 3) as u32);
+        let (boxes, counts) = pad_bounds(&points, &cells);
+        d.local_pad_bounds.extend_from_slice(&boxes);
+        d.local_pad_counts.extend_from_slice(&counts);
+    }
+    experience::build::add_blocks(&mut d);
+    let path = common::temp_dir("synthetic").join("db.rkyv");
+    experience::write_database(&d, &path).unwrap();
+    let db = ExperienceDb::open(&path).unwrap();
+    std::fs::remove_file(&path).unwrap();
+    db
+}
+
+#[test]
+fn block_bounds_hold_when_entries_touch_different_pads() {
+    // One block: an entry touching only F1's pad (cells 0..24), one touching only the palm
+    // (cells 72..96), one without contacts. Its fewest contacts per pad are all zero.
+    let f1 = vec![([10.0, 20.0, 60.0], 3u8), ([12.0, 20.0, 62.0], 4)];
+    let palm = vec![([0.0, 5.0, 0.0], 80u8), ([11.0, 5.0, 0.0], 81)];
+    let db = synthetic(&[
+        (0.0, f1.clone()),
+        (0.0, palm.clone()),
+        (0.0, vec![]),
+        (0.0, palm.clone()),
+    ]);
+    let q = ExperienceQuery::new(db.data(), QuerySettings::default());
+    for (contacts, want) in [(&palm, 1usize), (&f1, 0)] {
+        let points: Vec<[f32; 3]> = contacts.iter().map(|c| c.0).collect();
+        let cells: Vec<u8> = contacts.iter().map(|c| c.1).collect();
+        let actual = ActualGrasp {
+            spread: 0.0,
+            contacts: &points,
+            cells: &cells,
+        };
+        let (r, fast) = (q.query_reference(&actual), q.query(&actual));
+        assert_eq!(r.best_entries, fast.best_entries);
+        assert_eq!(fast.best_entries[0], (want, 0.0));
+    }
 }
