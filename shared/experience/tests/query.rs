@@ -311,7 +311,10 @@ fn decisions_follow_the_thresholds() {
 
 /// A database written by hand: one stable grasp whose local entries are `entries`
 /// (spread, contacts with their cells), blocks added as the builder does.
-fn synthetic(entries: &[(f32, Vec<([f32; 3], u8)>)]) -> ExperienceDb {
+/// A contact with its tactile cell.
+type CellContact = ([f32; 3], u8);
+
+fn synthetic(entries: &[(f32, Vec<CellContact>)]) -> ExperienceDb {
     use experience::schema::{pad_bounds, ExperienceData, ModelRecord, StableGraspRecord};
     let mut d = ExperienceData {
         models: vec![ModelRecord {
