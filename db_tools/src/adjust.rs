@@ -232,6 +232,10 @@ struct Trial {
     adjustments_to_stable: Option<usize>,
     force_closure_within_cap: bool,
     blocked: bool,
+    /// An adjusted approach could not start (the hand would start inside the object).
+    adjustment_blocked: bool,
+    /// Why the adjustment loop ended: the last decision.
+    last_decision: Option<Decision>,
     query_us: Vec<f64>,
 }
 
@@ -249,6 +253,8 @@ struct Summary {
     force_closure_after_one: f32,
     unstable_at_start: usize,
     unstable_reaching_force_closure_within_cap: f32,
+    /// Of the unstable starts that did not reach force closure: how their loop ended.
+    unstable_failures: BTreeMap<String, usize>,
     mean_adjustments_to_stable: f32,
     query_p50_us: f64,
     query_max_us: f64,
@@ -323,6 +329,17 @@ fn summarise(trials: &[&Trial]) -> Summary {
             .count(),
         unstable.len(),
     );
+    for t in unstable.iter().filter(|t| !t.force_closure_within_cap) {
+        let why = if t.adjustment_blocked {
+            "adjusted approach blocked".to_string()
+        } else {
+            t.last_decision
+                .and_then(|d| serde_json::to_value(d).ok())
+                .and_then(|v| v.as_str().map(|s| format!("ended on {s}")))
+                .unwrap_or_default()
+        };
+        *s.unstable_failures.entry(why).or_default() += 1;
+    }
     let reached: Vec<usize> = ok.iter().filter_map(|t| t.adjustments_to_stable).collect();
     s.mean_adjustments_to_stable =
         reached.iter().sum::<usize>() as f32 / reached.len().max(1) as f32;
@@ -353,21 +370,31 @@ fn run_trial(
         stable_before: false,
         force_closure_before: false,
         force_closure_after_one: None,
-        residual_before: sim.residual(
-            &grasp.hand_in_object,
-            &grasp.hand_in_object,
-            item.vertical_symmetry,
-        ),
+        residual_before: (f32::NAN, f32::NAN),
         residual_after_one: None,
         adjustments_to_stable: None,
         force_closure_within_cap: false,
         blocked: false,
+        adjustment_blocked: false,
+        last_decision: None,
         query_us: Vec::new(),
     };
     let Ok(mut outcome) = sim.execute(&grasp.hand_in_object, grasp.spread) else {
         trial.blocked = true;
         return Ok(trial);
     };
+    // Residuals compare where the hand ended up, relative to the object, with where the
+    // grasp puts it without pose error: the guarded approach absorbs an error along the
+    // approach (the hand stops at contact), which planned poses would count as error.
+    let reference = SimWorld::new(
+        item.object.clone(),
+        PoseError::default(),
+        item.on_table,
+        WorldSettings::default(),
+    )
+    .execute(&grasp.hand_in_object, grasp.spread)
+    .map_or(grasp.hand_in_object, |o| o.hand_pose);
+    trial.residual_before = sim.residual(&outcome.hand_pose, &reference, item.vertical_symmetry);
     let (mut planned, mut spread) = (grasp.hand_in_object, grasp.spread);
     let a = sim.analyse(&outcome);
     trial.stable_before = a.force_closure && a.lift_ok && a.shake_ok;
@@ -385,6 +412,7 @@ fn run_trial(
         if n == 0 {
             trial.first_decision = Some(r.decision);
         }
+        trial.last_decision = Some(r.decision);
         let a = sim.analyse(&outcome);
         let stable = a.force_closure && a.lift_ok && a.shake_ok;
         if trial.adjustments_to_stable.is_none() && (r.decision == Decision::CloseEnough || stable)
@@ -402,13 +430,16 @@ fn run_trial(
             r.adjustment.spread_rad,
         );
         (planned, spread) = (goal, new_spread);
-        let Ok(next) = next else { break };
+        let Ok(next) = next else {
+            trial.adjustment_blocked = true;
+            break;
+        };
         outcome = next;
         let after = sim.analyse(&outcome);
         trial.force_closure_within_cap |= after.force_closure;
         if n == 0 {
             trial.residual_after_one =
-                Some(sim.residual(&planned, &grasp.hand_in_object, item.vertical_symmetry));
+                Some(sim.residual(&outcome.hand_pose, &reference, item.vertical_symmetry));
             trial.force_closure_after_one = Some(after.force_closure);
         }
     }

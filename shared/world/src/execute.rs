@@ -90,8 +90,8 @@ impl SimWorld {
         (goal, spread, outcome)
     }
 
-    /// How far a planned hand pose is from a grasp defined in the object frame, given the
-    /// true object pose: (position mm, orientation degrees).
+    /// How far a hand pose (world, the object nominally at the origin) is from a grasp's hand
+    /// pose in the object frame, given the true object pose: (position mm, orientation deg).
     ///
     /// For an object symmetric about its vertical axis (a cylinder, a sphere), turning the
     /// hand about that axis gives the same grasp: the residual is then taken after the turn
