@@ -1,10 +1,12 @@
 //! Inter-process communication of the pipeline: the messages (`messages`), their service
 //! names (`names`). Services are iceoryx2 publish-subscribe services in shared memory.
 
+pub mod channel;
 pub mod messages;
 pub mod names;
 pub mod node;
 
+pub use channel::{Receiver, Sender, TransportError};
 pub use messages::*;
 pub use names::ServiceNames;
 pub use node::{leftover_files, pipeline_config, remove_pipeline_files, Transport};

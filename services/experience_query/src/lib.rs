@@ -1,0 +1,150 @@
+//! The experience-query process's logic, without the transport: it maps the database once,
+//! keeps the latest tactile frame of each attempt, and answers an unstable verdict on that
+//! frame with Algorithm 1. The process binary only moves messages in and out.
+//!
+//! Stateless between trials: a restarted process picks up with the next frame (DESIGN,
+//! "Trial protocol and faults"). Frames and verdicts that fail validation, or that belong to
+//! an older (trial, attempt, seq) than the latest seen, are dropped and counted.
+
+use experience::query::{ActualGrasp, Decision, ExperienceQuery, QuerySettings};
+use experience::ExperienceDb;
+use ipc::{Adjustment, Header, MessageError, StabilityVerdict, TactileFrame};
+
+/// Why an incoming message was not used.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum Rejected {
+    #[error("invalid message: {0}")]
+    Invalid(#[from] MessageError),
+    #[error("stale: (trial {trial}, attempt {attempt}, seq {seq}) is older than the latest frame")]
+    Stale { trial: u32, attempt: u32, seq: u32 },
+    #[error("verdict for (trial {trial}, attempt {attempt}, seq {seq}) has no matching frame")]
+    NoFrame { trial: u32, attempt: u32, seq: u32 },
+}
+
+/// Counters a running process logs and reports.
+#[derive(Debug, Default, Clone, Copy, PartialEq, Eq)]
+pub struct Counters {
+    pub frames: u64,
+    pub verdicts: u64,
+    pub answered: u64,
+    pub rejected: u64,
+}
+
+fn key(h: &Header) -> (u32, u32, u32) {
+    (h.trial, h.attempt, h.seq)
+}
+
+/// The service's state: the database, the query settings, the latest frame.
+#[derive(Debug)]
+pub struct ExperienceQueryService {
+    db: ExperienceDb,
+    settings: QuerySettings,
+    latest: Option<TactileFrame>,
+    pub counters: Counters,
+}
+
+impl ExperienceQueryService {
+    pub fn new(db: ExperienceDb, settings: QuerySettings) -> Self {
+        ExperienceQueryService {
+            db,
+            settings,
+            latest: None,
+            counters: Counters::default(),
+        }
+    }
+
+    /// A tactile frame arrived (the same frames the stability process judges).
+    pub fn on_frame(&mut self, frame: &TactileFrame) -> Result<(), Rejected> {
+        self.counters.frames += 1;
+        let result = self.accept_frame(frame);
+        self.counters.rejected += result.is_err() as u64;
+        result
+    }
+
+    fn accept_frame(&mut self, frame: &TactileFrame) -> Result<(), Rejected> {
+        frame.validate()?;
+        if let Some(latest) = &self.latest {
+            let (t, a, s) = key(&frame.header);
+            if (t, a, s) < key(&latest.header) {
+                return Err(Rejected::Stale {
+                    trial: t,
+                    attempt: a,
+                    seq: s,
+                });
+            }
+        }
+        self.latest = Some(*frame);
+        Ok(())
+    }
+
+    /// A verdict arrived: an unstable one on the latest frame is answered with an adjustment
+    /// (or "close enough" / "no similar experience"); a stable one needs no answer.
+    pub fn on_verdict(
+        &mut self,
+        verdict: &StabilityVerdict,
+        now_ns: u64,
+    ) -> Result<Option<Adjustment>, Rejected> {
+        self.counters.verdicts += 1;
+        let result = self.answer(verdict, now_ns);
+        match &result {
+            Ok(Some(_)) => self.counters.answered += 1,
+            Err(_) => self.counters.rejected += 1,
+            Ok(None) => {}
+        }
+        result
+    }
+
+    fn answer(
+        &self,
+        verdict: &StabilityVerdict,
+        now_ns: u64,
+    ) -> Result<Option<Adjustment>, Rejected> {
+        let (trial, attempt, seq) = key(&verdict.header);
+        let frame = self
+            .latest
+            .as_ref()
+            .filter(|f| key(&f.header) == (trial, attempt, seq))
+            .ok_or(Rejected::NoFrame {
+                trial,
+                attempt,
+                seq,
+            })?;
+        if verdict.stable != 0 {
+            return Ok(None);
+        }
+        Ok(Some(self.adjustment_for(frame, now_ns)))
+    }
+
+    /// Algorithm 1 on one frame.
+    pub fn adjustment_for(&self, frame: &TactileFrame, now_ns: u64) -> Adjustment {
+        let (contacts, cells) = frame.active_contacts();
+        let query = ExperienceQuery::new(self.db.data(), self.settings);
+        let r = query.query(&ActualGrasp {
+            spread: frame.joints[0],
+            contacts,
+            cells,
+        });
+        let q = r.adjustment.orientation.quaternion();
+        let p = r.adjustment.position_mm;
+        Adjustment {
+            header: Header {
+                sent_ns: now_ns,
+                ..frame.header
+            },
+            decision: match r.decision {
+                Decision::CloseEnough => ipc::Decision::CloseEnough,
+                Decision::Adjust => ipc::Decision::Adjust,
+                Decision::NoSimilarExperience => ipc::Decision::NoSimilarExperience,
+            } as u32,
+            nearest_distance: if r.nearest_distance.is_finite() {
+                r.nearest_distance
+            } else {
+                f32::MAX
+            },
+            position: [p.x, p.y, p.z],
+            orientation: [q.w, q.i, q.j, q.k],
+            spread: r.adjustment.spread_rad,
+            frame_sent_ns: frame.header.sent_ns,
+        }
+    }
+}

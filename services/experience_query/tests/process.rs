@@ -1,0 +1,144 @@
+//! The real experience_query process over real iceoryx2 services: a frame and an unstable
+//! verdict in, an adjustment out; SIGTERM stops it with exit code 0 and nothing of its
+//! services left in /dev/shm.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly by design
+
+use iceoryx2::prelude::NodeBuilder;
+use ipc::{
+    Adjustment, Header, Receiver, Sender, ServiceNames, StabilityVerdict, TactileFrame, Transport,
+};
+use std::io::{BufRead, BufReader};
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+const CONFIG: &str = r#"
+[primitives]
+box_width_mm = { from = 60, to = 60, step = 5 }
+box_depth_mm = 50.0
+box_height_mm = 150.0
+cylinder_diameter_mm = { from = 60, to = 60, step = 5 }
+cylinder_height_mm = 150.0
+ellipsoid_b_mm = { from = 50, to = 50, step = 5 }
+ellipsoid_a_mm = 100.0
+ellipsoid_c_mm = 40.0
+sphere_diameter_mm = { from = 70, to = 70, step = 5 }
+
+[stable_grasps]
+candidates = ["side"]
+table = false
+
+[grid]
+x_mm = { from = -10, to = 10, step = 10 }
+y_mm = { from = 0, to = 0, step = 5 }
+theta_deg = { from = 0, to = 0, step = 5 }
+spread_deg = [0.0]
+"#;
+
+#[test]
+fn answers_an_unstable_frame_across_processes_and_stops_cleanly() {
+    let prefix = format!("tgrasp_eqproc_{}", std::process::id());
+    let db = std::env::temp_dir().join(format!("{prefix}.rkyv"));
+    let config = config::DbConfig::parse(CONFIG, Path::new("test.toml")).unwrap();
+    let data = experience::build(&config, CONFIG, 2, &experience::Progress::default()).unwrap();
+    experience::write_database(&data, &db).unwrap();
+
+    let mut child = Command::new(env!("CARGO_BIN_EXE_experience_query"))
+        .args(["--db", db.to_str().unwrap(), "--prefix", &prefix])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut ready = String::new();
+    BufReader::new(child.stdout.take().unwrap())
+        .read_line(&mut ready)
+        .unwrap();
+    assert_eq!(ready.trim(), "ready");
+
+    let names = ServiceNames::new(&prefix).unwrap();
+    let node = NodeBuilder::new()
+        .config(&ipc::pipeline_config(&prefix).unwrap())
+        .create::<Transport>()
+        .unwrap();
+    let frames: Sender<TactileFrame> = Sender::open(&node, &names.tactile_frame()).unwrap();
+    let verdicts: Sender<StabilityVerdict> =
+        Sender::open(&node, &names.stability_verdict()).unwrap();
+    let answers: Receiver<Adjustment> = Receiver::open(&node, &names.adjustment()).unwrap();
+
+    // The cylinder's stable grasp with the object shifted 10 mm: on the grid.
+    let item = world::load_object(
+        "cylinder:diameter=60,height=150",
+        &world::default_objects_dir(),
+    )
+    .unwrap();
+    let grasp = item.grasp(None).unwrap().to_pose().unwrap();
+    let error = world::PoseError {
+        x_mm: 10.0,
+        y_mm: 0.0,
+        theta_deg: 0.0,
+    };
+    let sim = world::SimWorld::new(item.object.clone(), error, false, Default::default());
+    let o = sim.execute(&grasp.hand_in_object, grasp.spread).unwrap();
+    let header = Header {
+        trial: 4,
+        attempt: 0,
+        seq: 1,
+        _reserved: 0,
+        sent_ns: 5,
+    };
+    let mut frame = TactileFrame::empty(header);
+    frame.joints = o.joints.recorded();
+    frame.contact_count = o.tactile.contacts.len() as u32;
+    for (k, c) in o.tactile.contacts.iter().enumerate() {
+        frame.contacts[k] = c.position.coords.into();
+        frame.contact_cells[k] = c.cell as u8;
+    }
+    frames.send(frame).unwrap();
+    verdicts
+        .send(StabilityVerdict {
+            header,
+            stable: 0,
+            score: 0.0,
+            frame_sent_ns: 5,
+        })
+        .unwrap();
+
+    let deadline = Instant::now() + Duration::from_secs(10);
+    let answer = loop {
+        if let Some(a) = answers.drain().unwrap().into_iter().next() {
+            break a;
+        }
+        assert!(Instant::now() < deadline, "no adjustment within 10 s");
+        std::thread::sleep(Duration::from_millis(5));
+    };
+    assert_eq!(
+        (
+            answer.header.trial,
+            answer.header.attempt,
+            answer.header.seq
+        ),
+        (4, 0, 1)
+    );
+    assert_eq!(answer.decision(), Some(ipc::Decision::Adjust));
+    assert!(answer.nearest_distance < 1e-3);
+    assert_eq!(answer.frame_sent_ns, 5);
+    assert!(answer.validate().is_ok());
+
+    let status = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let exit = child.wait().unwrap();
+    assert_eq!(exit.code(), Some(0), "SIGTERM gives a clean exit");
+    drop((frames, verdicts, answers, node));
+    let shm = Path::new("/dev/shm");
+    let left = ipc::leftover_files(shm, &prefix);
+    assert!(
+        left.iter().all(|f| f.ends_with("global_mgmt")),
+        "left in /dev/shm: {left:?}"
+    );
+    ipc::remove_pipeline_files(shm, &prefix).unwrap();
+    std::fs::remove_file(&db).unwrap();
+}

@@ -1,0 +1,140 @@
+//! The experience-query logic driven in-process, without iceoryx2.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly by design
+
+use experience::query::QuerySettings;
+use experience::ExperienceDb;
+use experience_query::{ExperienceQueryService, Rejected};
+use ipc::{Header, StabilityVerdict, TactileFrame};
+use std::path::Path;
+
+const CONFIG: &str = r#"
+[primitives]
+box_width_mm = { from = 60, to = 60, step = 5 }
+box_depth_mm = 50.0
+box_height_mm = 150.0
+cylinder_diameter_mm = { from = 60, to = 60, step = 5 }
+cylinder_height_mm = 150.0
+ellipsoid_b_mm = { from = 50, to = 50, step = 5 }
+ellipsoid_a_mm = 100.0
+ellipsoid_c_mm = 40.0
+sphere_diameter_mm = { from = 70, to = 70, step = 5 }
+
+[stable_grasps]
+candidates = ["side"]
+table = false
+
+[grid]
+x_mm = { from = -10, to = 10, step = 10 }
+y_mm = { from = -10, to = 10, step = 10 }
+theta_deg = { from = -10, to = 10, step = 10 }
+spread_deg = [0.0]
+"#;
+
+fn service() -> ExperienceQueryService {
+    let config = config::DbConfig::parse(CONFIG, Path::new("test.toml")).unwrap();
+    let data = experience::build(&config, CONFIG, 2, &experience::Progress::default()).unwrap();
+    let path = std::env::temp_dir().join(format!("tgrasp-eq-{}.rkyv", std::process::id()));
+    experience::write_database(&data, &path).unwrap();
+    let db = ExperienceDb::open(&path).unwrap();
+    std::fs::remove_file(&path).unwrap();
+    ExperienceQueryService::new(db, QuerySettings::default())
+}
+
+/// The frame the hand feels on the cylinder with a pose error (on the small grid).
+fn frame_on_cylinder(header: Header, error: world::PoseError) -> TactileFrame {
+    let item = world::load_object(
+        "cylinder:diameter=60,height=150",
+        &world::default_objects_dir(),
+    )
+    .unwrap();
+    let grasp = item.grasp(None).unwrap().to_pose().unwrap();
+    let sim = world::SimWorld::new(
+        item.object.clone(),
+        error,
+        item.on_table,
+        Default::default(),
+    );
+    let o = sim.execute(&grasp.hand_in_object, grasp.spread).unwrap();
+    let mut f = TactileFrame::empty(header);
+    f.joints = o.joints.recorded();
+    for (r, &v) in f.readings.iter_mut().zip(&o.tactile.readings) {
+        *r = v;
+    }
+    f.contact_count = o.tactile.contacts.len() as u32;
+    for (k, c) in o.tactile.contacts.iter().enumerate() {
+        f.contacts[k] = c.position.coords.into();
+        f.contact_cells[k] = c.cell as u8;
+    }
+    f
+}
+
+fn header(trial: u32, attempt: u32, seq: u32) -> Header {
+    Header {
+        trial,
+        attempt,
+        seq,
+        _reserved: 0,
+        sent_ns: 1000,
+    }
+}
+
+fn verdict(h: Header, stable: bool) -> StabilityVerdict {
+    StabilityVerdict {
+        header: h,
+        stable: stable as u32,
+        score: 0.0,
+        frame_sent_ns: h.sent_ns,
+    }
+}
+
+#[test]
+fn an_unstable_frame_on_the_grid_gets_the_adjustment_that_undoes_it() {
+    let mut s = service();
+    let h = header(1, 0, 0);
+    let error = world::PoseError {
+        x_mm: 10.0,
+        y_mm: -10.0,
+        theta_deg: 10.0,
+    };
+    s.on_frame(&frame_on_cylinder(h, error)).unwrap();
+    let adj = s
+        .on_verdict(&verdict(h, false), 2000)
+        .unwrap()
+        .expect("an answer");
+    assert_eq!(adj.decision(), Some(ipc::Decision::Adjust));
+    assert_eq!(
+        (adj.header.trial, adj.header.attempt, adj.header.seq),
+        (1, 0, 0)
+    );
+    assert_eq!((adj.header.sent_ns, adj.frame_sent_ns), (2000, 1000));
+    assert!(adj.nearest_distance < 1e-3, "{}", adj.nearest_distance);
+    assert_eq!(adj.validate(), Ok(()));
+    // A stable verdict needs no answer.
+    assert_eq!(s.on_verdict(&verdict(h, true), 2000), Ok(None));
+    assert_eq!(s.counters.answered, 1);
+}
+
+#[test]
+fn bad_stale_and_unmatched_messages_are_rejected_and_counted() {
+    let mut s = service();
+    let good = frame_on_cylinder(header(2, 1, 3), world::PoseError::default());
+    s.on_frame(&good).unwrap();
+    let mut bad = good;
+    bad.joints[0] = f32::NAN;
+    assert!(matches!(s.on_frame(&bad), Err(Rejected::Invalid(_))));
+    let mut old = good;
+    old.header = header(2, 0, 9);
+    assert!(matches!(s.on_frame(&old), Err(Rejected::Stale { .. })));
+    assert!(matches!(
+        s.on_verdict(&verdict(header(2, 1, 4), false), 0),
+        Err(Rejected::NoFrame { .. })
+    ));
+    assert_eq!(s.counters.rejected, 3);
+    // The good frame is still the one answered.
+    let adj = s
+        .on_verdict(&verdict(header(2, 1, 3), false), 0)
+        .unwrap()
+        .unwrap();
+    assert_eq!(adj.decision(), Some(ipc::Decision::CloseEnough));
+}

@@ -1,0 +1,124 @@
+//! A pub-sub service paired with an event service of the same name: senders publish and
+//! notify, receivers block on a WaitSet until notified, then drain. No busy polling.
+
+use crate::node::Transport;
+use iceoryx2::node::Node;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::ZeroCopySend;
+use iceoryx2::service::service_name::ServiceName;
+use std::fmt::Debug;
+
+/// Any failure of the transport, with what was being done.
+#[derive(Debug, thiserror::Error)]
+#[error("{what}: {why}")]
+pub struct TransportError {
+    pub what: String,
+    pub why: String,
+}
+
+fn err(what: &str, name: &str) -> impl Fn(&dyn Debug) -> TransportError {
+    let what = format!("{what} {name}");
+    move |e| TransportError {
+        what: what.clone(),
+        why: format!("{e:?}"),
+    }
+}
+
+fn service_name(name: &str) -> Result<ServiceName, TransportError> {
+    ServiceName::new(name).map_err(|e| err("service name", name)(&e))
+}
+
+/// The sending end of a channel.
+pub struct Sender<T: Debug + ZeroCopySend + Copy + 'static> {
+    publisher: Publisher<Transport, T, ()>,
+    notifier: Notifier<Transport>,
+}
+
+/// The receiving end of a channel.
+pub struct Receiver<T: Debug + ZeroCopySend + Copy + 'static> {
+    subscriber: Subscriber<Transport, T, ()>,
+    pub listener: Listener<Transport>,
+}
+
+impl<T: Debug + ZeroCopySend + Copy + 'static> Debug for Sender<T> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Sender<{}>", std::any::type_name::<T>())
+    }
+}
+
+impl<T: Debug + ZeroCopySend + Copy + 'static> Debug for Receiver<T> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Receiver<{}>", std::any::type_name::<T>())
+    }
+}
+
+impl<T: Debug + ZeroCopySend + Copy + 'static> Sender<T> {
+    pub fn open(node: &Node<Transport>, name: &str) -> Result<Self, TransportError> {
+        let n = service_name(name)?;
+        let e = err("open", name);
+        let ps = node
+            .service_builder(&n)
+            .publish_subscribe::<T>()
+            .open_or_create()
+            .map_err(|x| e(&x))?;
+        let ev = node
+            .service_builder(&n)
+            .event()
+            .open_or_create()
+            .map_err(|x| e(&x))?;
+        Ok(Sender {
+            publisher: ps.publisher_builder().create().map_err(|x| e(&x))?,
+            notifier: ev.notifier_builder().create().map_err(|x| e(&x))?,
+        })
+    }
+
+    /// Publishes a copy of `value` into shared memory and wakes the receivers.
+    pub fn send(&self, value: T) -> Result<(), TransportError> {
+        let e = |x: &dyn Debug| TransportError {
+            what: "send".to_string(),
+            why: format!("{x:?}"),
+        };
+        let sample = self.publisher.loan_uninit().map_err(|x| e(&x))?;
+        sample.write_payload(value).send().map_err(|x| e(&x))?;
+        self.notifier.notify().map_err(|x| e(&x))?;
+        Ok(())
+    }
+}
+
+impl<T: Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
+    pub fn open(node: &Node<Transport>, name: &str) -> Result<Self, TransportError> {
+        let n = service_name(name)?;
+        let e = err("open", name);
+        let ps = node
+            .service_builder(&n)
+            .publish_subscribe::<T>()
+            .open_or_create()
+            .map_err(|x| e(&x))?;
+        let ev = node
+            .service_builder(&n)
+            .event()
+            .open_or_create()
+            .map_err(|x| e(&x))?;
+        Ok(Receiver {
+            subscriber: ps.subscriber_builder().create().map_err(|x| e(&x))?,
+            listener: ev.listener_builder().create().map_err(|x| e(&x))?,
+        })
+    }
+
+    /// Everything that arrived since the last call (clears the pending notifications too).
+    pub fn drain(&self) -> Result<Vec<T>, TransportError> {
+        let e = |x: &dyn Debug| TransportError {
+            what: "receive".to_string(),
+            why: format!("{x:?}"),
+        };
+        self.listener.try_wait(|_| {}).map_err(|x| e(&x))?;
+        let mut out = Vec::new();
+        while let Some(sample) = self.subscriber.receive().map_err(|x| e(&x))? {
+            out.push(*sample);
+        }
+        Ok(out)
+    }
+}
