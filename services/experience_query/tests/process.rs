@@ -87,13 +87,7 @@ fn answers_an_unstable_frame_across_processes_and_stops_cleanly() {
         _reserved: 0,
         sent_ns: 5,
     };
-    let mut frame = TactileFrame::empty(header);
-    frame.joints = o.joints.recorded();
-    frame.contact_count = o.tactile.contacts.len() as u32;
-    for (k, c) in o.tactile.contacts.iter().enumerate() {
-        frame.contacts[k] = c.position.coords.into();
-        frame.contact_cells[k] = c.cell as u8;
-    }
+    let frame = hand_executor::tactile_frame(header, &o);
     frames.send(frame).unwrap();
     verdicts
         .send(StabilityVerdict {

@@ -56,17 +56,7 @@ fn frame_on_cylinder(header: Header, error: world::PoseError) -> TactileFrame {
         Default::default(),
     );
     let o = sim.execute(&grasp.hand_in_object, grasp.spread).unwrap();
-    let mut f = TactileFrame::empty(header);
-    f.joints = o.joints.recorded();
-    for (r, &v) in f.readings.iter_mut().zip(&o.tactile.readings) {
-        *r = v;
-    }
-    f.contact_count = o.tactile.contacts.len() as u32;
-    for (k, c) in o.tactile.contacts.iter().enumerate() {
-        f.contacts[k] = c.position.coords.into();
-        f.contact_cells[k] = c.cell as u8;
-    }
-    f
+    hand_executor::tactile_frame(header, &o)
 }
 
 fn header(trial: u32, attempt: u32, seq: u32) -> Header {

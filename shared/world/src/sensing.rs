@@ -20,7 +20,7 @@ fn to_glam_point_world(p: &Point3<f32>) -> parry3d::math::Vector {
 
 /// Up to `n` contacts of a patch, greedily farthest apart (first the one farthest from the
 /// patch centre, then each next farthest from those taken).
-fn spread_out(patch: Vec<ObjectContact>, n: usize) -> Vec<ObjectContact> {
+pub fn spread_out(patch: Vec<ObjectContact>, n: usize) -> Vec<ObjectContact> {
     if patch.len() <= n {
         return patch;
     }
