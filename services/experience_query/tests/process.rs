@@ -8,9 +8,7 @@ use iceoryx2::prelude::NodeBuilder;
 use ipc::{
     Adjustment, Header, Receiver, Sender, ServiceNames, StabilityVerdict, TactileFrame, Transport,
 };
-use std::io::{BufRead, BufReader};
 use std::path::Path;
-use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 const CONFIG: &str = r#"
@@ -38,23 +36,18 @@ spread_deg = [0.0]
 
 #[test]
 fn answers_an_unstable_frame_across_processes_and_stops_cleanly() {
-    let prefix = format!("tgrasp_eqproc_{}", std::process::id());
+    let prefix = ipc::testing::unique_prefix("experience_query");
     let db = std::env::temp_dir().join(format!("{prefix}.rkyv"));
     let config = config::DbConfig::parse(CONFIG, Path::new("test.toml")).unwrap();
     let data = experience::build(&config, CONFIG, 2, &experience::Progress::default()).unwrap();
     experience::write_database(&data, &db).unwrap();
 
-    let mut child = Command::new(env!("CARGO_BIN_EXE_experience_query"))
-        .args(["--db", db.to_str().unwrap(), "--prefix", &prefix])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let mut ready = String::new();
-    BufReader::new(child.stdout.take().unwrap())
-        .read_line(&mut ready)
-        .unwrap();
-    assert_eq!(ready.trim(), "ready");
+    let process = ipc::testing::ServiceProcess::start(
+        env!("CARGO_BIN_EXE_experience_query"),
+        &["--db", db.to_str().unwrap(), "--prefix", &prefix],
+        &prefix,
+    )
+    .unwrap();
 
     let names = ServiceNames::new(&prefix).unwrap();
     let node = NodeBuilder::new()
@@ -119,13 +112,11 @@ fn answers_an_unstable_frame_across_processes_and_stops_cleanly() {
     assert_eq!(answer.frame_sent_ns, 5);
     assert!(answer.validate().is_ok());
 
-    let status = Command::new("kill")
-        .args(["-TERM", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(status.success());
-    let exit = child.wait().unwrap();
-    assert_eq!(exit.code(), Some(0), "SIGTERM gives a clean exit");
+    assert_eq!(
+        process.terminate().unwrap(),
+        Some(0),
+        "SIGTERM gives a clean exit"
+    );
     drop((frames, verdicts, answers, node));
     let shm = Path::new("/dev/shm");
     let left = ipc::leftover_files(shm, &prefix);

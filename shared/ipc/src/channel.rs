@@ -27,6 +27,10 @@ fn err(what: &str, name: &str) -> impl Fn(&dyn Debug) -> TransportError {
     }
 }
 
+/// Messages a receiver can hold before the oldest is overwritten: a pipeline process that
+/// is busy (the stability hull, a query) must not lose the frames that queue meanwhile.
+pub const QUEUE_DEPTH: usize = 16;
+
 fn service_name(name: &str) -> Result<ServiceName, TransportError> {
     ServiceName::new(name).map_err(|e| err("service name", name)(&e))
 }
@@ -62,6 +66,7 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Sender<T> {
         let ps = node
             .service_builder(&n)
             .publish_subscribe::<T>()
+            .subscriber_max_buffer_size(QUEUE_DEPTH)
             .open_or_create()
             .map_err(|x| e(&x))?;
         let ev = node
@@ -95,6 +100,7 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
         let ps = node
             .service_builder(&n)
             .publish_subscribe::<T>()
+            .subscriber_max_buffer_size(QUEUE_DEPTH)
             .open_or_create()
             .map_err(|x| e(&x))?;
         let ev = node
@@ -103,7 +109,11 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
             .open_or_create()
             .map_err(|x| e(&x))?;
         Ok(Receiver {
-            subscriber: ps.subscriber_builder().create().map_err(|x| e(&x))?,
+            subscriber: ps
+                .subscriber_builder()
+                .buffer_size(QUEUE_DEPTH)
+                .create()
+                .map_err(|x| e(&x))?,
             listener: ev.listener_builder().create().map_err(|x| e(&x))?,
         })
     }

@@ -5,6 +5,7 @@ pub mod channel;
 pub mod messages;
 pub mod names;
 pub mod node;
+pub mod testing;
 
 pub use channel::{Receiver, Sender, TransportError};
 pub use messages::*;

@@ -1,0 +1,84 @@
+//! The real stability process: frames in, verdicts out, a bad frame dropped, SIGTERM clean.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly by design
+
+use iceoryx2::prelude::NodeBuilder;
+use ipc::{Header, Receiver, Sender, ServiceNames, StabilityVerdict, TactileFrame, Transport};
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+#[test]
+fn judges_frames_across_processes_and_stops_cleanly() {
+    let prefix = ipc::testing::unique_prefix("stability");
+    let process = ipc::testing::ServiceProcess::start(
+        env!("CARGO_BIN_EXE_stability"),
+        &["--prefix", &prefix],
+        &prefix,
+    )
+    .unwrap();
+    let names = ServiceNames::new(&prefix).unwrap();
+    let node = NodeBuilder::new()
+        .config(&ipc::pipeline_config(&prefix).unwrap())
+        .create::<Transport>()
+        .unwrap();
+    let frames: Sender<TactileFrame> = Sender::open(&node, &names.tactile_frame()).unwrap();
+    let verdicts: Receiver<StabilityVerdict> =
+        Receiver::open(&node, &names.stability_verdict()).unwrap();
+
+    let item = world::load_object(
+        "cylinder:diameter=60,height=150",
+        &world::default_objects_dir(),
+    )
+    .unwrap();
+    let g = item.grasp(None).unwrap().to_pose().unwrap();
+    let sim = world::SimWorld::new(
+        item.object.clone(),
+        Default::default(),
+        false,
+        Default::default(),
+    );
+    let out = sim.execute(&g.hand_in_object, g.spread).unwrap();
+    let good = hand_executor::tactile_frame(
+        Header {
+            trial: 1,
+            attempt: 0,
+            seq: 1,
+            _reserved: 0,
+            sent_ns: 3,
+        },
+        &out,
+    );
+    let mut bad = good;
+    bad.header.seq = 2;
+    bad.contact_count = 500;
+    let mut empty = TactileFrame::empty(good.header);
+    empty.header.seq = 3;
+    for f in [good, bad, empty] {
+        frames.send(f).unwrap();
+    }
+    let deadline = Instant::now() + Duration::from_secs(10);
+    let mut got = Vec::new();
+    while got.len() < 2 {
+        got.extend(verdicts.drain().unwrap());
+        assert!(Instant::now() < deadline, "verdicts: {got:?}");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    std::thread::sleep(Duration::from_millis(50));
+    got.extend(verdicts.drain().unwrap());
+    let seqs: Vec<u32> = got.iter().map(|v| v.header.seq).collect();
+    assert_eq!(seqs, [1, 3], "the bad frame is dropped");
+    assert_eq!((got[0].stable, got[1].stable), (1, 0));
+    assert_eq!(got[0].frame_sent_ns, 3);
+
+    assert_eq!(
+        process.terminate().unwrap(),
+        Some(0),
+        "SIGTERM gives a clean exit"
+    );
+    drop((frames, verdicts, node));
+    let shm = Path::new("/dev/shm");
+    assert!(ipc::leftover_files(shm, &prefix)
+        .iter()
+        .all(|f| f.ends_with("global_mgmt")));
+    ipc::remove_pipeline_files(shm, &prefix).unwrap();
+}
