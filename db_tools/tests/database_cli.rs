@@ -13,7 +13,7 @@ fn tgrasp_db(args: &[&str]) -> Output {
 }
 
 fn tiny_config() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/tiny-db.toml")
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/data/db-tiny.toml")
 }
 
 fn built(tag: &str) -> PathBuf {

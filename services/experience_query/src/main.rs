@@ -6,8 +6,7 @@ use anyhow::{Context, Result};
 use clap::Parser;
 use experience::query::QuerySettings;
 use experience_query::ExperienceQueryService;
-use iceoryx2::prelude::{CallbackProgression, NodeBuilder, WaitSetBuilder};
-use ipc::{Adjustment, Receiver, Sender, ServiceNames, StabilityVerdict, TactileFrame, Transport};
+use ipc::{Adjustment, Receiver, Sender, StabilityVerdict, TactileFrame};
 use std::path::PathBuf;
 use std::time::{SystemTime, UNIX_EPOCH};
 
@@ -34,57 +33,27 @@ fn now_ns() -> u64 {
 fn run(args: &Args) -> Result<()> {
     let db = experience::ExperienceDb::open(&args.db)?;
     let mut service = ExperienceQueryService::new(db, QuerySettings::default());
-    let names = ServiceNames::new(&args.prefix).map_err(anyhow::Error::msg)?;
-    let config = ipc::pipeline_config(&args.prefix).map_err(anyhow::Error::msg)?;
-    let node = NodeBuilder::new()
-        .config(&config)
-        .create::<Transport>()
-        .map_err(|e| anyhow::anyhow!("creating the iceoryx2 node: {e:?}"))?;
+    let (node, names) = ipc::open_node(&args.prefix)?;
     let frames: Receiver<TactileFrame> = Receiver::open(&node, &names.tactile_frame())?;
     let verdicts: Receiver<StabilityVerdict> = Receiver::open(&node, &names.stability_verdict())?;
     let adjustments: Sender<Adjustment> = Sender::open(&node, &names.adjustment())?;
-    let waitset = WaitSetBuilder::new()
-        .create::<Transport>()
-        .map_err(|e| anyhow::anyhow!("creating the WaitSet: {e:?}"))?;
-    let _frame_guard = waitset
-        .attach_notification(&frames.listener)
-        .map_err(|e| anyhow::anyhow!("attaching frames: {e:?}"))?;
-    let _verdict_guard = waitset
-        .attach_notification(&verdicts.listener)
-        .map_err(|e| anyhow::anyhow!("attaching verdicts: {e:?}"))?;
-    // The launcher waits for this line before it starts the processes that depend on us.
-    println!("ready");
     tracing::info!(prefix = %args.prefix, db = %args.db.display(), "experience_query ready");
-    let mut failure: Option<anyhow::Error> = None;
-    let result = waitset.wait_and_process(|_| {
+    ipc::serve(&[&frames.listener, &verdicts.listener], || {
         // Whatever woke us, frames first: a verdict refers to a frame sent before it.
-        let mut step = || -> Result<()> {
-            for f in frames.drain()? {
-                if let Err(e) = service.on_frame(&f) {
-                    tracing::warn!("experience_query: dropped a tactile frame: {e}");
-                }
-            }
-            for v in verdicts.drain()? {
-                match service.on_verdict(&v, now_ns()) {
-                    Ok(Some(a)) => adjustments.send(a)?,
-                    Ok(None) => {}
-                    Err(e) => tracing::warn!("experience_query: dropped a verdict: {e}"),
-                }
-            }
-            Ok(())
-        };
-        match step() {
-            Ok(()) => CallbackProgression::Continue,
-            Err(e) => {
-                failure = Some(e);
-                CallbackProgression::Stop
+        for f in frames.drain()? {
+            if let Err(e) = service.on_frame(&f) {
+                tracing::warn!("experience_query: dropped a tactile frame: {e}");
             }
         }
-    });
-    if let Some(e) = failure {
-        return Err(e);
-    }
-    result.map_err(|e| anyhow::anyhow!("waiting for messages: {e:?}"))?;
+        for v in verdicts.drain()? {
+            match service.on_verdict(&v, now_ns()) {
+                Ok(Some(a)) => adjustments.send(a)?,
+                Ok(None) => {}
+                Err(e) => tracing::warn!("experience_query: dropped a verdict: {e}"),
+            }
+        }
+        Ok(())
+    })?;
     tracing::info!(counters = ?service.counters, "experience_query stopping");
     Ok(())
 }

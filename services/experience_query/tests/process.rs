@@ -4,35 +4,11 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly by design
 
-use iceoryx2::prelude::NodeBuilder;
-use ipc::{
-    Adjustment, Header, Receiver, Sender, ServiceNames, StabilityVerdict, TactileFrame, Transport,
-};
+use ipc::{Adjustment, Header, Receiver, Sender, StabilityVerdict, TactileFrame};
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-const CONFIG: &str = r#"
-[primitives]
-box_width_mm = { from = 60, to = 60, step = 5 }
-box_depth_mm = 50.0
-box_height_mm = 150.0
-cylinder_diameter_mm = { from = 60, to = 60, step = 5 }
-cylinder_height_mm = 150.0
-ellipsoid_b_mm = { from = 50, to = 50, step = 5 }
-ellipsoid_a_mm = 100.0
-ellipsoid_c_mm = 40.0
-sphere_diameter_mm = { from = 70, to = 70, step = 5 }
-
-[stable_grasps]
-candidates = ["side"]
-table = false
-
-[grid]
-x_mm = { from = -10, to = 10, step = 10 }
-y_mm = { from = 0, to = 0, step = 5 }
-theta_deg = { from = 0, to = 0, step = 5 }
-spread_deg = [0.0]
-"#;
+const CONFIG: &str = include_str!("../../../tests/data/db-tiny.toml");
 
 #[test]
 fn answers_an_unstable_frame_across_processes_and_stops_cleanly() {
@@ -49,11 +25,7 @@ fn answers_an_unstable_frame_across_processes_and_stops_cleanly() {
     )
     .unwrap();
 
-    let names = ServiceNames::new(&prefix).unwrap();
-    let node = NodeBuilder::new()
-        .config(&ipc::pipeline_config(&prefix).unwrap())
-        .create::<Transport>()
-        .unwrap();
+    let (node, names) = ipc::open_node(&prefix).unwrap();
     let frames: Sender<TactileFrame> = Sender::open(&node, &names.tactile_frame()).unwrap();
     let verdicts: Sender<StabilityVerdict> =
         Sender::open(&node, &names.stability_verdict()).unwrap();

@@ -8,28 +8,7 @@ use experience_query::{ExperienceQueryService, Rejected};
 use ipc::{Header, StabilityVerdict, TactileFrame};
 use std::path::Path;
 
-const CONFIG: &str = r#"
-[primitives]
-box_width_mm = { from = 60, to = 60, step = 5 }
-box_depth_mm = 50.0
-box_height_mm = 150.0
-cylinder_diameter_mm = { from = 60, to = 60, step = 5 }
-cylinder_height_mm = 150.0
-ellipsoid_b_mm = { from = 50, to = 50, step = 5 }
-ellipsoid_a_mm = 100.0
-ellipsoid_c_mm = 40.0
-sphere_diameter_mm = { from = 70, to = 70, step = 5 }
-
-[stable_grasps]
-candidates = ["side"]
-table = false
-
-[grid]
-x_mm = { from = -10, to = 10, step = 10 }
-y_mm = { from = -10, to = 10, step = 10 }
-theta_deg = { from = -10, to = 10, step = 10 }
-spread_deg = [0.0]
-"#;
+const CONFIG: &str = include_str!("../../../tests/data/db-small-2d.toml");
 
 fn service() -> ExperienceQueryService {
     let config = config::DbConfig::parse(CONFIG, Path::new("test.toml")).unwrap();

@@ -4,8 +4,7 @@
 
 use anyhow::Result;
 use clap::Parser;
-use iceoryx2::prelude::{CallbackProgression, NodeBuilder, WaitSetBuilder};
-use ipc::{Receiver, Sender, ServiceNames, StabilityVerdict, TactileFrame, Transport};
+use ipc::{Receiver, Sender, StabilityVerdict, TactileFrame};
 use stability::StabilityEstimate;
 use std::time::{SystemTime, UNIX_EPOCH};
 
@@ -31,52 +30,26 @@ fn run(args: &Args) -> Result<()> {
         min_epsilon: args.min_epsilon,
         ..Default::default()
     });
-    let names = ServiceNames::new(&args.prefix).map_err(anyhow::Error::msg)?;
-    let config = ipc::pipeline_config(&args.prefix).map_err(anyhow::Error::msg)?;
-    let node = NodeBuilder::new()
-        .config(&config)
-        .create::<Transport>()
-        .map_err(|e| anyhow::anyhow!("creating the iceoryx2 node: {e:?}"))?;
+    let (node, names) = ipc::open_node(&args.prefix)?;
     let frames: Receiver<TactileFrame> = Receiver::open(&node, &names.tactile_frame())?;
     let verdicts: Sender<StabilityVerdict> = Sender::open(&node, &names.stability_verdict())?;
-    let waitset = WaitSetBuilder::new()
-        .create::<Transport>()
-        .map_err(|e| anyhow::anyhow!("creating the WaitSet: {e:?}"))?;
-    let _guard = waitset
-        .attach_notification(&frames.listener)
-        .map_err(|e| anyhow::anyhow!("attaching frames: {e:?}"))?;
-    println!("ready");
     tracing::info!(prefix = %args.prefix, "stability ready");
     let (mut judged, mut rejected) = (0u64, 0u64);
-    let mut failure: Option<anyhow::Error> = None;
-    let result = waitset.wait_and_process(|_| {
-        let mut step = || -> Result<()> {
-            for f in frames.drain()? {
-                match estimate.judge(&f, now_ns()) {
-                    Ok(v) => {
-                        verdicts.send(v)?;
-                        judged += 1;
-                    }
-                    Err(e) => {
-                        rejected += 1;
-                        tracing::warn!("stability: dropped a tactile frame: {e}");
-                    }
+    ipc::serve(&[&frames.listener], || {
+        for f in frames.drain()? {
+            match estimate.judge(&f, now_ns()) {
+                Ok(v) => {
+                    verdicts.send(v)?;
+                    judged += 1;
+                }
+                Err(e) => {
+                    rejected += 1;
+                    tracing::warn!("stability: dropped a tactile frame: {e}");
                 }
             }
-            Ok(())
-        };
-        match step() {
-            Ok(()) => CallbackProgression::Continue,
-            Err(e) => {
-                failure = Some(e);
-                CallbackProgression::Stop
-            }
         }
-    });
-    if let Some(e) = failure {
-        return Err(e);
-    }
-    result.map_err(|e| anyhow::anyhow!("waiting for frames: {e:?}"))?;
+        Ok(())
+    })?;
     tracing::info!(judged, rejected, "stability stopping");
     Ok(())
 }

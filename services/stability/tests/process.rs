@@ -2,8 +2,7 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly by design
 
-use iceoryx2::prelude::NodeBuilder;
-use ipc::{Header, Receiver, Sender, ServiceNames, StabilityVerdict, TactileFrame, Transport};
+use ipc::{Header, Receiver, Sender, StabilityVerdict, TactileFrame};
 use std::path::Path;
 use std::time::{Duration, Instant};
 
@@ -16,11 +15,7 @@ fn judges_frames_across_processes_and_stops_cleanly() {
         &prefix,
     )
     .unwrap();
-    let names = ServiceNames::new(&prefix).unwrap();
-    let node = NodeBuilder::new()
-        .config(&ipc::pipeline_config(&prefix).unwrap())
-        .create::<Transport>()
-        .unwrap();
+    let (node, names) = ipc::open_node(&prefix).unwrap();
     let frames: Sender<TactileFrame> = Sender::open(&node, &names.tactile_frame()).unwrap();
     let verdicts: Receiver<StabilityVerdict> =
         Receiver::open(&node, &names.stability_verdict()).unwrap();

@@ -132,3 +132,60 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
         Ok(out)
     }
 }
+
+/// Opens a pipeline process's iceoryx2 node (files named after the prefix) and its names.
+pub fn open_node(
+    prefix: &str,
+) -> Result<(iceoryx2::node::Node<Transport>, crate::ServiceNames), TransportError> {
+    let fail = |why: String| TransportError {
+        what: format!("pipeline {prefix}"),
+        why,
+    };
+    let names = crate::ServiceNames::new(prefix).map_err(fail)?;
+    let config = crate::pipeline_config(prefix).map_err(fail)?;
+    let node = iceoryx2::prelude::NodeBuilder::new()
+        .config(&config)
+        .create::<Transport>()
+        .map_err(|e| fail(format!("creating the iceoryx2 node: {e:?}")))?;
+    Ok((node, names))
+}
+
+/// A process's main loop: prints `ready` (the launcher waits for it), then blocks on a
+/// WaitSet over `listeners` and calls `step` after every wake-up, until SIGTERM or SIGINT
+/// (then `Ok`) or until `step` fails.
+pub fn serve(
+    listeners: &[&Listener<Transport>],
+    mut step: impl FnMut() -> Result<(), TransportError>,
+) -> Result<(), TransportError> {
+    use iceoryx2::prelude::{CallbackProgression, WaitSetBuilder};
+    let fail = |what: &str, e: &dyn Debug| TransportError {
+        what: what.to_string(),
+        why: format!("{e:?}"),
+    };
+    let waitset = WaitSetBuilder::new()
+        .create::<Transport>()
+        .map_err(|e| fail("creating the WaitSet", &e))?;
+    let mut guards = Vec::with_capacity(listeners.len());
+    for l in listeners {
+        guards.push(
+            waitset
+                .attach_notification(*l)
+                .map_err(|e| fail("attaching a listener", &e))?,
+        );
+    }
+    println!("ready");
+    let mut failure = None;
+    let result = waitset.wait_and_process(|_| match step() {
+        Ok(()) => CallbackProgression::Continue,
+        Err(e) => {
+            failure = Some(e);
+            CallbackProgression::Stop
+        }
+    });
+    if let Some(e) = failure {
+        return Err(e);
+    }
+    result
+        .map(|_| ())
+        .map_err(|e| fail("waiting for messages", &e))
+}
