@@ -84,14 +84,7 @@ fn samples(data: &experience::ArchivedExperienceData, n: usize) -> Result<Vec<Sa
     let mut out = Vec::with_capacity(n);
     for i in 0..n {
         let stable = i % data.stable.len();
-        let m = &data.models[data.stable[stable].model.to_native() as usize];
-        let d = m.dims_mm.map(|v| v.to_native());
-        let spec = match m.kind.to_native() {
-            0 => format!("box:width={},depth={},height={}", d[0], d[1], d[2]),
-            1 => format!("cylinder:diameter={},height={}", d[0], d[1]),
-            2 => format!("ellipsoid:a={},b={},c={}", d[0], d[1], d[2]),
-            _ => format!("sphere:diameter={}", d[0]),
-        };
+        let spec = data.model_spec(stable);
         let item = load_object(&spec, &dir)?;
         let grasp = item.grasp(None)?.to_pose()?;
         let error = PoseError {

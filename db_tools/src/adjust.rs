@@ -102,17 +102,6 @@ struct QueryReport {
     query_time_us: f64,
 }
 
-pub fn model_name(data: &experience::ArchivedExperienceData, stable: usize) -> String {
-    let m = &data.models[data.stable[stable].model.to_native() as usize];
-    let d = m.dims_mm.map(|v| v.to_native());
-    match m.kind.to_native() {
-        0 => format!("box:width={},depth={},height={}", d[0], d[1], d[2]),
-        1 => format!("cylinder:diameter={},height={}", d[0], d[1]),
-        2 => format!("ellipsoid:a={},b={},c={}", d[0], d[1], d[2]),
-        _ => format!("sphere:diameter={}", d[0]),
-    }
-}
-
 pub fn query(args: &QueryArgs) -> Result<()> {
     let db = ExperienceDb::open(&args.db)?;
     let item = load_object(&args.object, &world::default_objects_dir())?;
@@ -144,7 +133,7 @@ pub fn query(args: &QueryArgs) -> Result<()> {
         nearest_distance: r.nearest_distance,
         nearest_stable_distance: r.nearest_stable_distance,
         chosen_stable: r.chosen_stable,
-        chosen_model: r.chosen_stable.map(|s| model_name(db.data(), s)),
+        chosen_model: r.chosen_stable.map(|s| db.data().model_spec(s)),
         reference_distance: r.reference_distance,
         best_entries: r.best_entries.clone(),
         adjustment_position_mm: r.adjustment.position_mm.into(),
@@ -456,7 +445,7 @@ pub fn eval_adjust(args: &EvalArgs) -> Result<()> {
     let objects_dir = world::default_objects_dir();
     let items: Vec<CatalogObject> = match args.objects {
         ObjectSet::Primitives => (0..db.data().stable.len())
-            .map(|s| load_object(&model_name(db.data(), s), &objects_dir))
+            .map(|s| load_object(&db.data().model_spec(s), &objects_dir))
             .collect::<Result<_, _>>()?,
         ObjectSet::Novel => world::NOVEL_OBJECTS
             .iter()

@@ -8,7 +8,6 @@ use experience::query::QuerySettings;
 use experience_query::ExperienceQueryService;
 use ipc::{Adjustment, Receiver, Sender, StabilityVerdict, TactileFrame};
 use std::path::PathBuf;
-use std::time::{SystemTime, UNIX_EPOCH};
 
 #[derive(Parser, Debug)]
 #[command(
@@ -22,12 +21,6 @@ struct Args {
     /// Prefix of the pipeline's service names and shared-memory files.
     #[arg(long, default_value = "tgrasp")]
     prefix: String,
-}
-
-fn now_ns() -> u64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(0, |d| d.as_nanos() as u64)
 }
 
 fn run(args: &Args) -> Result<()> {
@@ -46,7 +39,7 @@ fn run(args: &Args) -> Result<()> {
             }
         }
         for v in verdicts.drain()? {
-            match service.on_verdict(&v, now_ns()) {
+            match service.on_verdict(&v, ipc::now_ns()) {
                 Ok(Some(a)) => adjustments.send(a)?,
                 Ok(None) => {}
                 Err(e) => tracing::warn!("experience_query: dropped a verdict: {e}"),

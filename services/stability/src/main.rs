@@ -6,7 +6,6 @@ use anyhow::Result;
 use clap::Parser;
 use ipc::{Receiver, Sender, StabilityVerdict, TactileFrame};
 use stability::StabilityEstimate;
-use std::time::{SystemTime, UNIX_EPOCH};
 
 #[derive(Parser, Debug)]
 #[command(name = "stability", about = "Judges tactile frames: stable or not")]
@@ -17,12 +16,6 @@ struct Args {
     /// Judged stable at or above this estimated epsilon.
     #[arg(long, default_value_t = stability::EstimateSettings::default().min_epsilon)]
     min_epsilon: f64,
-}
-
-fn now_ns() -> u64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(0, |d| d.as_nanos() as u64)
 }
 
 fn run(args: &Args) -> Result<()> {
@@ -37,7 +30,7 @@ fn run(args: &Args) -> Result<()> {
     let (mut judged, mut rejected) = (0u64, 0u64);
     ipc::serve(&[&frames.listener], || {
         for f in frames.drain()? {
-            match estimate.judge(&f, now_ns()) {
+            match estimate.judge(&f, ipc::now_ns()) {
                 Ok(v) => {
                     verdicts.send(v)?;
                     judged += 1;

@@ -201,6 +201,20 @@ impl ArchivedExperienceData {
         std::array::from_fn(|k| self.local_perturbations[j * PERTURBATION_LEN + k].to_native())
     }
 
+    /// The object spec of stable grasp `i`'s model, e.g. `cylinder:diameter=60,height=150`.
+    pub fn model_spec(&self, i: usize) -> String {
+        let Some(m) = self.models.get(self.stable[i].model.to_native() as usize) else {
+            return "unknown".to_string();
+        };
+        let d = m.dims_mm.map(|v| v.to_native());
+        match m.kind.to_native() {
+            0 => format!("box:width={},depth={},height={}", d[0], d[1], d[2]),
+            1 => format!("cylinder:diameter={},height={}", d[0], d[1]),
+            2 => format!("ellipsoid:a={},b={},c={}", d[0], d[1], d[2]),
+            _ => format!("sphere:diameter={}", d[0]),
+        }
+    }
+
     /// Contacts of stable grasp `i` as x, y, z triples (hand frame, mm).
     pub fn stable_contacts_of(&self, i: usize) -> &[F32] {
         contacts_of(&self.stable_contacts, &self.stable_contact_offsets, i)

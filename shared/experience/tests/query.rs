@@ -155,24 +155,13 @@ fn wide_fixture() -> &'static Fixture {
     F.get_or_init(|| open_built(common::WIDE_CONFIG, "wide.rkyv"))
 }
 
-fn model_spec(db: &ExperienceDb, stable: usize) -> String {
-    let m = &db.data().models[db.data().stable[stable].model.to_native() as usize];
-    let d = m.dims_mm.map(|v| v.to_native());
-    match m.kind.to_native() {
-        0 => format!("box:width={},depth={},height={}", d[0], d[1], d[2]),
-        1 => format!("cylinder:diameter={},height={}", d[0], d[1]),
-        2 => format!("ellipsoid:a={},b={},c={}", d[0], d[1], d[2]),
-        _ => format!("sphere:diameter={}", d[0]),
-    }
-}
-
 /// A closed grasp on a model of the database with a pose error: (spread, contacts, cells).
 fn feel(
     db: &ExperienceDb,
     stable: usize,
     error: PoseError,
 ) -> Option<(f32, Vec<[f32; 3]>, Vec<u8>)> {
-    let item = load_object(&model_spec(db, stable), &world::default_objects_dir()).unwrap();
+    let item = load_object(&db.data().model_spec(stable), &world::default_objects_dir()).unwrap();
     let grasp = item.grasp(None).unwrap().to_pose().unwrap();
     let sim = SimWorld::new(
         item.object.clone(),

@@ -47,6 +47,30 @@ pub struct Receiver<T: Debug + ZeroCopySend + Copy + 'static> {
     pub listener: Listener<Transport>,
 }
 
+type PubSub<T> = iceoryx2::service::port_factory::publish_subscribe::PortFactory<Transport, T, ()>;
+type Event = iceoryx2::service::port_factory::event::PortFactory<Transport>;
+
+/// The pub-sub service and its paired event service of one channel.
+fn open_services<T: Debug + ZeroCopySend + Copy + 'static>(
+    node: &Node<Transport>,
+    name: &str,
+) -> Result<(PubSub<T>, Event), TransportError> {
+    let n = service_name(name)?;
+    let e = err("open", name);
+    let ps = node
+        .service_builder(&n)
+        .publish_subscribe::<T>()
+        .subscriber_max_buffer_size(QUEUE_DEPTH)
+        .open_or_create()
+        .map_err(|x| e(&x))?;
+    let ev = node
+        .service_builder(&n)
+        .event()
+        .open_or_create()
+        .map_err(|x| e(&x))?;
+    Ok((ps, ev))
+}
+
 impl<T: Debug + ZeroCopySend + Copy + 'static> Debug for Sender<T> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(f, "Sender<{}>", std::any::type_name::<T>())
@@ -61,19 +85,8 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Debug for Receiver<T> {
 
 impl<T: Debug + ZeroCopySend + Copy + 'static> Sender<T> {
     pub fn open(node: &Node<Transport>, name: &str) -> Result<Self, TransportError> {
-        let n = service_name(name)?;
+        let (ps, ev) = open_services::<T>(node, name)?;
         let e = err("open", name);
-        let ps = node
-            .service_builder(&n)
-            .publish_subscribe::<T>()
-            .subscriber_max_buffer_size(QUEUE_DEPTH)
-            .open_or_create()
-            .map_err(|x| e(&x))?;
-        let ev = node
-            .service_builder(&n)
-            .event()
-            .open_or_create()
-            .map_err(|x| e(&x))?;
         Ok(Sender {
             publisher: ps.publisher_builder().create().map_err(|x| e(&x))?,
             notifier: ev.notifier_builder().create().map_err(|x| e(&x))?,
@@ -95,19 +108,8 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Sender<T> {
 
 impl<T: Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
     pub fn open(node: &Node<Transport>, name: &str) -> Result<Self, TransportError> {
-        let n = service_name(name)?;
+        let (ps, ev) = open_services::<T>(node, name)?;
         let e = err("open", name);
-        let ps = node
-            .service_builder(&n)
-            .publish_subscribe::<T>()
-            .subscriber_max_buffer_size(QUEUE_DEPTH)
-            .open_or_create()
-            .map_err(|x| e(&x))?;
-        let ev = node
-            .service_builder(&n)
-            .event()
-            .open_or_create()
-            .map_err(|x| e(&x))?;
         Ok(Receiver {
             subscriber: ps
                 .subscriber_builder()

@@ -13,6 +13,14 @@ pub const CELLS: usize = 96;
 /// Recorded joint values (N = 7): spread, proximal F1..F3, distal F1..F3.
 pub const JOINTS: usize = 7;
 
+/// Now, in the messages' clock: ns since the UNIX epoch (CLOCK_REALTIME, one clock for every
+/// process on the machine).
+pub fn now_ns() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64)
+}
+
 /// Which trial, which attempt (grasp or adjustment) within it, and which message of it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ZeroCopySend)]
 #[type_name("tgrasp::Header")]
