@@ -5,7 +5,7 @@
 use crate::closure::HandSimulator;
 use crate::quality::ObjectContact;
 use crate::scene::Scene;
-use hand::parry_bridge::{from_glam_point, from_vec, to_pose};
+use hand::parry_bridge::{from_glam_point, from_vec, to_glam_point, to_pose};
 use hand::{tactile_cells, HandJoints, LinkId, CELL_COUNT};
 use nalgebra::{Isometry3, Point3, Vector3};
 use parry3d::shape::Cuboid;
@@ -13,10 +13,6 @@ use serde::{Deserialize, Serialize};
 
 /// A gripping-surface sample this close to the object is part of the contact patch, mm.
 const PATCH_DISTANCE_MM: f32 = 1.0;
-
-fn to_glam_point_world(p: &Point3<f32>) -> parry3d::math::Vector {
-    hand::parry_bridge::to_glam_point(p)
-}
 
 /// Up to `n` contacts of a patch, greedily farthest apart (first the one farthest from the
 /// patch centre, then each next farthest from those taken).
@@ -169,7 +165,7 @@ impl HandSimulator {
             };
             let mut patch = Vec::new();
             for sample in &c.surface_samples {
-                let p = to_glam_point_world(&(link_in_world * sample));
+                let p = to_glam_point(&(link_in_world * sample));
                 let projection = object.project_point(&object_pose, p);
                 let offset = p - projection.point;
                 let distance = offset.length();
