@@ -2,8 +2,10 @@
 //! the file, the key and where it is, not a silently ignored setting.
 
 pub mod db;
+pub mod experiment;
 
 pub use db::{DbConfig, GridConfig, PrimitiveSet, Range, StableGraspConfig};
+pub use experiment::{ExperimentConfig, PoseErrorRange};
 
 use serde::de::DeserializeOwned;
 use std::path::{Path, PathBuf};

@@ -1,0 +1,74 @@
+//! `configs/experiment.toml`: the paper's experiment (Table I, Fig. 7).
+
+use crate::ConfigError;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// Pose errors are drawn uniformly from [-x, x] mm, [-y, y] mm, [-theta, theta] deg.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PoseErrorRange {
+    pub x_mm: f32,
+    pub y_mm: f32,
+    pub theta_deg: f32,
+}
+
+/// The whole of `configs/experiment.toml`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExperimentConfig {
+    /// Object specs (`novel:mug`, `mesh:path.obj,scale=1000`, ...), each with its default
+    /// grasp; trials refer to them by index.
+    pub objects: Vec<String>,
+    /// Pose errors per object; each is run with and without adjustment.
+    pub trials_per_object: usize,
+    /// Seed of the pose errors.
+    pub seed: u64,
+    /// The per-trial cap on adjustments.
+    pub max_adjustments: usize,
+    pub pose_error: PoseErrorRange,
+}
+
+impl ExperimentConfig {
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        let config: ExperimentConfig = crate::load_toml(path)?;
+        config.validate(path)?;
+        Ok(config)
+    }
+
+    pub fn parse(text: &str, path: &Path) -> Result<Self, ConfigError> {
+        let config: ExperimentConfig = crate::parse_toml(text, path)?;
+        config.validate(path)?;
+        Ok(config)
+    }
+
+    fn validate(&self, path: &Path) -> Result<(), ConfigError> {
+        let invalid = |field: &str, value: String, why: &str| ConfigError::Invalid {
+            path: path.to_path_buf(),
+            field: field.to_string(),
+            value,
+            why: why.to_string(),
+        };
+        if self.objects.is_empty() {
+            return Err(invalid("objects", "[]".into(), "needs at least one object"));
+        }
+        if self.trials_per_object == 0 {
+            return Err(invalid(
+                "trials_per_object",
+                "0".into(),
+                "must be at least 1",
+            ));
+        }
+        let r = &self.pose_error;
+        for (field, v) in [
+            ("pose_error.x_mm", r.x_mm),
+            ("pose_error.y_mm", r.y_mm),
+            ("pose_error.theta_deg", r.theta_deg),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(invalid(field, v.to_string(), "must be a number >= 0"));
+            }
+        }
+        Ok(())
+    }
+}
