@@ -1,0 +1,65 @@
+//! `grasp_planner`: turns each object pose estimate into a grasp command from the object's
+//! predefined grasp (objects as listed in the experiment config). Blocks on a WaitSet;
+//! SIGTERM or SIGINT stop it with exit code 0.
+
+use anyhow::Result;
+use clap::Parser;
+use grasp_planner::GraspPlanner;
+use ipc::{GraspCommand, ObjectPoseEstimate, Receiver, Sender};
+use std::path::PathBuf;
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "grasp_planner",
+    about = "Plans the hand pose of each trial's grasp"
+)]
+struct Args {
+    /// Prefix of the pipeline's service names and shared-memory files.
+    #[arg(long, default_value = "tgrasp")]
+    prefix: String,
+    /// The experiment config: its object list gives each object's predefined grasp.
+    #[arg(long, default_value = "configs/experiment.toml")]
+    experiment: PathBuf,
+    /// Folder with the novel-object files.
+    #[arg(long)]
+    objects_dir: Option<PathBuf>,
+}
+
+fn run(args: &Args) -> Result<()> {
+    let experiment = config::ExperimentConfig::load(&args.experiment)?;
+    let dir = args
+        .objects_dir
+        .clone()
+        .unwrap_or_else(world::default_objects_dir);
+    let planner = GraspPlanner::from_objects(&experiment.objects, &dir)?;
+    let (node, names) = ipc::open_node(&args.prefix)?;
+    let poses: Receiver<ObjectPoseEstimate> = Receiver::open(&node, &names.object_pose())?;
+    let commands: Sender<GraspCommand> = Sender::open(&node, &names.grasp_command())?;
+    tracing::info!(prefix = %args.prefix, objects = experiment.objects.len(), "grasp_planner ready");
+    ipc::serve(&[&poses.listener], || {
+        for pose in poses.drain()? {
+            match planner.on_pose(&pose, ipc::now_ns()) {
+                Ok(c) => commands.send(c)?,
+                Err(e) => tracing::warn!("grasp_planner: dropped a pose estimate: {e}"),
+            }
+        }
+        Ok(())
+    })?;
+    Ok(())
+}
+
+fn main() -> std::process::ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    match run(&Args::parse()) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("grasp_planner: error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}

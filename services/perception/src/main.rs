@@ -1,0 +1,49 @@
+//! `perception`: answers every trial start with the object's estimated pose (the nominal
+//! pose). Blocks on a WaitSet; SIGTERM or SIGINT stop it with exit code 0.
+
+use anyhow::Result;
+use clap::Parser;
+use ipc::{ObjectPoseEstimate, Receiver, Sender, TrialStart};
+use perception::Perception;
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "perception",
+    about = "Reports the object's estimated pose for each trial"
+)]
+struct Args {
+    /// Prefix of the pipeline's service names and shared-memory files.
+    #[arg(long, default_value = "tgrasp")]
+    prefix: String,
+}
+
+fn run(args: &Args) -> Result<()> {
+    let perception = Perception::default();
+    let (node, names) = ipc::open_node(&args.prefix)?;
+    let starts: Receiver<TrialStart> = Receiver::open(&node, &names.trial_start())?;
+    let poses: Sender<ObjectPoseEstimate> = Sender::open(&node, &names.object_pose())?;
+    tracing::info!(prefix = %args.prefix, "perception ready");
+    ipc::serve(&[&starts.listener], || {
+        for start in starts.drain()? {
+            poses.send(perception.on_trial_start(&start, ipc::now_ns()))?;
+        }
+        Ok(())
+    })?;
+    Ok(())
+}
+
+fn main() -> std::process::ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    match run(&Args::parse()) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("perception: error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
