@@ -1,6 +1,10 @@
-//! The hand executor's logic. So far: turning what the simulated hand felt into the
-//! `TactileFrame` the pipeline exchanges. The trial loop, the hand trait and the process come
-//! with the pipeline issue.
+//! The hand executor's logic: the hand it drives (`hand`: a trait, the simulated hand), and
+//! turning what the hand felt into the `TactileFrame` the pipeline exchanges. The trial loop
+//! and the process come with the rest of the pipeline issue.
+
+pub mod hand;
+
+pub use hand::{score, Hand, HandError, SimHand};
 
 use ipc::{Header, TactileFrame, CELLS};
 use world::GraspOutcome;
