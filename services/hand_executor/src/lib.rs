@@ -1,9 +1,12 @@
-//! The hand executor's logic: the hand it drives (`hand`: a trait, the simulated hand), and
-//! turning what the hand felt into the `TactileFrame` the pipeline exchanges. The trial loop
-//! and the process come with the rest of the pipeline issue.
+//! The hand executor's logic: the hand it drives (`hand`: a trait, and the simulated hand),
+//! the trial loop (`executor`: messages in, messages out), and turning what the hand felt
+//! into the `TactileFrame` the pipeline exchanges. The process, with deadlines and retries,
+//! comes with the rest of the pipeline issue.
 
+pub mod executor;
 pub mod hand;
 
+pub use executor::{Executor, ExecutorSettings, Outgoing};
 pub use hand::{score, Hand, HandError, SimHand};
 
 use ipc::{Header, TactileFrame, CELLS};
