@@ -13,7 +13,10 @@ const CONFIG: &str = include_str!("../../../tests/data/db-small-2d.toml");
 fn service() -> ExperienceQueryService {
     let config = config::DbConfig::parse(CONFIG, Path::new("test.toml")).unwrap();
     let data = experience::build(&config, CONFIG, 2, &experience::Progress::default()).unwrap();
-    let path = std::env::temp_dir().join(format!("tgrasp-eq-{}.rkyv", std::process::id()));
+    // One file per call: the tests of this binary run in parallel.
+    static NEXT: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
+    let n = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let path = std::env::temp_dir().join(format!("tgrasp-eq-{}-{n}.rkyv", std::process::id()));
     experience::write_database(&data, &path).unwrap();
     let db = ExperienceDb::open(&path).unwrap();
     std::fs::remove_file(&path).unwrap();

@@ -1,0 +1,126 @@
+//! `hand_executor`: owns the (simulated) world and runs each trial: grasps on command,
+//! publishes what the hand feels, adjusts on answers, lifts, shakes and reports. Blocks on a
+//! WaitSet; SIGTERM or SIGINT stop it with exit code 0.
+
+use anyhow::Result;
+use clap::Parser;
+use hand_executor::{Executor, ExecutorSettings, Outgoing, SimHand};
+use ipc::{
+    Adjustment, GraspCommand, Receiver, Sender, StabilityVerdict, TactileFrame, TrialReport,
+    TrialStart,
+};
+use std::path::PathBuf;
+use std::sync::Arc;
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "hand_executor",
+    about = "Runs trials on the simulated hand and world"
+)]
+struct Args {
+    /// Prefix of the pipeline's service names and shared-memory files.
+    #[arg(long, default_value = "tgrasp")]
+    prefix: String,
+    /// The experiment config: its objects (by index) and the cap on adjustments.
+    #[arg(long, default_value = "configs/experiment.toml")]
+    experiment: PathBuf,
+    /// Folder with the novel-object files.
+    #[arg(long)]
+    objects_dir: Option<PathBuf>,
+}
+
+fn run(args: &Args) -> Result<()> {
+    let experiment = config::ExperimentConfig::load(&args.experiment)?;
+    let dir = args
+        .objects_dir
+        .clone()
+        .unwrap_or_else(world::default_objects_dir);
+    let objects = experiment
+        .objects
+        .iter()
+        .map(|spec| {
+            world::load_object(spec, &dir).map(|item| (Arc::clone(&item.object), item.on_table))
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let make_hand = move |start: &TrialStart| {
+        let (object, table) = objects.get(start.object as usize)?;
+        let [x, y, theta] = start.pose_error;
+        let error = world::PoseError {
+            x_mm: x,
+            y_mm: y,
+            theta_deg: theta.to_degrees(),
+        };
+        Some(SimHand::new(
+            Arc::clone(object),
+            error,
+            *table,
+            Default::default(),
+        ))
+    };
+    let settings = ExecutorSettings {
+        max_adjustments: experiment.max_adjustments as u32,
+        ..Default::default()
+    };
+    let mut executor = Executor::new(make_hand, settings);
+    let (node, names) = ipc::open_node(&args.prefix)?;
+    let starts: Receiver<TrialStart> = Receiver::open(&node, &names.trial_start())?;
+    let commands: Receiver<GraspCommand> = Receiver::open(&node, &names.grasp_command())?;
+    let verdicts: Receiver<StabilityVerdict> = Receiver::open(&node, &names.stability_verdict())?;
+    let answers: Receiver<Adjustment> = Receiver::open(&node, &names.adjustment())?;
+    let frames: Sender<TactileFrame> = Sender::open(&node, &names.tactile_frame())?;
+    let reports: Sender<TrialReport> = Sender::open(&node, &names.trial_report())?;
+    tracing::info!(prefix = %args.prefix, "hand_executor ready");
+    let listeners = [
+        &starts.listener,
+        &commands.listener,
+        &verdicts.listener,
+        &answers.listener,
+    ];
+    ipc::serve(&listeners, || {
+        let mut out = Vec::new();
+        for s in starts.drain()? {
+            out.extend(executor.on_trial_start(&s));
+        }
+        for c in commands.drain()? {
+            out.extend(executor.on_command(&c));
+        }
+        for v in verdicts.drain()? {
+            out.extend(executor.on_verdict(&v));
+        }
+        for a in answers.drain()? {
+            out.extend(executor.on_adjustment(&a));
+        }
+        for o in out {
+            match o {
+                Outgoing::Frame(f) => frames.send(f)?,
+                Outgoing::Report(r) => {
+                    tracing::info!(
+                        trial = r.header.trial,
+                        score = r.score,
+                        adjustments = r.adjustments,
+                        "trial done"
+                    );
+                    reports.send(r)?
+                }
+            }
+        }
+        Ok(())
+    })?;
+    Ok(())
+}
+
+fn main() -> std::process::ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    match run(&Args::parse()) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("hand_executor: error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
