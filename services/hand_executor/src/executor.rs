@@ -25,6 +25,8 @@ pub mod fail_reason {
     pub const ADJUSTMENT_BLOCKED: u32 = 2;
     /// The hand could not close or read its pads.
     pub const HAND: u32 = 3;
+    /// No verdict or answer came, after every retry.
+    pub const TIMEOUT: u32 = 4;
 }
 
 /// The executor's parameters.
@@ -36,6 +38,10 @@ pub struct ExecutorSettings {
     pub approach_backoff_mm: f32,
     /// After an adjustment the hand moves to this far from the new goal, mm (the paper: 50).
     pub adjustment_backoff_mm: f32,
+    /// A verdict or an answer later than this after its frame: the frame is sent again.
+    pub reply_deadline_ms: u64,
+    /// Sends of the same frame after the first before the trial is recorded as failed.
+    pub max_retries: u32,
 }
 
 impl Default for ExecutorSettings {
@@ -44,6 +50,8 @@ impl Default for ExecutorSettings {
             max_adjustments: 5,
             approach_backoff_mm: 120.0,
             adjustment_backoff_mm: 50.0,
+            reply_deadline_ms: 2000,
+            max_retries: 3,
         }
     }
 }
@@ -73,6 +81,9 @@ struct Trial<H> {
     adjustments: u32,
     frame: Option<TactileFrame>,
     waiting: Waiting,
+    /// When the current frame was last sent, ns, and how many times it was sent again.
+    sent_at_ns: u64,
+    retries: u32,
 }
 
 /// Makes the hand of a trial (None: an object it does not know).
@@ -131,6 +142,8 @@ impl<H: Hand> Executor<H> {
             adjustments: 0,
             frame: None,
             waiting: Waiting::Command,
+            sent_at_ns: 0,
+            retries: 0,
         });
         match self.trial {
             Some(_) => Vec::new(),
@@ -206,6 +219,8 @@ impl<H: Hand> Executor<H> {
         let frame = tactile_frame(header, &outcome);
         t.frame = Some(frame);
         t.waiting = Waiting::Verdict;
+        t.sent_at_ns = header.sent_ns;
+        t.retries = 0;
         vec![Outgoing::Frame(frame)]
     }
 
@@ -264,6 +279,32 @@ impl<H: Hand> Executor<H> {
         let attempt = t.adjustments;
         let moved = t.hand.guarded_move(&t.planned, t.spread, backoff);
         self.feel(attempt, moved, fail_reason::ADJUSTMENT_BLOCKED)
+    }
+
+    /// Time passed: a frame whose verdict or answer is overdue (a process died or is
+    /// restarting) is sent again with the same (trial, attempt, seq); after `max_retries` the
+    /// trial is recorded as failed.
+    pub fn on_tick(&mut self, now_ns: u64) -> Vec<Outgoing> {
+        let deadline_ns = self.settings.reply_deadline_ms * 1_000_000;
+        let max_retries = self.settings.max_retries;
+        let Some(t) = self.trial.as_mut() else {
+            return Vec::new();
+        };
+        let Some(frame) = t.frame.as_mut() else {
+            return Vec::new();
+        };
+        if t.waiting == Waiting::Command || now_ns.saturating_sub(t.sent_at_ns) < deadline_ns {
+            return Vec::new();
+        }
+        if t.retries >= max_retries {
+            return self.finish(fail_reason::TIMEOUT, false);
+        }
+        t.retries += 1;
+        t.sent_at_ns = now_ns;
+        frame.header.sent_ns = now_ns;
+        // Waiting for an answer after an unstable verdict: the verdict is asked again too.
+        t.waiting = Waiting::Verdict;
+        vec![Outgoing::Frame(*frame)]
     }
 
     /// Lifts and shakes (when the grasp got that far) and reports.

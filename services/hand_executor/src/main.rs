@@ -62,6 +62,7 @@ fn run(args: &Args) -> Result<()> {
         ..Default::default()
     };
     let mut executor = Executor::new(make_hand, settings);
+    let settings = executor.settings;
     let (node, names) = ipc::open_node(&args.prefix)?;
     let starts: Receiver<TrialStart> = Receiver::open(&node, &names.trial_start())?;
     let commands: Receiver<GraspCommand> = Receiver::open(&node, &names.grasp_command())?;
@@ -76,8 +77,10 @@ fn run(args: &Args) -> Result<()> {
         &verdicts.listener,
         &answers.listener,
     ];
-    ipc::serve(&listeners, || {
-        let mut out = Vec::new();
+    // Wake up often enough to notice an overdue reply within a tenth of its deadline.
+    let tick = std::time::Duration::from_millis((settings.reply_deadline_ms / 10).max(10));
+    ipc::serve_with_tick(&listeners, Some(tick), || {
+        let mut out = executor.on_tick(ipc::now_ns());
         for s in starts.drain()? {
             out.extend(executor.on_trial_start(&s));
         }

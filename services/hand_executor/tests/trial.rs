@@ -144,3 +144,55 @@ fn an_unstable_grasp_is_adjusted_within_the_cap() {
     };
     assert!(p.executor.on_command(&stray).is_empty());
 }
+
+#[test]
+fn an_overdue_reply_gets_the_same_frame_again_then_the_trial_fails() {
+    let mut p = pipeline("cylinder:diameter=60,height=150", 2);
+    let start = TrialStart {
+        header: Header {
+            trial: 7,
+            ..Default::default()
+        },
+        object: 0,
+        adjust: 1,
+        pose_error: [10.0, 0.0, 0.0],
+        _reserved: 0,
+    };
+    p.executor.on_trial_start(&start);
+    let command = p
+        .planner
+        .on_pose(&p.perception.on_trial_start(&start, 0), 0)
+        .unwrap();
+    let Some(Outgoing::Frame(first)) = p.executor.on_command(&command).pop() else {
+        panic!("a frame")
+    };
+    // Not yet overdue: nothing.
+    assert!(p
+        .executor
+        .on_tick(first.header.sent_ns + 1_000_000)
+        .is_empty());
+    let deadline = p.executor.settings.reply_deadline_ms * 1_000_000;
+    let mut now = first.header.sent_ns;
+    for retry in 1..=3 {
+        now += deadline + 1;
+        let Some(Outgoing::Frame(again)) = p.executor.on_tick(now).pop() else {
+            panic!("retry {retry}: the frame again")
+        };
+        assert_eq!(
+            (again.header.trial, again.header.attempt, again.header.seq),
+            (7, 0, 0)
+        );
+        assert_eq!(again.contacts, first.contacts);
+    }
+    now += deadline + 1;
+    let Some(Outgoing::Report(r)) = p.executor.on_tick(now).pop() else {
+        panic!("a failed report")
+    };
+    assert_eq!(
+        (r.header.trial, r.score, r.fail_reason),
+        (7, 0.0, hand_executor::executor::fail_reason::TIMEOUT)
+    );
+    // A late verdict for the finished trial is ignored.
+    let late = p.stability.judge(&first, 0).unwrap();
+    assert!(p.executor.on_verdict(&late).is_empty());
+}

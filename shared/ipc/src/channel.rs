@@ -157,6 +157,15 @@ pub fn open_node(
 /// (then `Ok`) or until `step` fails.
 pub fn serve(
     listeners: &[&Listener<Transport>],
+    step: impl FnMut() -> Result<(), TransportError>,
+) -> Result<(), TransportError> {
+    serve_with_tick(listeners, None, step)
+}
+
+/// `serve`, also waking every `tick` (for deadlines) when given.
+pub fn serve_with_tick(
+    listeners: &[&Listener<Transport>],
+    tick: Option<std::time::Duration>,
     mut step: impl FnMut() -> Result<(), TransportError>,
 ) -> Result<(), TransportError> {
     use iceoryx2::prelude::{CallbackProgression, WaitSetBuilder};
@@ -175,6 +184,14 @@ pub fn serve(
                 .map_err(|e| fail("attaching a listener", &e))?,
         );
     }
+    let _tick = match tick {
+        Some(every) => Some(
+            waitset
+                .attach_interval(every)
+                .map_err(|e| fail("attaching a tick", &e))?,
+        ),
+        None => None,
+    };
     println!("ready");
     let mut failure = None;
     let result = waitset.wait_and_process(|_| match step() {

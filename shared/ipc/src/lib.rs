@@ -7,7 +7,7 @@ pub mod names;
 pub mod node;
 pub mod testing;
 
-pub use channel::{open_node, serve, Receiver, Sender, TransportError};
+pub use channel::{open_node, serve, serve_with_tick, Receiver, Sender, TransportError};
 pub use messages::*;
 pub use names::ServiceNames;
 pub use node::{leftover_files, pipeline_config, remove_pipeline_files, Transport};
