@@ -3,9 +3,11 @@
 
 pub mod db;
 pub mod experiment;
+pub mod pipeline;
 
 pub use db::{DbConfig, GridConfig, PrimitiveSet, Range, StableGraspConfig};
 pub use experiment::{ExperimentConfig, PoseErrorRange};
+pub use pipeline::{PipelineConfig, ProcessConfig, Restart};
 
 use serde::de::DeserializeOwned;
 use std::path::{Path, PathBuf};

@@ -41,3 +41,50 @@ fn bad_experiment_configs_name_the_field() {
         ExperimentConfig::parse(&good.replace("seed = 7", "seed = 7\nsead = 8"), p).unwrap_err();
     assert!(e.to_string().contains("sead"), "{e}");
 }
+
+#[test]
+fn pipeline_config_loads_and_orders_processes_by_dependency() {
+    let p = config::PipelineConfig::load(&shipped("pipeline.toml")).unwrap();
+    assert_eq!(p.processes.len(), 5);
+    let order = p.start_order().unwrap();
+    assert_eq!(order.last().map(String::as_str), Some("hand_executor"));
+    assert_eq!(p.processes["hand_executor"].restart, config::Restart::Never);
+}
+
+#[test]
+fn bad_pipeline_configs_give_one_clear_error_each() {
+    let good = std::fs::read_to_string(shipped("pipeline.toml")).unwrap();
+    let p = Path::new("pipeline.toml");
+    let err = |text: String| {
+        config::PipelineConfig::parse(&text, p)
+            .unwrap_err()
+            .to_string()
+    };
+    let e = err(good.replace("stop_grace_s = 3.0", "stop_grace_s = 3.0\nstop_grace = 1"));
+    assert!(
+        e.contains("stop_grace") && e.contains("pipeline.toml"),
+        "{e}"
+    );
+    let e = err(good.replace("\"grasp_planner\"]", "\"planner\"]"));
+    assert!(
+        e.contains("depends_on") && e.contains("\"planner\"") && e.contains("no such process"),
+        "{e}"
+    );
+    let e = err(good.replace(
+        "binary = \"stability\"",
+        "binary = \"stability\"\ndepends_on = [\"hand_executor\"]",
+    ));
+    assert!(
+        e.contains("dependency cycle") && e.contains("hand_executor -> stability -> hand_executor"),
+        "{e}"
+    );
+    let e = err(good.replace(
+        "max = 5, backoff_ms = 200 }\n\n[processes.stability]",
+        "max = 0, backoff_ms = 200 }\n\n[processes.stability]",
+    ));
+    assert!(e.contains("restart.max"), "{e}");
+    let e = err(good.replace("ready_timeout_s = 30.0", "ready_timeout_s = -1.0"));
+    assert!(e.contains("ready_timeout_s"), "{e}");
+    let e = err(good.replace("policy = \"never\"", "policy = \"sometimes\""));
+    assert!(e.contains("sometimes") || e.contains("policy"), "{e}");
+}

@@ -1,0 +1,167 @@
+//! `configs/pipeline.toml`: which processes make the pipeline, how to start them, in which
+//! order, and what to do when one dies. Checked whole before anything starts.
+
+use crate::ConfigError;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// What the launcher does when a process exits on its own.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "policy", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum Restart {
+    /// Leave it down (the pipeline stops).
+    Never,
+    /// Start it again, at most `max` times, waiting `backoff_ms` (doubling each time).
+    OnFailure { max: u32, backoff_ms: u64 },
+}
+
+/// One process of the pipeline.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ProcessConfig {
+    /// The binary, looked up beside the launcher's own (or a path).
+    pub binary: String,
+    /// Arguments besides `--prefix`, which the launcher adds.
+    #[serde(default)]
+    pub args: Vec<String>,
+    /// Processes that must be ready before this one starts.
+    #[serde(default)]
+    pub depends_on: Vec<String>,
+    pub restart: Restart,
+}
+
+/// The whole of `configs/pipeline.toml`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PipelineConfig {
+    /// Prefix of the service names and shared-memory files.
+    pub prefix: String,
+    /// Seconds a process may take to print `ready`.
+    pub ready_timeout_s: f64,
+    /// Seconds between SIGTERM and SIGKILL when stopping.
+    pub stop_grace_s: f64,
+    pub processes: BTreeMap<String, ProcessConfig>,
+}
+
+impl PipelineConfig {
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        let config: PipelineConfig = crate::load_toml(path)?;
+        config.validate(path)?;
+        Ok(config)
+    }
+
+    pub fn parse(text: &str, path: &Path) -> Result<Self, ConfigError> {
+        let config: PipelineConfig = crate::parse_toml(text, path)?;
+        config.validate(path)?;
+        Ok(config)
+    }
+
+    fn validate(&self, path: &Path) -> Result<(), ConfigError> {
+        let invalid = |field: String, value: String, why: &str| ConfigError::Invalid {
+            path: path.to_path_buf(),
+            field,
+            value,
+            why: why.to_string(),
+        };
+        if self.prefix.is_empty()
+            || !self
+                .prefix
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || "_-.".contains(c))
+        {
+            return Err(invalid(
+                "prefix".into(),
+                format!("{:?}", self.prefix),
+                "letters, digits, '_', '-' or '.'",
+            ));
+        }
+        for (field, v) in [
+            ("ready_timeout_s", self.ready_timeout_s),
+            ("stop_grace_s", self.stop_grace_s),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(invalid(
+                    field.into(),
+                    v.to_string(),
+                    "must be a positive number of seconds",
+                ));
+            }
+        }
+        if self.processes.is_empty() {
+            return Err(invalid(
+                "processes".into(),
+                "{}".into(),
+                "needs at least one process",
+            ));
+        }
+        for (name, p) in &self.processes {
+            for d in &p.depends_on {
+                if !self.processes.contains_key(d) {
+                    return Err(invalid(
+                        format!("processes.{name}.depends_on"),
+                        format!("{d:?}"),
+                        "no such process",
+                    ));
+                }
+            }
+            if let Restart::OnFailure { max: 0, .. } = p.restart {
+                return Err(invalid(
+                    format!("processes.{name}.restart.max"),
+                    "0".into(),
+                    "use policy = \"never\" for no restarts",
+                ));
+            }
+        }
+        self.start_order().map(|_| ()).map_err(|cycle| {
+            invalid(
+                "processes.*.depends_on".into(),
+                cycle.join(" -> "),
+                "dependency cycle",
+            )
+        })
+    }
+
+    /// The processes in an order where each comes after what it depends on; Err holds a
+    /// cycle when there is one.
+    pub fn start_order(&self) -> Result<Vec<String>, Vec<String>> {
+        let mut order: Vec<String> = Vec::new();
+        let mut state: BTreeMap<&str, u8> = BTreeMap::new(); // 1 visiting, 2 done
+        fn visit<'a>(
+            name: &'a str,
+            config: &'a PipelineConfig,
+            state: &mut BTreeMap<&'a str, u8>,
+            order: &mut Vec<String>,
+            path: &mut Vec<String>,
+        ) -> Result<(), Vec<String>> {
+            match state.get(name) {
+                Some(2) => return Ok(()),
+                Some(_) => {
+                    let start = path.iter().position(|p| p == name).unwrap_or(0);
+                    let mut cycle = path[start..].to_vec();
+                    cycle.push(name.to_string());
+                    return Err(cycle);
+                }
+                None => {}
+            }
+            state.insert(name, 1);
+            path.push(name.to_string());
+            for d in config
+                .processes
+                .get(name)
+                .map(|p| p.depends_on.as_slice())
+                .unwrap_or(&[])
+            {
+                visit(d, config, state, order, path)?;
+            }
+            path.pop();
+            state.insert(name, 2);
+            order.push(name.to_string());
+            Ok(())
+        }
+        for name in self.processes.keys() {
+            visit(name, self, &mut state, &mut order, &mut Vec::new())?;
+        }
+        Ok(order)
+    }
+}
