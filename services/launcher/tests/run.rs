@@ -1,0 +1,194 @@
+//! `tgrasp run` with the real processes: trials through the whole pipeline, a killed
+//! experience_query restarted, SIGTERM stopping everything cleanly; bad configs start nothing.
+//! Needs the services' binaries beside `tgrasp` (`cargo test --workspace` builds them).
+
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly by design
+
+use ipc::{Header, Receiver, Sender, TrialReport, TrialStart};
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+const DB_CONFIG: &str = include_str!("../../../tests/data/db-small-2d.toml");
+
+fn setup(prefix: &str) -> (PathBuf, PathBuf) {
+    let dir = std::env::temp_dir().join(prefix);
+    std::fs::create_dir_all(&dir).unwrap();
+    let db = dir.join("db.rkyv");
+    let config = config::DbConfig::parse(DB_CONFIG, Path::new("db.toml")).unwrap();
+    experience::write_database(
+        &experience::build(&config, DB_CONFIG, 2, &experience::Progress::default()).unwrap(),
+        &db,
+    )
+    .unwrap();
+    let experiment = dir.join("experiment.toml");
+    std::fs::write(&experiment, "objects = [\"cylinder:diameter=60,height=150\"]\ntrials_per_object = 1\nseed = 1\nmax_adjustments = 2\n[pose_error]\nx_mm = 30.0\ny_mm = 30.0\ntheta_deg = 20.0\n").unwrap();
+    let objects = world::default_objects_dir();
+    let (db, experiment, objects) = (db.display(), experiment.display(), objects.display());
+    let pipeline = format!(
+        r#"prefix = "{prefix}"
+ready_timeout_s = 20.0
+stop_grace_s = 3.0
+[processes.experience_query]
+binary = "experience_query"
+args = ["--db", "{db}"]
+restart = {{ policy = "on-failure", max = 3, backoff_ms = 50 }}
+[processes.stability]
+binary = "stability"
+restart = {{ policy = "on-failure", max = 3, backoff_ms = 50 }}
+[processes.perception]
+binary = "perception"
+restart = {{ policy = "on-failure", max = 3, backoff_ms = 50 }}
+[processes.grasp_planner]
+binary = "grasp_planner"
+args = ["--experiment", "{experiment}", "--objects-dir", "{objects}"]
+restart = {{ policy = "on-failure", max = 3, backoff_ms = 50 }}
+[processes.hand_executor]
+binary = "hand_executor"
+args = ["--experiment", "{experiment}", "--objects-dir", "{objects}"]
+depends_on = ["experience_query", "stability", "perception", "grasp_planner"]
+restart = {{ policy = "never" }}
+"#
+    );
+    let path = dir.join("pipeline.toml");
+    std::fs::write(&path, pipeline).unwrap();
+    (dir, path)
+}
+
+fn trial(starts: &Sender<TrialStart>, reports: &Receiver<TrialReport>, trial: u32) -> TrialReport {
+    let header = Header {
+        trial,
+        attempt: 0,
+        seq: 0,
+        _reserved: 0,
+        sent_ns: ipc::now_ns(),
+    };
+    starts
+        .send(TrialStart {
+            header,
+            object: 0,
+            adjust: 1,
+            pose_error: [10.0, 0.0, 0.0],
+            _reserved: 0,
+        })
+        .unwrap();
+    let deadline = Instant::now() + Duration::from_secs(30);
+    loop {
+        if let Some(r) = reports
+            .drain()
+            .unwrap()
+            .into_iter()
+            .find(|r| r.header.trial == trial)
+        {
+            return r;
+        }
+        assert!(Instant::now() < deadline, "no report for trial {trial}");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+fn pids_of(pattern: &str) -> Vec<u32> {
+    let out = Command::new("pgrep")
+        .args(["-f", pattern])
+        .output()
+        .unwrap();
+    String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .filter_map(|l| l.trim().parse().ok())
+        .collect()
+}
+
+#[test]
+fn runs_trials_restarts_a_killed_process_and_stops_cleanly() {
+    let prefix = ipc::testing::unique_prefix("launcher");
+    let (dir, config) = setup(&prefix);
+    let mut launcher = Command::new(env!("CARGO_BIN_EXE_tgrasp"))
+        .args(["run", "--config", config.to_str().unwrap()])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut lines = BufReader::new(launcher.stdout.take().unwrap()).lines();
+    assert_eq!(lines.next().unwrap().unwrap(), "pipeline ready");
+    let (node, names) = ipc::open_node(&prefix).unwrap();
+    let starts: Sender<TrialStart> = Sender::open(&node, &names.trial_start()).unwrap();
+    let reports: Receiver<TrialReport> = Receiver::open(&node, &names.trial_report()).unwrap();
+    assert!([0.0, 0.5, 1.0].contains(&trial(&starts, &reports, 1).score));
+
+    // SIGKILL experience_query: the launcher starts it again and trials go on.
+    let db_arg = dir.join("db.rkyv").display().to_string();
+    let before = pids_of(&format!("experience_query --db {db_arg}"));
+    assert_eq!(before.len(), 1, "{before:?}");
+    Command::new("kill")
+        .args(["-KILL", &before[0].to_string()])
+        .status()
+        .unwrap();
+    let deadline = Instant::now() + Duration::from_secs(20);
+    loop {
+        let now = pids_of(&format!("experience_query --db {db_arg}"));
+        if now.len() == 1 && now != before {
+            break;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "experience_query was not restarted"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    assert!([0.0, 0.5, 1.0].contains(&trial(&starts, &reports, 2).score));
+
+    drop((starts, reports, node));
+    Command::new("kill")
+        .args(["-TERM", &launcher.id().to_string()])
+        .status()
+        .unwrap();
+    assert_eq!(launcher.wait().unwrap().code(), Some(0));
+    assert!(
+        pids_of(&prefix).is_empty(),
+        "processes left: {:?}",
+        pids_of(&prefix)
+    );
+    assert!(ipc::leftover_files(Path::new("/dev/shm"), &prefix).is_empty());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_bad_config_starts_nothing() {
+    let prefix = ipc::testing::unique_prefix("launcher_bad");
+    let (dir, config) = setup(&prefix);
+    let text = std::fs::read_to_string(&config).unwrap();
+    for (bad, needle) in [
+        (
+            text.replace("binary = \"stability\"", "binary = \"no_such_binary\""),
+            "no_such_binary",
+        ),
+        (
+            text.replace(
+                "binary = \"perception\"",
+                "binary = \"perception\"\ndepends_on = [\"hand_executor\"]",
+            ),
+            "dependency cycle",
+        ),
+        (
+            text.replace("stop_grace_s = 3.0", "stop_grace_s = 3.0\ncolour = 1"),
+            "colour",
+        ),
+        (
+            text.replace("ready_timeout_s = 20.0", "ready_timeout_s = 0.0"),
+            "ready_timeout_s",
+        ),
+    ] {
+        std::fs::write(&config, bad).unwrap();
+        let out = Command::new(env!("CARGO_BIN_EXE_tgrasp"))
+            .args(["run", "--config", config.to_str().unwrap()])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{err}");
+        assert!(err.contains(needle), "expected {needle:?} in {err}");
+        assert!(pids_of(&prefix).is_empty());
+        assert!(ipc::leftover_files(Path::new("/dev/shm"), &prefix).is_empty());
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
