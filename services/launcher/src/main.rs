@@ -3,6 +3,8 @@
 //! with their name, restarts a crashed one per its policy, and on SIGINT/SIGTERM stops them
 //! all (SIGTERM, grace period, SIGKILL), removes the pipeline's shared-memory files and exits 0.
 
+mod experiment;
+
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
 use config::{PipelineConfig, Restart};
@@ -27,6 +29,24 @@ enum Cmd {
         /// The pipeline config.
         #[arg(long, default_value = "configs/pipeline.toml")]
         config: PathBuf,
+    },
+    /// Run the paper's experiment through the pipeline: builds the database first if it is
+    /// missing, then every object and pose error with and without adjustment; writes
+    /// trials.jsonl (as it goes: an interrupted run resumes), table1.md, table1.json, fig7.svg.
+    Experiment {
+        /// The experiment (objects, trials, seed). The pipeline's grasp_planner and
+        /// hand_executor read the one named in their arguments in the pipeline config.
+        #[arg(long, default_value = "configs/experiment.toml")]
+        config: PathBuf,
+        /// The pipeline config.
+        #[arg(long, default_value = "configs/pipeline.toml")]
+        pipeline: PathBuf,
+        /// The database build config, used when the database is missing.
+        #[arg(long, default_value = "configs/db.toml")]
+        db_config: PathBuf,
+        /// Where the results go.
+        #[arg(long, default_value = "results")]
+        out: PathBuf,
     },
 }
 
@@ -119,7 +139,93 @@ fn stop_all(running: &mut [Running], grace: Duration) {
     }
 }
 
+/// The database the pipeline's experience_query opens (its `--db` argument).
+fn database_path(config: &PipelineConfig) -> Option<PathBuf> {
+    let args = &config.processes.get("experience_query")?.args;
+    let at = args.iter().position(|a| a == "--db")?;
+    args.get(at + 1).map(PathBuf::from)
+}
+
+/// Builds the database from `db_config` into `path`, with a progress bar.
+fn build_database(db_config: &Path, path: &Path) -> Result<()> {
+    let config = config::DbConfig::load(db_config)?;
+    let text = std::fs::read_to_string(db_config)?;
+    eprintln!(
+        "tgrasp: {} is missing: building it from {}",
+        path.display(),
+        db_config.display()
+    );
+    let progress = experience::Progress::default();
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let data = std::thread::scope(|scope| {
+        let worker = scope.spawn(|| experience::build(&config, &text, threads, &progress));
+        let bar = indicatif::ProgressBar::new(1);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template(
+                "database [{elapsed_precise}] {wide_bar} {pos}/{len} ({per_sec}, ETA {eta})",
+            )
+            .expect("a valid template"),
+        );
+        while !worker.is_finished() {
+            bar.set_length(progress.total.load(Ordering::Relaxed).max(1) as u64);
+            bar.set_position(progress.done.load(Ordering::Relaxed) as u64);
+            std::thread::sleep(Duration::from_millis(200));
+        }
+        bar.finish_and_clear();
+        worker.join().expect("the build thread panicked")
+    })?;
+    experience::write_database(&data, path)?;
+    Ok(())
+}
+
+fn experiment(config: &Path, pipeline: &Path, db_config: &Path, out: &Path) -> Result<()> {
+    let experiment = config::ExperimentConfig::load(config)?;
+    let pipeline_config = PipelineConfig::load(pipeline)?;
+    if let Some(db) = database_path(&pipeline_config).filter(|p| !p.is_file()) {
+        build_database(db_config, &db)?;
+    }
+    let mut driver: Option<experiment::Driver> = None;
+    let bar = indicatif::ProgressBar::new(0);
+    run_with(pipeline, &mut |prefix| {
+        let d = match driver.as_mut() {
+            Some(d) => d,
+            None => {
+                let d = experiment::Driver::new(experiment.clone(), prefix, out)?;
+                bar.set_length((experiment::plan(&experiment).len()) as u64);
+                driver.insert(d)
+            }
+        };
+        let done = d.step()?;
+        bar.set_position(
+            bar.length()
+                .unwrap_or(0)
+                .saturating_sub(d.remaining() as u64),
+        );
+        Ok(done)
+    })?;
+    bar.finish_and_clear();
+    let driver = driver.context("the pipeline stopped before the experiment began")?;
+    if driver.remaining() > 0 {
+        eprintln!(
+            "tgrasp: stopped with {} trials to go (run again to resume)",
+            driver.remaining()
+        );
+    }
+    driver.write_tables(out)?;
+    eprintln!(
+        "tgrasp: wrote {}/table1.md, table1.json, fig7.svg and trials.jsonl",
+        out.display()
+    );
+    Ok(())
+}
+
 fn run(config_path: &Path) -> Result<()> {
+    run_with(config_path, &mut |_| Ok(false))
+}
+
+/// Starts the pipeline, calls `job` (with the prefix) on every supervision round until it
+/// says it is done or a signal comes, then stops everything.
+fn run_with(config_path: &Path, job: &mut dyn FnMut(&str) -> Result<bool>) -> Result<()> {
     let config = PipelineConfig::load(config_path)?;
     let order = config
         .start_order()
@@ -164,7 +270,7 @@ fn run(config_path: &Path) -> Result<()> {
         }
     }
     println!("pipeline ready");
-    let result = supervise(&config, &binaries, &mut running, &stop, timeout);
+    let result = supervise(&config, &binaries, &mut running, &stop, timeout, job);
     stop_all(&mut running, Duration::from_secs_f64(config.stop_grace_s));
     ipc::remove_pipeline_files(shm, &config.prefix)?;
     result
@@ -177,9 +283,13 @@ fn supervise(
     running: &mut [Running],
     stop: &AtomicBool,
     timeout: Duration,
+    job: &mut dyn FnMut(&str) -> Result<bool>,
 ) -> Result<()> {
     while !stop.load(Ordering::Relaxed) {
         std::thread::sleep(Duration::from_millis(50));
+        if job(&config.prefix)? {
+            return Ok(());
+        }
         for r in running.iter_mut() {
             let Some(status) = r.child.try_wait()? else {
                 continue;
@@ -221,6 +331,12 @@ fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Cmd::Run { config } => run(&config),
+        Cmd::Experiment {
+            config,
+            pipeline,
+            db_config,
+            out,
+        } => experiment(&config, &pipeline, &db_config, &out),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -192,3 +192,63 @@ fn a_bad_config_starts_nothing() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn the_experiment_writes_table_and_figure_and_resumes() {
+    let prefix = ipc::testing::unique_prefix("launcher_exp");
+    let (dir, pipeline) = setup(&prefix);
+    let experiment = dir.join("experiment.toml");
+    std::fs::write(&experiment, "objects = [\"cylinder:diameter=60,height=150\", \"novel:mug\"]\ntrials_per_object = 1\nseed = 3\nmax_adjustments = 2\n[pose_error]\nx_mm = 20.0\ny_mm = 20.0\ntheta_deg = 10.0\n").unwrap();
+    let out = dir.join("results");
+    let run = || {
+        Command::new(env!("CARGO_BIN_EXE_tgrasp"))
+            .args([
+                "experiment",
+                "--config",
+                experiment.to_str().unwrap(),
+                "--pipeline",
+                pipeline.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+            ])
+            .output()
+            .unwrap()
+    };
+    let first = run();
+    assert_eq!(
+        first.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&first.stderr)
+    );
+    let trials = std::fs::read_to_string(out.join("trials.jsonl")).unwrap();
+    assert_eq!(
+        trials.lines().count(),
+        4,
+        "2 objects x 1 error x with/without"
+    );
+    let table: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("table1.json")).unwrap()).unwrap();
+    assert_eq!(table.as_array().unwrap().len(), 2);
+    assert_eq!(table[1]["object"], "mug");
+    assert_eq!(table[0]["grasps"], 1);
+    let md = std::fs::read_to_string(out.join("table1.md")).unwrap();
+    assert!(md.starts_with("| Object | # of grasps | Avg. # adj. | Lift-up | Score |"));
+    assert!(std::fs::read_to_string(out.join("fig7.svg"))
+        .unwrap()
+        .starts_with("<svg"));
+    // Again: everything is done already, nothing is re-run.
+    let second = run();
+    assert_eq!(second.status.code(), Some(0));
+    assert!(String::from_utf8_lossy(&second.stderr).contains("resuming: 4 trials done, 0 to go"));
+    assert_eq!(
+        std::fs::read_to_string(out.join("trials.jsonl"))
+            .unwrap()
+            .lines()
+            .count(),
+        4
+    );
+    assert!(pids_of(&prefix).is_empty());
+    assert!(ipc::leftover_files(Path::new("/dev/shm"), &prefix).is_empty());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
