@@ -227,8 +227,9 @@ impl Driver {
                     grasps: with.len(),
                     avg_adjustments: mean(&with, &|r| r.adjustments as f32),
                     lift_up: with.iter().filter(|r| r.lifted).count(),
-                    score: with.iter().map(|r| r.score).sum(),
-                    score_without_adjustment: without.iter().map(|r| r.score).sum(),
+                    // Mean score per grasp, as the paper's Table I gives it.
+                    score: mean(&with, &|r| r.score),
+                    score_without_adjustment: mean(&without, &|r| r.score),
                 },
             );
         }
@@ -240,7 +241,7 @@ impl Driver {
         let mut md = String::from("| Object | # of grasps | Avg. # adj. | Lift-up | Score | Score without adjustment |\n|---|---|---|---|---|---|\n");
         for r in &rows {
             md += &format!(
-                "| {} | {} | {:.1} | {} | {:.1} | {:.1} |\n",
+                "| {} | {} | {:.1} | {} | {:.2} | {:.2} |\n",
                 r.object,
                 r.grasps,
                 r.avg_adjustments,
@@ -252,9 +253,9 @@ impl Driver {
         std::fs::write(out.join("table1.md"), md)?;
         // Fig. 7: bars per object, with (blue) and without (red) adjustment.
         let (w, h, pad) = (120.0 * rows.len() as f32 + 80.0, 320.0f32, 40.0f32);
-        let top = rows.iter().map(|r| r.grasps as f32).fold(1.0f32, f32::max);
+        let top = 1.0f32;
         let y = |v: f32| h - pad - (h - 2.0 * pad) * v / top;
-        let mut svg = format!("<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" font-family=\"sans-serif\" font-size=\"12\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n<text x=\"{pad}\" y=\"20\">Score per object: with adjustment (blue), without (red), out of {top}</text>\n<line x1=\"{pad}\" y1=\"{0}\" x2=\"{1}\" y2=\"{0}\" stroke=\"black\"/>\n", h - pad, w - 20.0);
+        let mut svg = format!("<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" font-family=\"sans-serif\" font-size=\"12\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n<text x=\"{pad}\" y=\"20\">Mean score per object (1 = stable throughout): with adjustment (blue), without (red)</text>\n<line x1=\"{pad}\" y1=\"{0}\" x2=\"{1}\" y2=\"{0}\" stroke=\"black\"/>\n", h - pad, w - 20.0);
         for (i, r) in rows.iter().enumerate() {
             let x = pad + 20.0 + 120.0 * i as f32;
             for (k, (v, colour)) in [
@@ -265,7 +266,7 @@ impl Driver {
             .enumerate()
             {
                 let bx = x + 40.0 * k as f32;
-                svg += &format!("<rect x=\"{bx}\" y=\"{:.1}\" width=\"34\" height=\"{:.1}\" fill=\"{colour}\"/>\n<text x=\"{:.1}\" y=\"{:.1}\">{v:.1}</text>\n", y(v), h - pad - y(v), bx + 4.0, y(v) - 4.0);
+                svg += &format!("<rect x=\"{bx}\" y=\"{:.1}\" width=\"34\" height=\"{:.1}\" fill=\"{colour}\"/>\n<text x=\"{:.1}\" y=\"{:.1}\">{v:.2}</text>\n", y(v), h - pad - y(v), bx + 4.0, y(v) - 4.0);
             }
             svg += &format!(
                 "<text x=\"{x}\" y=\"{:.1}\">{}</text>\n",

@@ -66,6 +66,38 @@ fn find_binary(binary: &str) -> Result<PathBuf> {
     Ok(path)
 }
 
+/// Under `cargo run` (CARGO is set), builds the pipeline's binaries that are missing beside
+/// the launcher, in the launcher's own profile: `cargo run --release -p launcher` then works
+/// on a fresh clone.
+fn build_missing_binaries(config: &PipelineConfig) -> Result<()> {
+    let missing = config
+        .processes
+        .values()
+        .any(|p| find_binary(&p.binary).is_err());
+    let Some(cargo) = std::env::var_os("CARGO").filter(|_| missing) else {
+        return Ok(());
+    };
+    let exe = std::env::current_exe()?;
+    let profile = match exe
+        .parent()
+        .and_then(|d| d.file_name())
+        .and_then(|n| n.to_str())
+    {
+        Some("debug") => "dev".to_string(),
+        Some(dir) => dir.to_string(),
+        None => return Ok(()),
+    };
+    eprintln!("tgrasp: building the pipeline's processes (cargo build --profile {profile} --workspace --bins)");
+    let status = Command::new(cargo)
+        .args(["build", "--profile", &profile, "--workspace", "--bins"])
+        .status()
+        .context("running cargo build")?;
+    if !status.success() {
+        bail!("building the pipeline's processes failed ({status})");
+    }
+    Ok(())
+}
+
 struct Running {
     name: String,
     child: Child,
@@ -231,6 +263,7 @@ fn run_with(config_path: &Path, job: &mut dyn FnMut(&str) -> Result<bool>) -> Re
         .start_order()
         .map_err(|c| anyhow::anyhow!("dependency cycle {}", c.join(" -> ")))?;
     // Every binary is checked before anything starts.
+    build_missing_binaries(&config)?;
     let binaries: Vec<(String, PathBuf)> = order
         .iter()
         .map(|n| find_binary(&config.processes[n].binary).map(|b| (n.clone(), b)))
