@@ -2,7 +2,7 @@
 //! stability verdict with Algorithm 1 on the frame it judged. Blocks on a WaitSet between
 //! messages (no busy polling); SIGTERM or SIGINT stop it cleanly with exit code 0.
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::Parser;
 use experience::query::QuerySettings;
 use experience_query::ExperienceQueryService;
@@ -52,18 +52,6 @@ fn run(args: &Args) -> Result<()> {
 }
 
 fn main() -> std::process::ExitCode {
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
-        )
-        .with_writer(std::io::stderr)
-        .init();
     let args = Args::parse();
-    match run(&args).with_context(|| "experience_query") {
-        Ok(()) => std::process::ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("experience_query: error: {e:#}");
-            std::process::ExitCode::FAILURE
-        }
-    }
+    ipc::process::main("experience_query", || run(&args))
 }

@@ -33,17 +33,6 @@ fn run(args: &Args) -> Result<()> {
 }
 
 fn main() -> std::process::ExitCode {
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
-        )
-        .with_writer(std::io::stderr)
-        .init();
-    match run(&Args::parse()) {
-        Ok(()) => std::process::ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("perception: error: {e:#}");
-            std::process::ExitCode::FAILURE
-        }
-    }
+    let args = Args::parse();
+    ipc::process::main("perception", || run(&args))
 }

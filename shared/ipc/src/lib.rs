@@ -5,6 +5,7 @@ pub mod channel;
 pub mod messages;
 pub mod names;
 pub mod node;
+pub mod process;
 pub mod testing;
 
 pub use channel::{open_node, serve, serve_with_tick, Receiver, Sender, TransportError};
