@@ -72,6 +72,12 @@ pub fn scaled(data: &ExperienceData, factor: u32) -> ExperienceData {
     out.block_pad_bounds.clear();
     out.block_pad_counts.clear();
     out.block_spreads.clear();
+    out.group_pad_bounds.clear();
+    out.group_pad_counts.clear();
+    out.group_spreads.clear();
+    out.neighbourhood_pad_bounds.clear();
+    out.neighbourhood_pad_counts.clear();
+    out.neighbourhood_spreads.clear();
     experience::build::add_blocks(&mut out);
     out
 }

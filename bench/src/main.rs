@@ -45,11 +45,20 @@ enum Part {
         #[arg(long, default_value_t = 200)]
         queries: usize,
     },
+    /// Fast-path query time per query with its pruning counts (a diagnostic).
+    #[command(hide = true)]
+    QueryProfile {
+        #[arg(long, default_value = "data/experience.rkyv")]
+        db: PathBuf,
+        #[arg(long, default_value_t = 200)]
+        queries: usize,
+    },
 }
 
 fn main() -> anyhow::Result<()> {
     match Cli::parse().part {
         Part::DbOpen { db, out } => db_open::run(&db, &out),
         Part::Query { db, out, queries } => query_latency::run(&db, &out, queries),
+        Part::QueryProfile { db, queries } => query_latency::profile(&db, queries),
     }
 }

@@ -243,3 +243,63 @@ pub fn run(db_path: &Path, out: &Path, queries: usize) -> Result<()> {
     }
     report::write(out, "query", &report, &md)
 }
+
+/// Fast path only, per query: time, decision and what the bounds pruned (to see where the
+/// time goes).
+pub fn profile(db_path: &Path, queries: usize) -> Result<()> {
+    let db = ExperienceDb::open(db_path)?;
+    let samples = samples(db.data(), queries)?;
+    let q = ExperienceQuery::new(db.data(), QuerySettings::default());
+    let mut rows = Vec::new();
+    // The first pass maps the pages in; the second is measured.
+    for s in samples.iter().chain(&samples) {
+        let actual = ActualGrasp {
+            spread: s.spread,
+            contacts: &s.contacts,
+            cells: &s.cells,
+        };
+        let mut stats = experience::query::QueryStats::default();
+        let r = q.query_with_stats(&actual, &mut stats);
+        // The fastest of five runs: this machine is shared and noisy.
+        let us = (0..5)
+            .map(|_| {
+                let t = Instant::now();
+                std::hint::black_box(q.query(&actual));
+                t.elapsed().as_secs_f64() * 1e6
+            })
+            .fold(f64::INFINITY, f64::min);
+        rows.push((us, r.decision, stats, s.contacts.len()));
+    }
+    let mut rows = rows.split_off(samples.len());
+    rows.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let slowest = rows.len().saturating_sub(4);
+    for (us, d, st, n) in rows
+        .iter()
+        .step_by((rows.len() / 10).max(1))
+        .chain(&rows[slowest..])
+    {
+        println!("{us:8.0} us {d:?} contacts {n} {st:?}");
+    }
+    let at = |q: f64| rows[((rows.len() - 1) as f64 * q).round() as usize].0;
+    let sum = |f: &dyn Fn(&experience::query::QueryStats) -> u64| {
+        rows.iter().map(|r| f(&r.2)).sum::<u64>() / rows.len() as u64
+    };
+    println!(
+        "p50 {:.0} us, p99 {:.0} us, max {:.0} us; mean groups pruned {} / {}, blocks pruned {} / {}, entries {}, exact {}",
+        at(0.5),
+        at(0.99),
+        at(1.0),
+        sum(&|s| s.groups_pruned),
+        sum(&|s| s.groups),
+        sum(&|s| s.blocks_pruned),
+        sum(&|s| s.blocks),
+        sum(&|s| s.entries),
+        sum(&|s| s.exact)
+    );
+    println!(
+        "neighbourhoods pruned {}, abandoned {}",
+        sum(&|s| s.neighbourhoods_pruned),
+        sum(&|s| s.abandoned)
+    );
+    Ok(())
+}

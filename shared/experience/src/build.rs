@@ -303,43 +303,111 @@ pub fn build(
     Ok(data)
 }
 
-/// The per-block bounds of the query (see `ExperienceData::block_pad_bounds`).
-pub fn add_blocks(data: &mut ExperienceData) {
-    use crate::schema::{BLOCK_ENTRIES, JOINTS, PADS, PAD_BOUNDS_LEN};
-    let entries = data.local_entries();
-    for start in (0..entries).step_by(BLOCK_ENTRIES) {
+/// Union of bounds: boxes joined, fewest contacts per pad over the members that have any
+/// contacts (0 on every pad when none has: the empty boxes tell that), spread range joined.
+struct BoundsUnion {
+    boxes: [f32; crate::schema::PAD_BOUNDS_LEN],
+    min_counts: [u8; crate::schema::PADS],
+    spreads: [f32; 2],
+    any: bool,
+}
+
+impl BoundsUnion {
+    fn new() -> Self {
+        use crate::schema::{PADS, PAD_BOUNDS_LEN};
         let mut boxes = [0f32; PAD_BOUNDS_LEN];
         for p in 0..PADS {
             boxes[6 * p..6 * p + 3].fill(f32::INFINITY);
             boxes[6 * p + 3..6 * p + 6].fill(f32::NEG_INFINITY);
         }
-        let mut min_counts = [u8::MAX; PADS];
-        let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
-        let mut any = false;
-        for j in start..(start + BLOCK_ENTRIES).min(entries) {
+        BoundsUnion {
+            boxes,
+            min_counts: [u8::MAX; PADS],
+            spreads: [f32::INFINITY, f32::NEG_INFINITY],
+            any: false,
+        }
+    }
+
+    /// Adds one member: its boxes, per-pad counts, spread range, and whether it has contacts.
+    fn add(&mut self, boxes: &[f32], counts: &[u8], spreads: [f32; 2], has_contacts: bool) {
+        self.spreads[0] = self.spreads[0].min(spreads[0]);
+        self.spreads[1] = self.spreads[1].max(spreads[1]);
+        if !has_contacts {
+            return;
+        }
+        self.any = true;
+        for (m, &c) in self.min_counts.iter_mut().zip(counts) {
+            *m = (*m).min(c);
+        }
+        for p in 0..crate::schema::PADS {
+            for k in 0..3 {
+                self.boxes[6 * p + k] = self.boxes[6 * p + k].min(boxes[6 * p + k]);
+                self.boxes[6 * p + 3 + k] = self.boxes[6 * p + 3 + k].max(boxes[6 * p + 3 + k]);
+            }
+        }
+    }
+
+    fn push_into(mut self, boxes: &mut Vec<f32>, counts: &mut Vec<u8>, spreads: &mut Vec<f32>) {
+        if !self.any {
+            self.min_counts = [0; crate::schema::PADS];
+        }
+        boxes.extend_from_slice(&self.boxes);
+        counts.extend_from_slice(&self.min_counts);
+        spreads.extend_from_slice(&self.spreads);
+    }
+}
+
+/// The per-block and per-group bounds of the query (see `ExperienceData::block_pad_bounds`).
+pub fn add_blocks(data: &mut ExperienceData) {
+    use crate::schema::{BLOCK_ENTRIES, GROUP_BLOCKS, JOINTS, PADS, PAD_BOUNDS_LEN};
+    let entries = data.local_entries();
+    let union_of_entries = |data: &ExperienceData, range: std::ops::Range<usize>| {
+        let mut union = BoundsUnion::new();
+        for j in range {
             let spread = data.local_joints[j * JOINTS];
-            lo = lo.min(spread);
-            hi = hi.max(spread);
             let counts = &data.local_pad_counts[j * PADS..(j + 1) * PADS];
-            if counts.iter().all(|&c| c == 0) {
-                continue;
-            }
-            any = true;
-            let b = &data.local_pad_bounds[j * PAD_BOUNDS_LEN..(j + 1) * PAD_BOUNDS_LEN];
-            for p in 0..PADS {
-                min_counts[p] = min_counts[p].min(counts[p]);
-                for k in 0..3 {
-                    boxes[6 * p + k] = boxes[6 * p + k].min(b[6 * p + k]);
-                    boxes[6 * p + 3 + k] = boxes[6 * p + 3 + k].max(b[6 * p + 3 + k]);
-                }
-            }
+            union.add(
+                &data.local_pad_bounds[j * PAD_BOUNDS_LEN..(j + 1) * PAD_BOUNDS_LEN],
+                counts,
+                [spread, spread],
+                counts.iter().any(|&c| c > 0),
+            );
         }
-        if !any {
-            min_counts = [0; PADS];
+        union
+    };
+    for start in (0..entries).step_by(BLOCK_ENTRIES) {
+        union_of_entries(data, start..(start + BLOCK_ENTRIES).min(entries)).push_into(
+            &mut data.block_pad_bounds,
+            &mut data.block_pad_counts,
+            &mut data.block_spreads,
+        );
+    }
+    for i in 0..data.stable.len() {
+        let start = data.stable[i].local_start as usize;
+        let end = start + data.stable[i].local_count as usize;
+        union_of_entries(data, start..end).push_into(
+            &mut data.neighbourhood_pad_bounds,
+            &mut data.neighbourhood_pad_counts,
+            &mut data.neighbourhood_spreads,
+        );
+    }
+    let blocks = entries.div_ceil(BLOCK_ENTRIES);
+    for start in (0..blocks).step_by(GROUP_BLOCKS) {
+        let mut group = BoundsUnion::new();
+        for b in start..(start + GROUP_BLOCKS).min(blocks) {
+            let boxes = &data.block_pad_bounds[b * PAD_BOUNDS_LEN..(b + 1) * PAD_BOUNDS_LEN];
+            group.add(
+                boxes,
+                &data.block_pad_counts[b * PADS..(b + 1) * PADS],
+                [data.block_spreads[2 * b], data.block_spreads[2 * b + 1]],
+                (0..PADS).any(|q| boxes[6 * q] <= boxes[6 * q + 3]),
+            );
         }
-        data.block_pad_bounds.extend_from_slice(&boxes);
-        data.block_pad_counts.extend_from_slice(&min_counts);
-        data.block_spreads.extend_from_slice(&[lo, hi]);
+        group.push_into(
+            &mut data.group_pad_bounds,
+            &mut data.group_pad_counts,
+            &mut data.group_spreads,
+        );
     }
 }
 

@@ -18,7 +18,9 @@
 //! least the distance to the neighbour set's bounding box.
 
 use crate::reader::F32;
-use crate::schema::{pad_bounds, ArchivedExperienceData, BLOCK_ENTRIES, PADS, PAD_BOUNDS_LEN};
+use crate::schema::{
+    pad_bounds, ArchivedExperienceData, BLOCK_ENTRIES, GROUP_BLOCKS, PADS, PAD_BOUNDS_LEN,
+};
 use nalgebra::{Matrix4, Quaternion, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -114,6 +116,27 @@ pub struct QueryResult {
     pub adjustment: Adjustment,
 }
 
+/// `f32::min` for inputs that are never NaN (contacts are finite, empty boxes are +-inf):
+/// a plain comparison, which compiles to one instruction and lets the loops vectorise.
+/// Exact, like `f32::min`, so the paths still agree bit for bit.
+#[inline(always)]
+fn min_no_nan(a: f32, b: f32) -> f32 {
+    if b < a {
+        b
+    } else {
+        a
+    }
+}
+
+#[inline(always)]
+fn max_no_nan(a: f32, b: f32) -> f32 {
+    if b > a {
+        b
+    } else {
+        a
+    }
+}
+
 /// Both terms of the chamfer part of Eq. 1, by plain loops: the reference arithmetic.
 fn chamfer(a: &[[f32; 3]], b: &[F32]) -> f32 {
     let n = b.len() / 3;
@@ -132,7 +155,7 @@ fn chamfer(a: &[[f32; 3]], b: &[F32]) -> f32 {
     for p in a {
         let mut best = f32::INFINITY;
         for j in 0..n {
-            best = best.min(d2(p, &point(j)));
+            best = min_no_nan(best, d2(p, &point(j)));
         }
         term_a += best.sqrt();
     }
@@ -141,7 +164,7 @@ fn chamfer(a: &[[f32; 3]], b: &[F32]) -> f32 {
         let q = point(j);
         let mut best = f32::INFINITY;
         for p in a {
-            best = best.min(d2(p, &q));
+            best = min_no_nan(best, d2(p, &q));
         }
         term_b += best.sqrt();
     }
@@ -158,26 +181,12 @@ pub fn grasp_distance(alpha: f32, actual: &ActualGrasp, spread: f32, contacts: &
     alpha * (actual.spread - spread).abs() + chamfer(actual.contacts, contacts)
 }
 
-/// Distance from a point to a box (0 inside; infinite for an empty box).
-fn point_box(p: [f32; 3], b: &[f32]) -> f32 {
-    let gap = |v: f32, lo: f32, hi: f32| (lo - v).max(v - hi).max(0.0);
-    let (gx, gy, gz) = (
-        gap(p[0], b[0], b[3]),
-        gap(p[1], b[1], b[4]),
-        gap(p[2], b[2], b[5]),
-    );
-    (gx * gx + gy * gy + gz * gz).sqrt()
-}
-
-/// Distance between two boxes (0 when they overlap).
-fn box_box(a: &[f32], b: &[f32]) -> f32 {
-    let gap = |k: usize| (a[k] - b[k + 3]).max(b[k] - a[k + 3]).max(0.0);
-    let (gx, gy, gz) = (gap(0), gap(1), gap(2));
-    (gx * gx + gy * gy + gz * gz).sqrt()
-}
+/// A block's or group's bounds: union pad boxes, fewest contacts per pad, spread range.
+type RecordBounds = ([f32; PAD_BOUNDS_LEN], [u8; PADS], [f32; 2]);
 
 /// The actual grasp's contacts as structure of arrays, with its pad boxes, for the fast path.
 struct SoaContacts {
+    spread: f32,
     x: Vec<f32>,
     y: Vec<f32>,
     z: Vec<f32>,
@@ -191,6 +200,7 @@ impl SoaContacts {
     fn new(actual: &ActualGrasp) -> Self {
         let (pad_boxes, pad_counts) = pad_bounds(actual.contacts, actual.cells);
         SoaContacts {
+            spread: actual.spread,
             x: actual.contacts.iter().map(|c| c[0]).collect(),
             y: actual.contacts.iter().map(|c| c[1]).collect(),
             z: actual.contacts.iter().map(|c| c[2]).collect(),
@@ -200,74 +210,102 @@ impl SoaContacts {
         }
     }
 
-    /// A cheaper, looser bound of the chamfer part from pad boxes alone: every contact on
-    /// a pad is at least as far from the other side as that pad's box is from the other
-    /// side's nearest (non-empty) pad box. `counts` weigh the other side's pads: an entry's
-    /// own counts, or a block's fewest.
-    fn pad_bound(&self, boxes: &[f32; PAD_BOUNDS_LEN], counts: &[u8; PADS]) -> f32 {
-        // Squared gaps between every actual pad box and every other box (inf when empty).
-        let mut gap2 = [[f32::INFINITY; PADS]; PADS];
+    /// A lower bound of the distance to every entry of a block or group (infinite when no
+    /// entry has contacts), cut short once it exceeds `bar`.
+    fn record_bound(&self, bounds: &RecordBounds, alpha: f32, bar: f32) -> f32 {
+        let (boxes, min_counts, spreads) = bounds;
+        if (0..PADS).all(|q| boxes[6 * q] > boxes[6 * q + 3]) {
+            return f32::INFINITY; // every pad box empty: no entry has contacts
+        }
+        let spread_gap = (spreads[0] - self.spread)
+            .max(self.spread - spreads[1])
+            .max(0.0);
+        let base = alpha * spread_gap;
+        if base > bar {
+            return base;
+        }
+        base + self.chamfer_bound(boxes, min_counts, bar - base).0
+    }
+
+    /// Lower bound of the chamfer part against contacts known only by their pad boxes and
+    /// (at least) these counts per pad, cut short once it exceeds `bar`. Every nearest
+    /// neighbour of an actual contact lies in one of the other side's boxes; every other
+    /// contact on pad q has its nearest actual contact in one of the actual pad boxes.
+    /// Empty boxes (min +inf, max -inf) give infinite gaps, so they never are the nearest.
+    /// First the cheap bound from box-to-box gaps alone (independent of the contact count),
+    /// then the per-contact one.
+    /// Also returns the per-contact sum on its own (0 when cut short before it): a floor of
+    /// the first chamfer term that `distance_within` abandons with.
+    fn chamfer_bound(
+        &self,
+        boxes: &[f32; PAD_BOUNDS_LEN],
+        counts: &[u8; PADS],
+        bar: f32,
+    ) -> (f32, f32) {
+        // Squared gaps between every actual pad box (rows) and every other box (columns).
+        let mut gap2 = [[0f32; PADS]; PADS];
         for (p, row) in gap2.iter_mut().enumerate() {
-            if self.pad_counts[p] == 0 {
-                continue;
-            }
             let a = &self.pad_boxes[6 * p..6 * p + 6];
             for (q, g) in row.iter_mut().enumerate() {
                 let b = &boxes[6 * q..6 * q + 6];
-                let (gx, gy, gz) = (
-                    (a[0] - b[3]).max(b[0] - a[3]).max(0.0),
-                    (a[1] - b[4]).max(b[1] - a[4]).max(0.0),
-                    (a[2] - b[5]).max(b[2] - a[5]).max(0.0),
-                );
+                let gap = |k: usize| max_no_nan(max_no_nan(a[k] - b[k + 3], b[k] - a[k + 3]), 0.0);
+                let (gx, gy, gz) = (gap(0), gap(1), gap(2));
                 *g = gx * gx + gy * gy + gz * gz;
             }
         }
-        let mut sum = 0.0;
-        for p in 0..PADS {
-            if self.pad_counts[p] > 0 {
-                let best = gap2[p].iter().copied().fold(f32::INFINITY, f32::min);
-                sum += self.pad_counts[p] as f32 * best.sqrt();
-            }
-            if counts[p] > 0 {
-                let best = (0..PADS).map(|a| gap2[a][p]).fold(f32::INFINITY, f32::min);
-                sum += counts[p] as f32 * best.sqrt();
-            }
-        }
-        0.5 * sum
-    }
-
-    /// Lower bound of the whole chamfer part. Every nearest neighbour of an actual contact
-    /// lies in one of the entry's pad boxes; every entry contact on pad p has its nearest
-    /// actual contact in one of the actual's pad boxes.
-    fn chamfer_bound(&self, boxes: &[f32; PAD_BOUNDS_LEN], counts: &[u8; PADS]) -> f32 {
-        let mut term_a = 0.0;
-        for m in 0..self.x.len() {
-            let p = [self.x[m], self.y[m], self.z[m]];
-            let mut best = f32::INFINITY;
-            // Every pad that holds contacts (for a block: in any of its entries, so by the
-            // box, not by the fewest count).
-            for q in (0..PADS).filter(|&q| boxes[6 * q] <= boxes[6 * q + 3]) {
-                best = best.min(point_box(p, &boxes[6 * q..6 * q + 6]));
-            }
-            term_a += best;
-        }
         let mut term_b = 0.0;
         for q in (0..PADS).filter(|&q| counts[q] > 0) {
-            let mut best = f32::INFINITY;
-            for p in (0..PADS).filter(|&p| self.pad_counts[p] > 0) {
-                best = best.min(box_box(
-                    &boxes[6 * q..6 * q + 6],
-                    &self.pad_boxes[6 * p..6 * p + 6],
-                ));
-            }
-            term_b += counts[q] as f32 * best;
+            let best = (0..PADS)
+                .map(|p| gap2[p][q])
+                .fold(f32::INFINITY, min_no_nan);
+            term_b += counts[q] as f32 * best.sqrt();
         }
-        0.5 * term_a + 0.5 * term_b
+        let mut by_pads = 0.0;
+        for p in (0..PADS).filter(|&p| self.pad_counts[p] > 0) {
+            let best = gap2[p].iter().copied().fold(f32::INFINITY, min_no_nan);
+            by_pads += self.pad_counts[p] as f32 * best.sqrt();
+        }
+        let cheap = 0.5 * by_pads + 0.5 * term_b;
+        if cheap > bar {
+            return (cheap, 0.0);
+        }
+        // The boxes transposed (per axis, per pad), so that the inner loop runs over pads.
+        let lo: [[f32; PADS]; 3] =
+            std::array::from_fn(|k| std::array::from_fn(|q| boxes[6 * q + k]));
+        let hi: [[f32; PADS]; 3] =
+            std::array::from_fn(|k| std::array::from_fn(|q| boxes[6 * q + 3 + k]));
+        let (max, min) = (max_no_nan, min_no_nan);
+        // Stops as soon as the partial sum exceeds the bar: most records are pruned.
+        let stop = 2.0 * bar - term_b;
+        let mut term_a = 0.0;
+        for m in 0..self.x.len() {
+            let (x, y, z) = (self.x[m], self.y[m], self.z[m]);
+            let mut best = f32::INFINITY;
+            for q in 0..PADS {
+                let gx = max(max(lo[0][q] - x, x - hi[0][q]), 0.0);
+                let gy = max(max(lo[1][q] - y, y - hi[1][q]), 0.0);
+                let gz = max(max(lo[2][q] - z, z - hi[2][q]), 0.0);
+                best = min(best, gx * gx + gy * gy + gz * gz);
+            }
+            term_a += best.sqrt();
+            if term_a > stop {
+                return (cheap.max(0.5 * term_a + 0.5 * term_b), 0.0);
+            }
+        }
+        (cheap.max(0.5 * term_a + 0.5 * term_b), term_a)
     }
 
     /// The exact distance with the reference arithmetic, or None once it is sure to exceed
     /// `bound` (`base` is the spread term).
-    fn distance_within(&mut self, base: f32, b: &[F32], bound: f32) -> Option<f32> {
+    /// `term_a_floor` is a lower bound of the first chamfer term (the sum over actual
+    /// contacts), so that the partial second term abandons sooner.
+    fn distance_within(
+        &mut self,
+        base: f32,
+        b: &[F32],
+        bound: f32,
+        term_a_floor: f32,
+    ) -> Option<f32> {
         let n = b.len() / 3;
         self.row_min.iter_mut().for_each(|r| *r = f32::INFINITY);
         let mut term_b = 0.0f32;
@@ -281,11 +319,11 @@ impl SoaContacts {
             for m in 0..self.x.len() {
                 let (dx, dy, dz) = (self.x[m] - qx, self.y[m] - qy, self.z[m] - qz);
                 let d2 = dx * dx + dy * dy + dz * dz;
-                best = best.min(d2);
-                self.row_min[m] = self.row_min[m].min(d2);
+                best = min_no_nan(best, d2);
+                self.row_min[m] = min_no_nan(self.row_min[m], d2);
             }
             term_b += best.sqrt();
-            if base + 0.5 * term_b > bound {
+            if base + 0.5 * (term_a_floor + term_b) > bound {
                 return None;
             }
         }
@@ -295,6 +333,22 @@ impl SoaContacts {
         }
         Some(base + (0.5 * term_a + 0.5 * term_b))
     }
+}
+
+/// What the fast path did in one query: blocks it bounded and pruned, entries it bounded,
+/// entries whose exact distance it started.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+pub struct QueryStats {
+    /// Neighbourhoods skipped whole by their bound.
+    pub neighbourhoods_pruned: u64,
+    pub groups: u64,
+    pub groups_pruned: u64,
+    pub blocks: u64,
+    pub blocks_pruned: u64,
+    /// Neighbourhoods given up once they could no longer be chosen.
+    pub abandoned: u64,
+    pub entries: u64,
+    pub exact: u64,
 }
 
 /// (distance, index) pairs, nearest first.
@@ -337,6 +391,13 @@ impl Best {
             self.items.truncate(self.n);
         }
     }
+}
+
+fn sorted_n_values(mut all: Vec<f32>, n: usize) -> Vec<f32> {
+    all.retain(|d| d.is_finite());
+    all.sort_by(f32::total_cmp);
+    all.truncate(n);
+    all
 }
 
 fn sorted_n(mut all: Vec<(f32, usize)>, n: usize) -> Vec<(f32, usize)> {
@@ -419,20 +480,47 @@ impl<'db> ExperienceQuery<'db> {
         self.data.local_joints[j * crate::schema::JOINTS].to_native()
     }
 
-    /// The k nearest stable grasps (shared by both paths: 56 distances, no pruning needed).
-    fn neighbours(&self, actual: &ActualGrasp) -> Vec<(f32, usize)> {
+    /// The k nearest stable grasps, shared by both paths (56 distances, no pruning). The
+    /// structure-of-arrays distance gives the reference arithmetic's result bit for bit
+    /// (tested), faster.
+    fn neighbours(&self, actual: &ActualGrasp, soa: &mut SoaContacts) -> Vec<(f32, usize)> {
+        let alpha = self.settings.alpha;
         let all = (0..self.data.stable.len())
             .map(|i| {
-                let d = grasp_distance(
-                    self.settings.alpha,
-                    actual,
-                    self.stable_spread(i),
-                    self.data.stable_contacts_of(i),
-                );
+                let contacts = self.data.stable_contacts_of(i);
+                let d = if contacts.is_empty() {
+                    grasp_distance(alpha, actual, self.stable_spread(i), contacts)
+                } else {
+                    let base = alpha * (actual.spread - self.stable_spread(i)).abs();
+                    soa.distance_within(base, contacts, f32::INFINITY, 0.0)
+                        .unwrap_or(f32::INFINITY)
+                };
                 (d, i)
             })
             .collect();
         sorted_n(all, self.settings.k)
+    }
+
+    /// The k nearest stable grasps by the reference arithmetic and by the fast one, for
+    /// tests.
+    pub fn neighbours_both_ways(&self, actual: &ActualGrasp) -> (Vec<f32>, Vec<f32>) {
+        let mut soa = SoaContacts::new(actual);
+        let fast = self
+            .neighbours(actual, &mut soa)
+            .iter()
+            .map(|n| n.0)
+            .collect();
+        let reference = (0..self.data.stable.len())
+            .map(|i| {
+                grasp_distance(
+                    self.settings.alpha,
+                    actual,
+                    self.stable_spread(i),
+                    self.data.stable_contacts_of(i),
+                )
+            })
+            .collect();
+        (sorted_n_values(reference, self.settings.k), fast)
     }
 
     fn local_range(&self, i: usize) -> std::ops::Range<usize> {
@@ -443,45 +531,49 @@ impl<'db> ExperienceQuery<'db> {
 
     /// Every distance, sorted: the plain reference kept for tests.
     pub fn query_reference(&self, actual: &ActualGrasp) -> QueryResult {
-        self.run(actual, |i| {
-            let all = self
-                .local_range(i)
-                .map(|j| {
-                    (
-                        grasp_distance(
-                            self.settings.alpha,
-                            actual,
-                            self.entry_spread(j),
-                            self.data.entry_contacts(j),
-                        ),
-                        j,
-                    )
+        self.run(actual, |neighbours, _| {
+            neighbours
+                .iter()
+                .map(|&(_, i)| {
+                    let all = self
+                        .local_range(i)
+                        .map(|j| {
+                            (
+                                grasp_distance(
+                                    self.settings.alpha,
+                                    actual,
+                                    self.entry_spread(j),
+                                    self.data.entry_contacts(j),
+                                ),
+                                j,
+                            )
+                        })
+                        .filter(|&(d, _)| d <= self.settings.t2)
+                        .collect();
+                    sorted_n(all, self.settings.best_entries)
                 })
-                .filter(|&(d, _)| d <= self.settings.t2)
-                .collect();
-            sorted_n(all, self.settings.best_entries)
+                .collect()
         })
     }
 
-    /// Pruned and early-abandoned: same neighbours and adjustment as the reference.
-    /// Besides each neighbourhood's own fifth-best distance, an entry farther than the best
-    /// reference distance found so far cannot matter: every entry of a winning neighbourhood
-    /// is within its sum.
-    /// The bounds the fast path computes for entry `j`, and its exact distance: (block pad
-    /// bound, block chamfer bound, entry pad bound, entry chamfer bound, exact). For tests.
-    pub fn bounds_of(&self, actual: &ActualGrasp, j: usize) -> [f32; 5] {
+    /// The lower bounds the fast path has for entry `j` (its group's, its block's, its
+    /// own) and its exact distance, for tests: each bound must be at most the distance.
+    pub fn bounds_of(&self, actual: &ActualGrasp, j: usize) -> [f32; 4] {
         let soa = SoaContacts::new(actual);
-        let (bb, bc, bs) = self.data.block_bounds(j / BLOCK_ENTRIES);
-        let gap = (bs[0] - actual.spread).max(actual.spread - bs[1]).max(0.0) * self.settings.alpha;
-        let (eb, ec) = self.data.entry_pad_bounds(j);
-        let base = self.settings.alpha * (actual.spread - self.entry_spread(j)).abs();
+        let alpha = self.settings.alpha;
+        let block = j / BLOCK_ENTRIES;
+        let (boxes, counts) = self.data.entry_pad_bounds(j);
+        let base = alpha * (actual.spread - self.entry_spread(j)).abs();
         [
-            gap + soa.pad_bound(&bb, &bc),
-            gap + soa.chamfer_bound(&bb, &bc),
-            base + soa.pad_bound(&eb, &ec),
-            base + soa.chamfer_bound(&eb, &ec),
+            soa.record_bound(
+                &self.data.group_bounds(block / GROUP_BLOCKS),
+                alpha,
+                f32::INFINITY,
+            ),
+            soa.record_bound(&self.data.block_bounds(block), alpha, f32::INFINITY),
+            base + soa.chamfer_bound(&boxes, &counts, f32::INFINITY).0,
             grasp_distance(
-                self.settings.alpha,
+                alpha,
                 actual,
                 self.entry_spread(j),
                 self.data.entry_contacts(j),
@@ -489,75 +581,141 @@ impl<'db> ExperienceQuery<'db> {
         ]
     }
 
+    /// Pruned and early-abandoned: same neighbours and adjustment as the reference.
+    /// Neighbourhoods are searched most promising first (by their best group bound), and
+    /// once one has its full best entries, a neighbourhood whose best-entries sum provably
+    /// exceeds that one's is abandoned: it cannot be chosen.
     pub fn query(&self, actual: &ActualGrasp) -> QueryResult {
-        let mut soa = SoaContacts::new(actual);
-        let mut best_reference = f32::INFINITY;
+        self.query_with_stats(actual, &mut QueryStats::default())
+    }
+
+    /// `query`, counting how much the bounds pruned (for benchmarks).
+    pub fn query_with_stats(&self, actual: &ActualGrasp, stats: &mut QueryStats) -> QueryResult {
         let n = self.settings.best_entries;
         let alpha = self.settings.alpha;
-        self.run(actual, |i| {
-            let mut best = Best::new(n);
-            let range = self.local_range(i);
-            if range.is_empty() {
-                return best.items;
-            }
-            let bar_now = |best: &Best| {
-                best.bar()
-                    .min(with_slack(best_reference))
-                    .min(with_slack(self.settings.t2))
-            };
-            // Blocks of neighbouring grid entries first: skip a block whose bound fails.
-            for block in range.start / BLOCK_ENTRIES..=(range.end - 1) / BLOCK_ENTRIES {
-                let (boxes, min_counts, spreads) = self.data.block_bounds(block);
-                if (0..PADS).all(|q| boxes[6 * q] > boxes[6 * q + 3]) {
-                    continue; // every pad box empty: no entry of the block has contacts
-                }
-                let bar = bar_now(&best);
-                let spread_gap = (spreads[0] - actual.spread)
-                    .max(actual.spread - spreads[1])
-                    .max(0.0);
-                let base = alpha * spread_gap;
-                if base + soa.pad_bound(&boxes, &min_counts) > bar
-                    || base + soa.chamfer_bound(&boxes, &min_counts) > bar
-                {
-                    continue;
-                }
-                let first = (block * BLOCK_ENTRIES).max(range.start);
-                let last = ((block + 1) * BLOCK_ENTRIES).min(range.end);
-                for j in first..last {
-                    let contacts = self.data.entry_contacts(j);
-                    if contacts.is_empty() {
-                        continue; // infinitely far from a grasp with contacts
+        let t2 = with_slack(self.settings.t2);
+        self.run(actual, |neighbours, soa| {
+            // Every neighbourhood's groups with their lower bounds, best first.
+            let mut plans: Vec<(usize, Vec<(f32, usize)>)> = neighbours
+                .iter()
+                .enumerate()
+                .map(|(rank, &(_, i))| {
+                    let range = self.local_range(i);
+                    let whole = self.data.neighbourhood_bounds(i);
+                    if range.is_empty() || soa.record_bound(&whole, alpha, t2) > t2 {
+                        stats.neighbourhoods_pruned += 1;
+                        return (rank, Vec::new());
                     }
-                    let bar = bar_now(&best);
-                    let base = alpha * (actual.spread - self.entry_spread(j)).abs();
-                    if base > bar {
+                    let (first, last) = (
+                        range.start / BLOCK_ENTRIES / GROUP_BLOCKS,
+                        (range.end - 1) / BLOCK_ENTRIES / GROUP_BLOCKS,
+                    );
+                    let mut groups: Vec<(f32, usize)> = (first..=last)
+                        .map(|g| (soa.record_bound(&self.data.group_bounds(g), alpha, t2), g))
+                        .filter(|&(bound, _)| bound <= t2)
+                        .collect();
+                    stats.groups += (last - first + 1) as u64;
+                    stats.groups_pruned += (last - first + 1 - groups.len()) as u64;
+                    groups.sort_by(|a, b| a.0.total_cmp(&b.0));
+                    (rank, groups)
+                })
+                .collect();
+            let lowest = |groups: &[(f32, usize)]| groups.first().map_or(f32::INFINITY, |g| g.0);
+            plans.sort_by(|a, b| lowest(&a.1).total_cmp(&lowest(&b.1)).then(a.0.cmp(&b.0)));
+            let mut found: Vec<Ranked> = vec![Vec::new(); neighbours.len()];
+            // The smallest sum of full best entries so far.
+            let mut best_reference = f32::INFINITY;
+            for (rank, groups) in plans {
+                let range = self.local_range(neighbours[rank].1);
+                let mut best = Best::new(n);
+                let bar_now = |best: &Best| best.bar().min(with_slack(best_reference)).min(t2);
+                // Every entry still to come is at least `floor` away: if even then the
+                // best-entries sum cannot reach the best so far, this neighbourhood loses.
+                let loses = |best: &Best, floor: f32| {
+                    let have: f32 = best.items.iter().map(|e| e.0).sum();
+                    let to_come = n.saturating_sub(best.items.len()) as f32 * floor;
+                    have + to_come > with_slack(best_reference)
+                };
+                let mut abandoned = false;
+                let mut blocks: Vec<(f32, usize)> = Vec::with_capacity(GROUP_BLOCKS);
+                for &(bound, group) in &groups {
+                    if loses(&best, bound) {
+                        abandoned = true;
+                        break;
+                    }
+                    if bound > bar_now(&best) {
+                        stats.groups_pruned += 1;
                         continue;
                     }
-                    let (boxes, counts) = self.data.entry_pad_bounds(j);
-                    if base + soa.pad_bound(&boxes, &counts) > bar {
-                        continue;
-                    }
-                    if base + soa.chamfer_bound(&boxes, &counts) > bar {
-                        continue;
-                    }
-                    if let Some(d) = soa.distance_within(base, contacts, bar) {
-                        if d <= self.settings.t2 {
-                            best.offer(d, j);
+                    blocks.clear();
+                    blocks.extend(
+                        ((group * GROUP_BLOCKS).max(range.start / BLOCK_ENTRIES)
+                            ..((group + 1) * GROUP_BLOCKS).min(range.end.div_ceil(BLOCK_ENTRIES)))
+                            .map(|b| {
+                                let bound = soa.record_bound(
+                                    &self.data.block_bounds(b),
+                                    alpha,
+                                    bar_now(&best),
+                                );
+                                (bound, b)
+                            }),
+                    );
+                    stats.blocks += blocks.len() as u64;
+                    blocks.sort_by(|a, b| a.0.total_cmp(&b.0));
+                    for &(bound, block) in &blocks {
+                        if bound > bar_now(&best) {
+                            stats.blocks_pruned += 1;
+                            continue;
+                        }
+                        let first = (block * BLOCK_ENTRIES).max(range.start);
+                        let last = ((block + 1) * BLOCK_ENTRIES).min(range.end);
+                        for j in first..last {
+                            let contacts = self.data.entry_contacts(j);
+                            if contacts.is_empty() {
+                                continue; // infinitely far from a grasp with contacts
+                            }
+                            let bar = bar_now(&best);
+                            let base = alpha * (actual.spread - self.entry_spread(j)).abs();
+                            if base > bar {
+                                continue;
+                            }
+                            stats.entries += 1;
+                            let (boxes, counts) = self.data.entry_pad_bounds(j);
+                            let (bound, term_a_floor) =
+                                soa.chamfer_bound(&boxes, &counts, bar - base);
+                            if base + bound > bar {
+                                continue;
+                            }
+                            stats.exact += 1;
+                            if let Some(d) = soa.distance_within(base, contacts, bar, term_a_floor)
+                            {
+                                if d <= self.settings.t2 {
+                                    best.offer(d, j);
+                                }
+                            }
                         }
                     }
                 }
+                if abandoned {
+                    stats.abandoned += 1;
+                    continue;
+                }
+                if best.items.len() == n {
+                    best_reference = best_reference.min(best.items.iter().map(|e| e.0).sum());
+                }
+                found[rank] = best.items;
             }
-            if best.items.len() == n {
-                best_reference = best_reference.min(best.items.iter().map(|e| e.0).sum());
-            }
-            best.items
+            found
         })
     }
 
+    /// The query around the per-neighbourhood search `best_in`: given the k nearest stable
+    /// grasps, it returns for each (in that order) its best entries, or none when it cannot
+    /// be chosen. The choice does not depend on the order of the search.
     fn run(
         &self,
         actual: &ActualGrasp,
-        best_in: impl FnMut(usize) -> Vec<(f32, usize)>,
+        best_in: impl FnOnce(&[(f32, usize)], &mut SoaContacts) -> Vec<Ranked>,
     ) -> QueryResult {
         let s = self.settings;
         let no_experience = |nearest_stable: f32, neighbours: Vec<(usize, f32)>| QueryResult {
@@ -573,19 +731,16 @@ impl<'db> ExperienceQuery<'db> {
         if actual.contacts.is_empty() {
             return no_experience(f32::INFINITY, Vec::new());
         }
-        let neighbours = self.neighbours(actual);
+        let mut soa = SoaContacts::new(actual);
+        let neighbours = self.neighbours(actual, &mut soa);
         let listed: Vec<(usize, f32)> = neighbours.iter().map(|&(d, i)| (i, d)).collect();
         let nearest_stable = neighbours.first().map_or(f32::INFINITY, |n| n.0);
-        let mut best_in = best_in;
         // (reference distance, stable grasp, its best entries)
         let mut chosen: Option<(f32, usize, Ranked)> = None;
-        let mut nearest_entry = f32::INFINITY;
-        for &(_, i) in &neighbours {
-            let entries = best_in(i);
+        for (&(_, i), entries) in neighbours.iter().zip(best_in(&neighbours, &mut soa)) {
             if entries.is_empty() {
                 continue;
             }
-            nearest_entry = nearest_entry.min(entries[0].0);
             let reference: f32 = entries.iter().map(|e| e.0).sum();
             // A neighbourhood with fewer usable entries (the rest have no contacts) ranks
             // after every full one; among equals, the smaller sum wins, then the nearer.
@@ -597,6 +752,9 @@ impl<'db> ExperienceQuery<'db> {
                 chosen = Some((reference, i, entries));
             }
         }
+        // The nearest experience: the nearest stable grasp or the chosen neighbourhood's
+        // nearest entry (an abandoned neighbourhood's entries are not all known).
+        let nearest_entry = chosen.as_ref().map_or(f32::INFINITY, |c| c.2[0].0);
         let nearest = nearest_stable.min(nearest_entry);
         let Some((reference, stable, entries)) = chosen else {
             return no_experience(nearest_stable, listed);

@@ -1,8 +1,8 @@
 //! Reading the archive in place: shape checks run once at open, then plain slice accessors.
 
 use crate::schema::{
-    ArchivedExperienceData, ADJUSTMENT_LEN, BLOCK_ENTRIES, JOINTS, PADS, PAD_BOUNDS_LEN,
-    PERTURBATION_LEN, READINGS,
+    ArchivedExperienceData, ADJUSTMENT_LEN, BLOCK_ENTRIES, GROUP_BLOCKS, JOINTS, PADS,
+    PAD_BOUNDS_LEN, PERTURBATION_LEN, READINGS,
 };
 use rkyv::Archived;
 
@@ -102,6 +102,29 @@ pub fn check_shape(d: &ArchivedExperienceData) -> Result<(), String> {
     )?;
     expect("block_pad_counts", d.block_pad_counts.len(), blocks * PADS)?;
     expect("block_spreads", d.block_spreads.len(), blocks * 2)?;
+    let groups = blocks.div_ceil(GROUP_BLOCKS);
+    expect(
+        "group_pad_bounds",
+        d.group_pad_bounds.len(),
+        groups * PAD_BOUNDS_LEN,
+    )?;
+    expect("group_pad_counts", d.group_pad_counts.len(), groups * PADS)?;
+    expect("group_spreads", d.group_spreads.len(), groups * 2)?;
+    expect(
+        "neighbourhood_pad_bounds",
+        d.neighbourhood_pad_bounds.len(),
+        stable * PAD_BOUNDS_LEN,
+    )?;
+    expect(
+        "neighbourhood_pad_counts",
+        d.neighbourhood_pad_counts.len(),
+        stable * PADS,
+    )?;
+    expect(
+        "neighbourhood_spreads",
+        d.neighbourhood_spreads.len(),
+        stable * 2,
+    )?;
     expect(
         "local_normals",
         d.local_normals.len(),
@@ -177,6 +200,32 @@ impl ArchivedExperienceData {
             [
                 self.block_spreads[2 * b].to_native(),
                 self.block_spreads[2 * b + 1].to_native(),
+            ],
+        )
+    }
+
+    /// Group `g`'s bounds, as `block_bounds` over its GROUP_BLOCKS blocks.
+    pub fn group_bounds(&self, g: usize) -> ([f32; PAD_BOUNDS_LEN], [u8; PADS], [f32; 2]) {
+        (
+            std::array::from_fn(|k| self.group_pad_bounds[g * PAD_BOUNDS_LEN + k].to_native()),
+            std::array::from_fn(|k| self.group_pad_counts[g * PADS + k]),
+            [
+                self.group_spreads[2 * g].to_native(),
+                self.group_spreads[2 * g + 1].to_native(),
+            ],
+        )
+    }
+
+    /// Stable grasp `i`'s neighbourhood bounds, as `block_bounds` over all its local entries.
+    pub fn neighbourhood_bounds(&self, i: usize) -> ([f32; PAD_BOUNDS_LEN], [u8; PADS], [f32; 2]) {
+        (
+            std::array::from_fn(|k| {
+                self.neighbourhood_pad_bounds[i * PAD_BOUNDS_LEN + k].to_native()
+            }),
+            std::array::from_fn(|k| self.neighbourhood_pad_counts[i * PADS + k]),
+            [
+                self.neighbourhood_spreads[2 * i].to_native(),
+                self.neighbourhood_spreads[2 * i + 1].to_native(),
             ],
         )
     }

@@ -23,6 +23,10 @@ pub const PAD_BOUNDS_LEN: usize = 6 * PADS;
 /// grid).
 pub const BLOCK_ENTRIES: usize = 9;
 
+/// Blocks per group: a second level of bounds, so that a query skips most of the database
+/// without looking at every block.
+pub const GROUP_BLOCKS: usize = 16;
+
 /// One shape primitive model.
 #[derive(
     Archive,
@@ -125,6 +129,15 @@ pub struct ExperienceData {
     /// ... and the smallest and largest spread of its entries (2). A block whose lower bound
     /// cannot beat the query's current bar is skipped whole.
     pub block_spreads: Vec<f32>,
+    /// The same three bounds per group of GROUP_BLOCKS consecutive blocks.
+    pub group_pad_bounds: Vec<f32>,
+    pub group_pad_counts: Vec<u8>,
+    pub group_spreads: Vec<f32>,
+    /// And per stable grasp, over its whole local experience: a neighbourhood whose bound
+    /// exceeds t2 is not searched at all.
+    pub neighbourhood_pad_bounds: Vec<f32>,
+    pub neighbourhood_pad_counts: Vec<u8>,
+    pub neighbourhood_spreads: Vec<f32>,
 }
 
 // Layouts are part of the file format: a change here must bump FORMAT_VERSION.
@@ -137,7 +150,7 @@ pub const SCHEMA_DESCRIPTION: &str = "ModelRecord{kind:u32,dims_mm:[f32;3]}=16;\
 StableGraspRecord{model:u32,grasp:u32,hand_pose:[f32;7],joints:[f32;7],epsilon:f32,local_start:u32,local_count:u32}=76;\
 ExperienceData{build_config:String,models,stable,stable_readings:u8x96,stable_contact_offsets:u32,stable_contacts:f32x3,\
 stable_normals:i8x3,local_perturbations:f32x4,local_adjustments:f32x8,local_joints:f32x7,local_readings:u8x96,\
-local_contact_offsets:u32,local_contacts:f32x3,local_normals:i8x3,local_pad_bounds:f32x24,local_pad_counts:u8x4,block9_pad_bounds:f32x24,block_pad_counts:u8x4,block_spreads:f32x2}";
+local_contact_offsets:u32,local_contacts:f32x3,local_normals:i8x3,local_pad_bounds:f32x24,local_pad_counts:u8x4,block9_pad_bounds:f32x24,block_pad_counts:u8x4,block_spreads:f32x2,group16_pad_bounds:f32x24,group_pad_counts:u8x4,group_spreads:f32x2,neighbourhood_pad_bounds:f32x24,neighbourhood_pad_counts:u8x4,neighbourhood_spreads:f32x2}";
 
 impl ExperienceData {
     pub fn local_entries(&self) -> usize {

@@ -378,3 +378,50 @@ fn block_bounds_hold_when_entries_touch_different_pads() {
         assert_eq!(fast.best_entries[0], (want, 0.0));
     }
 }
+
+#[test]
+fn every_bound_is_at_most_the_distance_and_neighbours_match_the_reference() {
+    let f = wide_fixture();
+    let q = ExperienceQuery::new(f.db.data(), QuerySettings::default());
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+    let entries = f.db.data().entry_count();
+    let (mut checked, mut tight) = (0usize, 0usize);
+    for i in 0..20 {
+        let error = PoseError {
+            x_mm: rng.random_range(-30.0..30.0),
+            y_mm: rng.random_range(-30.0..30.0),
+            theta_deg: rng.random_range(-20.0..20.0),
+        };
+        let Some((spread, contacts, cells)) = feel(&f.db, i % f.db.data().stable.len(), error)
+        else {
+            continue;
+        };
+        let actual = ActualGrasp {
+            spread,
+            contacts: &contacts,
+            cells: &cells,
+        };
+        // The structure-of-arrays neighbour distances are the reference's, bit for bit.
+        let (reference, fast) = q.neighbours_both_ways(&actual);
+        assert_eq!(reference, fast);
+        for _ in 0..200 {
+            let j = rng.random_range(0..entries);
+            let [group, block, entry, exact] = q.bounds_of(&actual, j);
+            if !exact.is_finite() {
+                continue;
+            }
+            assert!(
+                group <= block + 1e-3 && block <= entry + 1e-3 && entry <= exact + 1e-3,
+                "entry {j}: group {group} block {block} entry {entry} exact {exact}"
+            );
+            checked += 1;
+            tight += (entry > 0.5 * exact) as usize;
+        }
+    }
+    // The bounds hold everywhere, and are not trivially zero.
+    assert!(checked >= 1000, "{checked}");
+    assert!(
+        tight * 4 >= checked,
+        "{tight} of {checked} entry bounds above half the distance"
+    );
+}
