@@ -18,20 +18,23 @@ struct Args {
     /// The experience database (tgrasp-db build).
     #[arg(long, default_value = "data/experience.rkyv")]
     db: PathBuf,
-    /// Prefix of the pipeline's service names and shared-memory files.
-    #[arg(long, default_value = "tgrasp")]
-    prefix: String,
+    #[command(flatten)]
+    service: ipc::ServiceArgs,
 }
 
 fn run(args: &Args) -> Result<()> {
     let db = experience::ExperienceDb::open(&args.db)?;
     let mut service = ExperienceQueryService::new(db, QuerySettings::default());
-    let (node, names) = ipc::open_node(&args.prefix)?;
+    let (node, names) = ipc::open_node(&args.service.prefix)?;
     let frames: Receiver<TactileFrame> = Receiver::open(&node, &names.tactile_frame())?;
     let verdicts: Receiver<StabilityVerdict> = Receiver::open(&node, &names.stability_verdict())?;
     let adjustments: Sender<Adjustment> = Sender::open(&node, &names.adjustment())?;
-    tracing::info!(prefix = %args.prefix, db = %args.db.display(), "experience_query ready");
-    ipc::serve(&[&frames.listener, &verdicts.listener], || {
+    tracing::info!(prefix = %args.service.prefix, db = %args.db.display(), "experience_query ready");
+    let options = ipc::ServeOptions {
+        idle: args.service.idle,
+        tick: None,
+    };
+    ipc::serve(&[&frames, &verdicts], options, || {
         // Whatever woke us, frames first: a verdict refers to a frame sent before it.
         for f in frames.drain()? {
             if let Err(e) = service.on_frame(&f) {

@@ -14,9 +14,8 @@ use std::path::PathBuf;
     about = "Plans the hand pose of each trial's grasp"
 )]
 struct Args {
-    /// Prefix of the pipeline's service names and shared-memory files.
-    #[arg(long, default_value = "tgrasp")]
-    prefix: String,
+    #[command(flatten)]
+    service: ipc::ServiceArgs,
     /// The experiment config: its object list gives each object's predefined grasp.
     #[arg(long, default_value = "configs/experiment.toml")]
     experiment: PathBuf,
@@ -32,11 +31,15 @@ fn run(args: &Args) -> Result<()> {
         .clone()
         .unwrap_or_else(world::default_objects_dir);
     let planner = GraspPlanner::from_objects(&experiment.objects, &dir)?;
-    let (node, names) = ipc::open_node(&args.prefix)?;
+    let (node, names) = ipc::open_node(&args.service.prefix)?;
     let poses: Receiver<ObjectPoseEstimate> = Receiver::open(&node, &names.object_pose())?;
     let commands: Sender<GraspCommand> = Sender::open(&node, &names.grasp_command())?;
-    tracing::info!(prefix = %args.prefix, objects = experiment.objects.len(), "grasp_planner ready");
-    ipc::serve(&[&poses.listener], || {
+    tracing::info!(prefix = %args.service.prefix, objects = experiment.objects.len(), "grasp_planner ready");
+    let options = ipc::ServeOptions {
+        idle: args.service.idle,
+        tick: None,
+    };
+    ipc::serve(&[&poses], options, || {
         for pose in poses.drain()? {
             match planner.on_pose(&pose, ipc::now_ns()) {
                 Ok(c) => commands.send(c)?,

@@ -18,9 +18,8 @@ use std::sync::Arc;
     about = "Runs trials on the simulated hand and world"
 )]
 struct Args {
-    /// Prefix of the pipeline's service names and shared-memory files.
-    #[arg(long, default_value = "tgrasp")]
-    prefix: String,
+    #[command(flatten)]
+    service: ipc::ServiceArgs,
     /// The experiment config: its objects (by index) and the cap on adjustments.
     #[arg(long, default_value = "configs/experiment.toml")]
     experiment: PathBuf,
@@ -63,23 +62,23 @@ fn run(args: &Args) -> Result<()> {
     };
     let mut executor = Executor::new(make_hand, settings);
     let settings = executor.settings;
-    let (node, names) = ipc::open_node(&args.prefix)?;
+    let (node, names) = ipc::open_node(&args.service.prefix)?;
     let starts: Receiver<TrialStart> = Receiver::open(&node, &names.trial_start())?;
     let commands: Receiver<GraspCommand> = Receiver::open(&node, &names.grasp_command())?;
     let verdicts: Receiver<StabilityVerdict> = Receiver::open(&node, &names.stability_verdict())?;
     let answers: Receiver<Adjustment> = Receiver::open(&node, &names.adjustment())?;
     let frames: Sender<TactileFrame> = Sender::open(&node, &names.tactile_frame())?;
     let reports: Sender<TrialReport> = Sender::open(&node, &names.trial_report())?;
-    tracing::info!(prefix = %args.prefix, "hand_executor ready");
-    let listeners = [
-        &starts.listener,
-        &commands.listener,
-        &verdicts.listener,
-        &answers.listener,
-    ];
-    // Wake up often enough to notice an overdue reply within a tenth of its deadline.
-    let tick = std::time::Duration::from_millis((settings.reply_deadline_ms / 10).max(10));
-    ipc::serve_with_tick(&listeners, Some(tick), || {
+    tracing::info!(prefix = %args.service.prefix, "hand_executor ready");
+    let inboxes: [&dyn ipc::Inbox; 4] = [&starts, &commands, &verdicts, &answers];
+    let options = ipc::ServeOptions {
+        idle: args.service.idle,
+        // Wake up often enough to notice an overdue reply within a tenth of its deadline.
+        tick: Some(std::time::Duration::from_millis(
+            (settings.reply_deadline_ms / 10).max(10),
+        )),
+    };
+    ipc::serve(&inboxes, options, || {
         let mut out = executor.on_tick(ipc::now_ns());
         for s in starts.drain()? {
             out.extend(executor.on_trial_start(&s));

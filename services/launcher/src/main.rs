@@ -108,13 +108,13 @@ struct Running {
 fn start(
     name: &str,
     exe: &Path,
-    args: &[String],
+    process: &config::ProcessConfig,
     prefix: &str,
     timeout: Duration,
 ) -> Result<Child> {
     let mut child = Command::new(exe)
-        .args(args)
-        .args(["--prefix", prefix])
+        .args(&process.args)
+        .args(["--prefix", prefix, "--idle", &process.idle.to_arg()])
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -284,13 +284,7 @@ fn run_with(config_path: &Path, job: &mut dyn FnMut(&str) -> Result<bool>) -> Re
     let timeout = Duration::from_secs_f64(config.ready_timeout_s);
     let mut running: Vec<Running> = Vec::new();
     for (name, exe) in &binaries {
-        match start(
-            name,
-            exe,
-            &config.processes[name].args,
-            &config.prefix,
-            timeout,
-        ) {
+        match start(name, exe, &config.processes[name], &config.prefix, timeout) {
             Ok(child) => running.push(Running {
                 name: name.clone(),
                 child,
@@ -347,7 +341,7 @@ fn supervise(
                     r.child = start(
                         &name,
                         exe,
-                        &config.processes[&name].args,
+                        &config.processes[&name],
                         &config.prefix,
                         timeout,
                     )?;

@@ -12,18 +12,21 @@ use perception::Perception;
     about = "Reports the object's estimated pose for each trial"
 )]
 struct Args {
-    /// Prefix of the pipeline's service names and shared-memory files.
-    #[arg(long, default_value = "tgrasp")]
-    prefix: String,
+    #[command(flatten)]
+    service: ipc::ServiceArgs,
 }
 
 fn run(args: &Args) -> Result<()> {
     let perception = Perception::default();
-    let (node, names) = ipc::open_node(&args.prefix)?;
+    let (node, names) = ipc::open_node(&args.service.prefix)?;
     let starts: Receiver<TrialStart> = Receiver::open(&node, &names.trial_start())?;
     let poses: Sender<ObjectPoseEstimate> = Sender::open(&node, &names.object_pose())?;
-    tracing::info!(prefix = %args.prefix, "perception ready");
-    ipc::serve(&[&starts.listener], || {
+    tracing::info!(prefix = %args.service.prefix, "perception ready");
+    let options = ipc::ServeOptions {
+        idle: args.service.idle,
+        tick: None,
+    };
+    ipc::serve(&[&starts], options, || {
         for start in starts.drain()? {
             poses.send(perception.on_trial_start(&start, ipc::now_ns()))?;
         }

@@ -10,9 +10,8 @@ use stability::StabilityEstimate;
 #[derive(Parser, Debug)]
 #[command(name = "stability", about = "Judges tactile frames: stable or not")]
 struct Args {
-    /// Prefix of the pipeline's service names and shared-memory files.
-    #[arg(long, default_value = "tgrasp")]
-    prefix: String,
+    #[command(flatten)]
+    service: ipc::ServiceArgs,
     /// Judged stable at or above this estimated epsilon.
     #[arg(long, default_value_t = stability::EstimateSettings::default().min_epsilon)]
     min_epsilon: f64,
@@ -23,12 +22,16 @@ fn run(args: &Args) -> Result<()> {
         min_epsilon: args.min_epsilon,
         ..Default::default()
     });
-    let (node, names) = ipc::open_node(&args.prefix)?;
+    let (node, names) = ipc::open_node(&args.service.prefix)?;
     let frames: Receiver<TactileFrame> = Receiver::open(&node, &names.tactile_frame())?;
     let verdicts: Sender<StabilityVerdict> = Sender::open(&node, &names.stability_verdict())?;
-    tracing::info!(prefix = %args.prefix, "stability ready");
+    tracing::info!(prefix = %args.service.prefix, "stability ready");
     let (mut judged, mut rejected) = (0u64, 0u64);
-    ipc::serve(&[&frames.listener], || {
+    let options = ipc::ServeOptions {
+        idle: args.service.idle,
+        tick: None,
+    };
+    ipc::serve(&[&frames], options, || {
         for f in frames.drain()? {
             match estimate.judge(&f, ipc::now_ns()) {
                 Ok(v) => {

@@ -7,11 +7,32 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 #[test]
-fn judges_frames_across_processes_and_stops_cleanly() {
+fn judges_frames_across_processes_and_stops_cleanly_when_blocking() {
+    judges_frames_and_stops_cleanly("block");
+}
+
+#[test]
+fn judges_frames_across_processes_and_stops_cleanly_when_spinning_then_blocking() {
+    judges_frames_and_stops_cleanly("spin-then-block:500");
+}
+
+#[test]
+fn judges_frames_across_processes_and_stops_cleanly_when_busy_polling() {
+    judges_frames_and_stops_cleanly("busy-poll");
+}
+
+/// CPU time of `process` over `window`.
+fn cpu_over(process: &ipc::testing::ServiceProcess, window: Duration) -> Duration {
+    let before = ipc::process::cpu_time(process.pid()).unwrap();
+    std::thread::sleep(window);
+    ipc::process::cpu_time(process.pid()).unwrap() - before
+}
+
+fn judges_frames_and_stops_cleanly(idle: &str) {
     let prefix = ipc::testing::unique_prefix("stability");
     let process = ipc::testing::ServiceProcess::start(
         env!("CARGO_BIN_EXE_stability"),
-        &["--prefix", &prefix],
+        &["--prefix", &prefix, "--idle", idle],
         &prefix,
     )
     .unwrap();
@@ -64,6 +85,16 @@ fn judges_frames_across_processes_and_stops_cleanly() {
     assert_eq!(seqs, [1, 3], "the bad frame is dropped");
     assert_eq!((got[0].stable, got[1].stable), (1, 0));
     assert_eq!(got[0].frame_sent_ns, 3);
+
+    // Once frames stop, a blocking (or spin-then-blocking) process sleeps; a busy-polling one
+    // keeps a core busy. Wide margins: the figures are in bench/results/idle_cpu.md.
+    let window = Duration::from_millis(500);
+    let cpu = cpu_over(&process, window);
+    if idle == "busy-poll" {
+        assert!(cpu > window / 5, "{idle}: {cpu:?} of CPU in {window:?}");
+    } else {
+        assert!(cpu < window / 50, "{idle}: {cpu:?} of CPU in {window:?}");
+    }
 
     assert_eq!(
         process.terminate().unwrap(),

@@ -29,6 +29,36 @@ pub struct ProcessConfig {
     #[serde(default)]
     pub depends_on: Vec<String>,
     pub restart: Restart,
+    /// How the process waits for messages (default: block).
+    #[serde(default)]
+    pub idle: Idle,
+}
+
+/// How a process's service loop waits for messages: the same loop and code path, only the
+/// waiting differs. The launcher passes it as `--idle <Idle::to_arg>`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(tag = "strategy", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum Idle {
+    /// Sleep in the kernel until a message's notification wakes the process: no CPU while
+    /// idle, a wake-up's latency per message.
+    #[default]
+    Block,
+    /// Poll for `spin_us` microseconds after the last message, then block: busy-poll latency
+    /// while messages flow, block's idleness once they stop.
+    SpinThenBlock { spin_us: u64 },
+    /// Poll without ever sleeping: the lowest latency, a whole core all the time.
+    BusyPoll,
+}
+
+impl Idle {
+    /// The `--idle` argument of the pipeline's processes.
+    pub fn to_arg(&self) -> String {
+        match self {
+            Idle::Block => "block".to_string(),
+            Idle::SpinThenBlock { spin_us } => format!("spin-then-block:{spin_us}"),
+            Idle::BusyPoll => "busy-poll".to_string(),
+        }
+    }
 }
 
 /// The whole of `configs/pipeline.toml`.
@@ -102,6 +132,15 @@ impl PipelineConfig {
                         format!("processes.{name}.depends_on"),
                         format!("{d:?}"),
                         "no such process",
+                    ));
+                }
+            }
+            if let Idle::SpinThenBlock { spin_us } = p.idle {
+                if !(1..=1_000_000).contains(&spin_us) {
+                    return Err(invalid(
+                        format!("processes.{name}.idle.spin_us"),
+                        spin_us.to_string(),
+                        "must be 1 to 1000000 microseconds",
                     ));
                 }
             }

@@ -87,4 +87,40 @@ fn bad_pipeline_configs_give_one_clear_error_each() {
     assert!(e.contains("ready_timeout_s"), "{e}");
     let e = err(good.replace("policy = \"never\"", "policy = \"sometimes\""));
     assert!(e.contains("sometimes") || e.contains("policy"), "{e}");
+    let with_idle = |idle: &str| {
+        good.replace(
+            "binary = \"stability\"",
+            &format!("binary = \"stability\"\nidle = {idle}"),
+        )
+    };
+    let e = err(with_idle("{ strategy = \"spin-then-block\", spin_us = 0 }"));
+    assert!(
+        e.contains("processes.stability.idle.spin_us") && e.contains("= 0"),
+        "{e}"
+    );
+    let e = err(with_idle("{ strategy = \"sleepy\" }"));
+    assert!(e.contains("sleepy"), "{e}");
+}
+
+#[test]
+fn idle_strategies_parse_per_process_and_default_to_block() {
+    let good = std::fs::read_to_string(shipped("pipeline.toml")).unwrap();
+    let text = good.replace(
+        "binary = \"stability\"",
+        "binary = \"stability\"\nidle = { strategy = \"spin-then-block\", spin_us = 250 }",
+    );
+    let c = config::PipelineConfig::parse(&text, Path::new("pipeline.toml")).unwrap();
+    assert_eq!(
+        c.processes["stability"].idle,
+        config::Idle::SpinThenBlock { spin_us: 250 }
+    );
+    assert_eq!(
+        c.processes["stability"].idle.to_arg(),
+        "spin-then-block:250"
+    );
+    let plain = "prefix = \"p\"\nready_timeout_s = 1.0\nstop_grace_s = 1.0\n\
+                 [processes.a]\nbinary = \"a\"\nrestart = { policy = \"never\" }\n";
+    let c = config::PipelineConfig::parse(plain, Path::new("p.toml")).unwrap();
+    assert_eq!(c.processes["a"].idle, config::Idle::Block);
+    assert_eq!(config::Idle::BusyPoll.to_arg(), "busy-poll");
 }

@@ -1,5 +1,6 @@
 //! A pub-sub service paired with an event service of the same name: senders publish and
-//! notify, receivers block on a WaitSet until notified, then drain. No busy polling.
+//! notify; a receiver is an inbox of the service loop (`serve`), which waits for it by the
+//! process's idle strategy and then drains it.
 
 use crate::node::Transport;
 use iceoryx2::node::Node;
@@ -44,7 +45,20 @@ pub struct Sender<T: Debug + ZeroCopySend + Copy + 'static> {
 /// The receiving end of a channel.
 pub struct Receiver<T: Debug + ZeroCopySend + Copy + 'static> {
     subscriber: Subscriber<Transport, T, ()>,
-    pub listener: Listener<Transport>,
+    listener: Listener<Transport>,
+}
+
+impl<T: Debug + ZeroCopySend + Copy + 'static> crate::serve::Inbox for Receiver<T> {
+    fn listener(&self) -> &Listener<Transport> {
+        &self.listener
+    }
+
+    fn has_pending(&self) -> Result<bool, TransportError> {
+        self.subscriber.has_samples().map_err(|e| TransportError {
+            what: "checking for samples".to_string(),
+            why: format!("{e:?}"),
+        })
+    }
 }
 
 type PubSub<T> = iceoryx2::service::port_factory::publish_subscribe::PortFactory<Transport, T, ()>;
@@ -120,13 +134,13 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
         })
     }
 
-    /// Everything that arrived since the last call (clears the pending notifications too).
+    /// Everything that arrived since the last call. Notifications are the service loop's
+    /// business (see `serve`).
     pub fn drain(&self) -> Result<Vec<T>, TransportError> {
         let e = |x: &dyn Debug| TransportError {
             what: "receive".to_string(),
             why: format!("{x:?}"),
         };
-        self.listener.try_wait(|_| {}).map_err(|x| e(&x))?;
         let mut out = Vec::new();
         while let Some(sample) = self.subscriber.receive().map_err(|x| e(&x))? {
             out.push(*sample);
@@ -150,61 +164,4 @@ pub fn open_node(
         .create::<Transport>()
         .map_err(|e| fail(format!("creating the iceoryx2 node: {e:?}")))?;
     Ok((node, names))
-}
-
-/// A process's main loop: prints `ready` (the launcher waits for it), then blocks on a
-/// WaitSet over `listeners` and calls `step` after every wake-up, until SIGTERM or SIGINT
-/// (then `Ok`) or until `step` fails.
-pub fn serve(
-    listeners: &[&Listener<Transport>],
-    step: impl FnMut() -> Result<(), TransportError>,
-) -> Result<(), TransportError> {
-    serve_with_tick(listeners, None, step)
-}
-
-/// `serve`, also waking every `tick` (for deadlines) when given.
-pub fn serve_with_tick(
-    listeners: &[&Listener<Transport>],
-    tick: Option<std::time::Duration>,
-    mut step: impl FnMut() -> Result<(), TransportError>,
-) -> Result<(), TransportError> {
-    use iceoryx2::prelude::{CallbackProgression, WaitSetBuilder};
-    let fail = |what: &str, e: &dyn Debug| TransportError {
-        what: what.to_string(),
-        why: format!("{e:?}"),
-    };
-    let waitset = WaitSetBuilder::new()
-        .create::<Transport>()
-        .map_err(|e| fail("creating the WaitSet", &e))?;
-    let mut guards = Vec::with_capacity(listeners.len());
-    for l in listeners {
-        guards.push(
-            waitset
-                .attach_notification(*l)
-                .map_err(|e| fail("attaching a listener", &e))?,
-        );
-    }
-    let _tick = match tick {
-        Some(every) => Some(
-            waitset
-                .attach_interval(every)
-                .map_err(|e| fail("attaching a tick", &e))?,
-        ),
-        None => None,
-    };
-    println!("ready");
-    let mut failure = None;
-    let result = waitset.wait_and_process(|_| match step() {
-        Ok(()) => CallbackProgression::Continue,
-        Err(e) => {
-            failure = Some(e);
-            CallbackProgression::Stop
-        }
-    });
-    if let Some(e) = failure {
-        return Err(e);
-    }
-    result
-        .map(|_| ())
-        .map_err(|e| fail("waiting for messages", &e))
 }

@@ -6,9 +6,11 @@ pub mod messages;
 pub mod names;
 pub mod node;
 pub mod process;
+pub mod serve;
 pub mod testing;
 
-pub use channel::{open_node, serve, serve_with_tick, Receiver, Sender, TransportError};
+pub use channel::{open_node, Receiver, Sender, TransportError};
 pub use messages::*;
 pub use names::ServiceNames;
 pub use node::{leftover_files, pipeline_config, remove_pipeline_files, Transport};
+pub use serve::{serve, serve_until, IdleStrategy, Inbox, ServeOptions, ServiceArgs};

@@ -20,3 +20,11 @@ pub fn main<E: std::fmt::Display>(
         }
     }
 }
+
+/// CPU time a process's main thread has run, from /proc/<pid>/schedstat (ns resolution; the
+/// pipeline's processes are single-threaded). None when the process is gone.
+pub fn cpu_time(pid: u32) -> Option<std::time::Duration> {
+    let text = std::fs::read_to_string(format!("/proc/{pid}/schedstat")).ok()?;
+    let ns: u64 = text.split_whitespace().next()?.parse().ok()?;
+    Some(std::time::Duration::from_nanos(ns))
+}

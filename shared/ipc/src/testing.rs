@@ -48,6 +48,11 @@ impl ServiceProcess {
         Ok(process)
     }
 
+    /// The process id.
+    pub fn pid(&self) -> u32 {
+        self.child.as_ref().map_or(0, |c| c.id())
+    }
+
     /// Sends SIGTERM and waits: the exit code.
     pub fn terminate(mut self) -> std::io::Result<Option<i32>> {
         let mut child = self

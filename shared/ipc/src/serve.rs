@@ -1,0 +1,236 @@
+//! A process's service loop and how it waits for messages (its idle strategy). The loop is
+//! the same under every strategy: `step` runs whenever a message is pending (and at every
+//! tick); only the waiting in between differs.
+//!
+//! Notifications: a sender publishes, then notifies; iceoryx2 skips the notifying system
+//! call while the listener still holds an unconsumed notification. So a polling loop leaves
+//! notifications alone (senders then pay no system call) and consumes them only before it
+//! blocks, after which it looks once more for samples: a sample published before that last
+//! look is seen by it, one published after notifies a listener that is now clear and wakes
+//! the WaitSet. No message waits for the next one.
+
+use crate::node::Transport;
+use crate::TransportError;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::prelude::{CallbackProgression, WaitSetBuilder};
+use iceoryx2_bb_posix::signal::SignalHandler;
+use std::fmt::Debug;
+use std::time::{Duration, Instant};
+
+/// How the service loop waits between messages.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum IdleStrategy {
+    /// Block on a WaitSet until a notification (or a tick) wakes the process.
+    #[default]
+    Block,
+    /// Poll for `spin` after the last message, then block.
+    SpinThenBlock { spin: Duration },
+    /// Poll forever.
+    BusyPoll,
+}
+
+impl std::str::FromStr for IdleStrategy {
+    type Err = String;
+
+    /// `block`, `busy-poll`, or `spin-then-block:<microseconds>`.
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "block" => Ok(IdleStrategy::Block),
+            "busy-poll" => Ok(IdleStrategy::BusyPoll),
+            _ => {
+                let us = s
+                    .strip_prefix("spin-then-block:")
+                    .and_then(|us| us.parse::<u64>().ok())
+                    .filter(|us| (1..=1_000_000).contains(us))
+                    .ok_or_else(|| {
+                        format!(
+                            "idle strategy {s:?}: expected block, busy-poll or \
+                             spin-then-block:<1..=1000000 microseconds>"
+                        )
+                    })?;
+                Ok(IdleStrategy::SpinThenBlock {
+                    spin: Duration::from_micros(us),
+                })
+            }
+        }
+    }
+}
+
+impl std::fmt::Display for IdleStrategy {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            IdleStrategy::Block => write!(f, "block"),
+            IdleStrategy::SpinThenBlock { spin } => {
+                write!(f, "spin-then-block:{}", spin.as_micros())
+            }
+            IdleStrategy::BusyPoll => write!(f, "busy-poll"),
+        }
+    }
+}
+
+/// The command-line arguments every pipeline process takes (the launcher passes them).
+#[derive(clap::Args, Clone, Debug)]
+pub struct ServiceArgs {
+    /// Prefix of the pipeline's service names and shared-memory files.
+    #[arg(long, default_value = "tgrasp")]
+    pub prefix: String,
+    /// How the process waits for messages: block (sleep until notified), busy-poll (never
+    /// sleep: lowest latency, a whole core), or spin-then-block:<microseconds> (poll that
+    /// long after the last message, then block).
+    #[arg(long, default_value = "block")]
+    pub idle: IdleStrategy,
+}
+
+/// Where messages arrive: a listener to block on and a cheap check for pending samples.
+pub trait Inbox {
+    fn listener(&self) -> &Listener<Transport>;
+    /// Whether a sample waits (shared memory only: no system call).
+    fn has_pending(&self) -> Result<bool, TransportError>;
+}
+
+/// How a loop runs: its idle strategy, and a tick that runs `step` even without messages
+/// (for deadlines).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct ServeOptions {
+    pub idle: IdleStrategy,
+    pub tick: Option<Duration>,
+}
+
+fn fail(what: &str, e: &dyn Debug) -> TransportError {
+    TransportError {
+        what: what.to_string(),
+        why: format!("{e:?}"),
+    }
+}
+
+/// A pipeline process's main loop: prints `ready` (the launcher waits for it), then runs
+/// `step` whenever messages are pending (and at every tick) until SIGTERM or SIGINT (then
+/// `Ok`) or until `step` fails.
+pub fn serve(
+    inboxes: &[&dyn Inbox],
+    options: ServeOptions,
+    mut step: impl FnMut() -> Result<(), TransportError>,
+) -> Result<(), TransportError> {
+    println!("ready");
+    serve_until(inboxes, options, || step().map(|()| true))
+}
+
+/// The loop of `serve` without the `ready` line, also ending when `step` returns false.
+pub fn serve_until(
+    inboxes: &[&dyn Inbox],
+    options: ServeOptions,
+    mut step: impl FnMut() -> Result<bool, TransportError>,
+) -> Result<(), TransportError> {
+    let waitset = WaitSetBuilder::new()
+        .create::<Transport>()
+        .map_err(|e| fail("creating the WaitSet", &e))?;
+    let mut guards = Vec::with_capacity(inboxes.len());
+    for inbox in inboxes {
+        guards.push(
+            waitset
+                .attach_notification(inbox.listener())
+                .map_err(|e| fail("attaching a listener", &e))?,
+        );
+    }
+    let _tick_guard = match options.tick {
+        Some(every) => Some(
+            waitset
+                .attach_interval(every)
+                .map_err(|e| fail("attaching a tick", &e))?,
+        ),
+        None => None,
+    };
+    let consume_notifications = || -> Result<(), TransportError> {
+        for inbox in inboxes {
+            inbox
+                .listener()
+                .try_wait(|_| {})
+                .map_err(|e| fail("consuming notifications", &e))?;
+        }
+        Ok(())
+    };
+    let pending = || -> Result<bool, TransportError> {
+        for inbox in inboxes {
+            if inbox.has_pending()? {
+                return Ok(true);
+            }
+        }
+        Ok(false)
+    };
+    // Blocks until a notification, a tick or a signal: false on a signal.
+    let block = || -> Result<bool, TransportError> {
+        use iceoryx2::waitset::WaitSetRunResult;
+        let result = waitset
+            .wait_and_process_once(|_| CallbackProgression::Continue)
+            .map_err(|e| fail("waiting for messages", &e))?;
+        Ok(!matches!(
+            result,
+            WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt
+        ))
+    };
+    let mut next_tick = options.tick.map(|t| Instant::now() + t);
+    let mut tick_due = |now: Instant| match (next_tick.as_mut(), options.tick) {
+        (Some(at), Some(every)) if now >= *at => {
+            *at = now + every;
+            true
+        }
+        _ => false,
+    };
+    match options.idle {
+        IdleStrategy::Block => loop {
+            if !block()? {
+                return Ok(());
+            }
+            consume_notifications()?;
+            if !step()? {
+                return Ok(());
+            }
+        },
+        IdleStrategy::BusyPoll => {
+            let mut polls = 0u32;
+            loop {
+                if pending()? || tick_due(Instant::now()) {
+                    if !step()? {
+                        return Ok(());
+                    }
+                } else {
+                    std::hint::spin_loop();
+                }
+                // The signal handler takes a lock: ask it now and then, not every poll.
+                polls = polls.wrapping_add(1);
+                if polls.is_multiple_of(1024) && SignalHandler::termination_requested() {
+                    return Ok(());
+                }
+            }
+        }
+        IdleStrategy::SpinThenBlock { spin } => {
+            let mut polls = 0u32;
+            let mut last_message = Instant::now();
+            loop {
+                let now = Instant::now();
+                if pending()? || tick_due(now) {
+                    if !step()? {
+                        return Ok(());
+                    }
+                    last_message = now;
+                } else if now.duration_since(last_message) < spin {
+                    std::hint::spin_loop();
+                } else {
+                    consume_notifications()?;
+                    if pending()? {
+                        continue;
+                    }
+                    if !block()? {
+                        return Ok(());
+                    }
+                    last_message = Instant::now();
+                    continue;
+                }
+                polls = polls.wrapping_add(1);
+                if polls.is_multiple_of(1024) && SignalHandler::termination_requested() {
+                    return Ok(());
+                }
+            }
+        }
+    }
+}
