@@ -145,6 +145,7 @@ impl ExperienceQueryService {
             orientation: [q.w, q.i, q.j, q.k],
             spread: r.adjustment.spread_rad,
             frame_sent_ns: frame.header.sent_ns,
+            verdict_received_ns: now_ns,
         }
     }
 }

@@ -1,6 +1,6 @@
 //! `experience_query`: maps the experience database once, then answers every unstable
-//! stability verdict with Algorithm 1 on the frame it judged. Blocks on a WaitSet between
-//! messages (no busy polling); SIGTERM or SIGINT stop it cleanly with exit code 0.
+//! stability verdict with Algorithm 1 on the frame it judged. Waits by its idle strategy
+//! (`--idle`, default block); SIGTERM or SIGINT stop it cleanly with exit code 0.
 
 use anyhow::Result;
 use clap::Parser;
@@ -43,7 +43,11 @@ fn run(args: &Args) -> Result<()> {
         }
         for v in verdicts.drain()? {
             match service.on_verdict(&v, ipc::now_ns()) {
-                Ok(Some(a)) => adjustments.send(a)?,
+                Ok(Some(mut a)) => {
+                    // Stamped when published: sent - verdict_received is the query.
+                    a.header.sent_ns = ipc::now_ns();
+                    adjustments.send(a)?
+                }
                 Ok(None) => {}
                 Err(e) => tracing::warn!("experience_query: dropped a verdict: {e}"),
             }

@@ -60,6 +60,7 @@ fn answers_an_unstable_frame_across_processes_and_stops_cleanly() {
             stable: 0,
             score: 0.0,
             frame_sent_ns: 5,
+            frame_received_ns: 5,
         })
         .unwrap();
 

@@ -57,6 +57,7 @@ fn verdict(h: Header, stable: bool) -> StabilityVerdict {
         stable: stable as u32,
         score: 0.0,
         frame_sent_ns: h.sent_ns,
+        frame_received_ns: h.sent_ns,
     }
 }
 

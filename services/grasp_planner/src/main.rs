@@ -1,6 +1,6 @@
 //! `grasp_planner`: turns each object pose estimate into a grasp command from the object's
-//! predefined grasp (objects as listed in the experiment config). Blocks on a WaitSet;
-//! SIGTERM or SIGINT stop it with exit code 0.
+//! predefined grasp (objects as listed in the experiment config). Waits by its idle strategy
+//! (`--idle`); SIGTERM or SIGINT stop it with exit code 0.
 
 use anyhow::Result;
 use clap::Parser;

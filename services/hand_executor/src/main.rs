@@ -1,6 +1,6 @@
 //! `hand_executor`: owns the (simulated) world and runs each trial: grasps on command,
-//! publishes what the hand feels, adjusts on answers, lifts, shakes and reports. Blocks on a
-//! WaitSet; SIGTERM or SIGINT stop it with exit code 0.
+//! publishes what the hand feels, adjusts on answers, lifts, shakes and reports. Waits by
+//! its idle strategy (`--idle`); SIGTERM or SIGINT stop it with exit code 0.
 
 use anyhow::Result;
 use clap::Parser;

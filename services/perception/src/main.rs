@@ -1,5 +1,6 @@
 //! `perception`: answers every trial start with the object's estimated pose (the nominal
-//! pose). Blocks on a WaitSet; SIGTERM or SIGINT stop it with exit code 0.
+//! pose). Waits by its idle strategy
+//! (`--idle`); SIGTERM or SIGINT stop it with exit code 0.
 
 use anyhow::Result;
 use clap::Parser;

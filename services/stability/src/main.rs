@@ -1,5 +1,6 @@
 //! `stability`: judges every tactile frame (the analytic estimate until the classifier lands)
-//! and publishes a verdict. Blocks on a WaitSet between frames; SIGTERM or SIGINT stop it
+//! and publishes a verdict. Waits by its idle strategy
+//! (`--idle`) between frames; SIGTERM or SIGINT stop it
 //! cleanly with exit code 0. Invalid frames are dropped, logged and counted.
 
 use anyhow::Result;
@@ -34,7 +35,9 @@ fn run(args: &Args) -> Result<()> {
     ipc::serve(&[&frames], options, || {
         for f in frames.drain()? {
             match estimate.judge(&f, ipc::now_ns()) {
-                Ok(v) => {
+                Ok(mut v) => {
+                    // Stamped when published: sent - frame_received is the judging.
+                    v.header.sent_ns = ipc::now_ns();
                     verdicts.send(v)?;
                     judged += 1;
                 }

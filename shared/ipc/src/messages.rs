@@ -30,7 +30,7 @@ pub struct Header {
     pub attempt: u32,
     pub seq: u32,
     pub _reserved: u32,
-    /// When the sender published it, ns.
+    /// When the sender published it, ns (stamped just before publishing).
     pub sent_ns: u64,
 }
 
@@ -103,6 +103,8 @@ pub struct StabilityVerdict {
     pub score: f32,
     /// When the frame it judges was sent, ns (for the latency breakdown).
     pub frame_sent_ns: u64,
+    /// When the stability process took that frame from its queue, ns.
+    pub frame_received_ns: u64,
 }
 
 /// What the experience query answers (the paper's Fig. 2 and Algorithm 1).
@@ -129,6 +131,8 @@ pub struct Adjustment {
     pub spread: f32,
     /// When the frame it answers was sent, ns.
     pub frame_sent_ns: u64,
+    /// When the query process took the verdict that started the query, ns.
+    pub verdict_received_ns: u64,
 }
 
 /// The hand executor's report of a finished trial.
@@ -154,8 +158,8 @@ const _: () = assert!(size_of::<TrialStart>() == 48);
 const _: () = assert!(size_of::<ObjectPoseEstimate>() == 64);
 const _: () = assert!(size_of::<GraspCommand>() == 56);
 const _: () = assert!(size_of::<TactileFrame>() == 1720);
-const _: () = assert!(size_of::<StabilityVerdict>() == 40);
-const _: () = assert!(size_of::<Adjustment>() == 72);
+const _: () = assert!(size_of::<StabilityVerdict>() == 48);
+const _: () = assert!(size_of::<Adjustment>() == 80);
 const _: () = assert!(size_of::<TrialReport>() == 48);
 
 /// A message that must not go further: what is wrong with it.

@@ -85,6 +85,7 @@ fn good_frames_pass_and_bad_values_are_named() {
         orientation: [1.0, 0.0, 0.0, 0.0],
         spread: 0.0,
         frame_sent_ns: 0,
+        verdict_received_ns: 0,
     };
     assert_eq!(a.validate(), Ok(()));
     a.decision = 9;

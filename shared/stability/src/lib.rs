@@ -107,6 +107,7 @@ impl StabilityEstimate {
             stable: (epsilon >= self.settings.min_epsilon) as u32,
             score: epsilon as f32,
             frame_sent_ns: frame.header.sent_ns,
+            frame_received_ns: now_ns,
         })
     }
 }
