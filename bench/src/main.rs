@@ -1,49 +1,112 @@
-//! `bench`: tactile-grasp's benchmarks. Each part measures side by side in one run (ratios,
-//! since machines are shared and noisy) and writes `<part>.json` and `<part>.md` under the
-//! output folder.
+//! `bench`: tactile-grasp's benchmarks. Each part measures its alternatives side by side in
+//! one run (ratios, since machines are shared and noisy) and writes `<part>.json` (machine,
+//! commit, date, parameters, percentiles from an HDR histogram), `<part>.md` and, where it
+//! has one, `<part>.svg` under the output folder. `all` runs every part (about 7 minutes on
+//! a 2-core machine); bench/README.md shows the latest tables.
 //!
-//!     cargo run --release -p bench -- db-open [--db data/experience.rkyv] [--out bench/results]
-//!     cargo run --release -p bench -- query   [--db data/experience.rkyv] [--out bench/results]
+//!     cargo run --release -p bench -- all [--out bench/results]
+//!     cargo run --release -p bench -- hop | sweep | e2e | pipeline | db-open | query
 
 mod db_open;
+mod e2e;
+mod hop;
+mod pipeline;
+mod plot;
 mod query_latency;
 mod report;
 
 use clap::{Parser, Subcommand};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 #[derive(Parser, Debug)]
 #[command(
     name = "bench",
-    about = "tactile-grasp benchmarks (JSON and Markdown under bench/results/)"
+    about = "tactile-grasp benchmarks (JSON, Markdown and SVG under bench/results/)"
 )]
 struct Cli {
     #[command(subcommand)]
     part: Part,
 }
 
+#[derive(clap::Args, Debug, Clone)]
+struct Common {
+    /// Where results go.
+    #[arg(long, default_value = "bench/results")]
+    out: PathBuf,
+    /// The full experience database (`tgrasp-db build`, or the README's main command).
+    #[arg(long, default_value = "data/experience.rkyv")]
+    db: PathBuf,
+}
+
 #[derive(Subcommand, Debug)]
 enum Part {
+    /// Every part below, in one run.
+    All {
+        #[command(flatten)]
+        common: Common,
+    },
+    /// One IPC hop of a TactileFrame between two processes, ping-pong: iceoryx2 under each
+    /// idle strategy (back to back and at the pipeline's rate), a Unix socket with postcard,
+    /// a crossbeam channel between threads.
+    Hop {
+        #[command(flatten)]
+        common: Common,
+        /// Round trips back to back, per transport.
+        #[arg(long, default_value_t = 20_000)]
+        round_trips: usize,
+        /// Round trips at the pipeline's rate (one per millisecond), per transport.
+        #[arg(long, default_value_t = 2_000)]
+        paced_round_trips: usize,
+    },
+    /// Payload sweep 64 B .. 1 MB: iceoryx2 versus a Unix socket.
+    Sweep {
+        #[command(flatten)]
+        common: Common,
+        /// Round trips per payload size and transport.
+        #[arg(long, default_value_t = 2_000)]
+        round_trips: usize,
+    },
+    /// End to end through the real stability and experience_query processes on the full
+    /// database, under each idle strategy, with the share of each stage.
+    E2e {
+        #[command(flatten)]
+        common: Common,
+        /// Frames per idle strategy.
+        #[arg(long, default_value_t = 1_000)]
+        frames: usize,
+    },
+    /// The launched pipeline under each idle strategy: idle CPU per process, and trials per
+    /// second of the experiment.
+    Pipeline {
+        #[command(flatten)]
+        common: Common,
+        /// The pipeline config the runs start from.
+        #[arg(long, default_value = "configs/pipeline.toml")]
+        pipeline: PathBuf,
+        /// The experiment config the throughput runs start from.
+        #[arg(long, default_value = "configs/experiment.toml")]
+        experiment: PathBuf,
+        /// Pose errors per object in the throughput runs.
+        #[arg(long, default_value_t = 4)]
+        trials_per_object: usize,
+    },
     /// Opening the database: memory map + header check + archive validation versus reading
     /// and deserialising the same content with postcard, at 1x and 4x size.
     DbOpen {
-        /// The full database (build it with `tgrasp-db build`).
-        #[arg(long, default_value = "data/experience.rkyv")]
-        db: PathBuf,
-        /// Where results go.
-        #[arg(long, default_value = "bench/results")]
-        out: PathBuf,
+        #[command(flatten)]
+        common: Common,
     },
     /// Query latency on one core, reference versus fast path, at 0.25x, 0.5x, 1x and 4x the
     /// database.
     Query {
-        #[arg(long, default_value = "data/experience.rkyv")]
-        db: PathBuf,
-        #[arg(long, default_value = "bench/results")]
-        out: PathBuf,
+        #[command(flatten)]
+        common: Common,
         /// Queries per size (simulated grasps with random pose errors).
         #[arg(long, default_value_t = 200)]
         queries: usize,
+        /// The reference (slow on purpose) runs on every n-th query.
+        #[arg(long, default_value_t = 4)]
+        reference_every: usize,
     },
     /// Fast-path query time per query with its pruning counts (a diagnostic).
     #[command(hide = true)]
@@ -53,12 +116,77 @@ enum Part {
         #[arg(long, default_value_t = 200)]
         queries: usize,
     },
+    /// The echo side of `hop` and `sweep` (started by them).
+    #[command(hide = true)]
+    Echo {
+        #[arg(long, value_enum)]
+        kind: hop::EchoKind,
+        #[arg(long, default_value = "block")]
+        idle: ipc::IdleStrategy,
+        #[arg(long)]
+        prefix: String,
+        #[arg(long)]
+        socket: Option<PathBuf>,
+    },
+}
+
+fn all(common: &Common) -> anyhow::Result<()> {
+    let t0 = std::time::Instant::now();
+    let out = &common.out;
+    hop::run_hop(out, 20_000, 2_000)?;
+    hop::run_sweep(out, 2_000)?;
+    e2e::run(&common.db, out, 1_000)?;
+    pipeline::run(
+        Path::new("configs/pipeline.toml"),
+        Path::new("configs/experiment.toml"),
+        out,
+        4,
+    )?;
+    db_open::run(&common.db, out)?;
+    query_latency::run(&common.db, out, 200, 4)?;
+    eprintln!("all parts in {:.0} s", t0.elapsed().as_secs_f64());
+    Ok(())
 }
 
 fn main() -> anyhow::Result<()> {
-    match Cli::parse().part {
-        Part::DbOpen { db, out } => db_open::run(&db, &out),
-        Part::Query { db, out, queries } => query_latency::run(&db, &out, queries),
+    let cli = Cli::parse();
+    if matches!(
+        cli.part,
+        Part::All { .. } | Part::E2e { .. } | Part::Pipeline { .. }
+    ) {
+        // These start the pipeline's processes: under `cargo run`, bring them up to date.
+        ipc::process::build_sibling_binaries().map_err(anyhow::Error::msg)?;
+    }
+    match cli.part {
+        Part::All { common } => all(&common),
+        Part::Hop {
+            common,
+            round_trips,
+            paced_round_trips,
+        } => hop::run_hop(&common.out, round_trips, paced_round_trips),
+        Part::Sweep {
+            common,
+            round_trips,
+        } => hop::run_sweep(&common.out, round_trips),
+        Part::E2e { common, frames } => e2e::run(&common.db, &common.out, frames),
+        Part::Pipeline {
+            common,
+            pipeline,
+            experiment,
+            trials_per_object,
+        } => pipeline::run(&pipeline, &experiment, &common.out, trials_per_object),
+        Part::DbOpen { common } => db_open::run(&common.db, &common.out),
+        Part::Query {
+            common,
+            queries,
+            reference_every,
+        } => query_latency::run(&common.db, &common.out, queries, reference_every),
         Part::QueryProfile { db, queries } => query_latency::profile(&db, queries),
+        Part::Echo {
+            kind,
+            idle,
+            prefix,
+            socket,
+        } => hop::echo(kind, idle, &prefix, socket.as_deref()),
     }
 }

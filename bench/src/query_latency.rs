@@ -137,7 +137,7 @@ struct QueryReport {
     sizes: Vec<SizeResult>,
 }
 
-pub fn run(db_path: &Path, out: &Path, queries: usize) -> Result<()> {
+pub fn run(db_path: &Path, out: &Path, queries: usize, reference_every: usize) -> Result<()> {
     let db =
         ExperienceDb::open(db_path).with_context(|| format!("opening {}", db_path.display()))?;
     let full: ExperienceData = rkyv::deserialize::<ExperienceData, rkyv::rancor::Error>(db.data())?;
@@ -168,18 +168,29 @@ pub fn run(db_path: &Path, out: &Path, queries: usize) -> Result<()> {
             .sum();
         std::hint::black_box(warm);
         let (mut reference, mut fast, mut mismatches) = (Vec::new(), Vec::new(), 0);
-        for s in &samples {
+        for (i, s) in samples.iter().enumerate() {
             let actual = ActualGrasp {
                 spread: s.spread,
                 contacts: &s.contacts,
                 cells: &s.cells,
             };
+            // Each query three times, its median kept: the machine is shared and noisy.
+            let mut times: Vec<std::time::Duration> = (0..3)
+                .map(|_| {
+                    let t = Instant::now();
+                    std::hint::black_box(q.query(&actual));
+                    t.elapsed()
+                })
+                .collect();
+            times.sort();
+            fast.push(times[1]);
+            if i % reference_every.max(1) != 0 {
+                continue;
+            }
+            let f = q.query(&actual);
             let t = Instant::now();
             let r = q.query_reference(&actual);
             reference.push(t.elapsed());
-            let t = Instant::now();
-            let f = q.query(&actual);
-            fast.push(t.elapsed());
             if r.chosen_stable != f.chosen_stable
                 || r.best_entries != f.best_entries
                 || (r.adjustment.position_mm - f.adjustment.position_mm).norm() > 1e-4

@@ -57,27 +57,83 @@ pub fn date() -> String {
         .unwrap_or_default()
 }
 
-/// Percentiles of a set of timings, in microseconds.
+/// Percentiles of a set of timings, in microseconds, read from an HDR histogram (three
+/// significant digits, so every figure is within 0.1% of the recorded value).
 #[derive(Serialize, Debug, Clone, Copy)]
 pub struct Percentiles {
     pub samples: usize,
     pub p50_us: f64,
     pub p99_us: f64,
+    pub p999_us: f64,
     pub max_us: f64,
     pub mean_us: f64,
 }
 
-pub fn percentiles(samples: &[Duration]) -> Percentiles {
-    let mut us: Vec<f64> = samples.iter().map(|d| d.as_secs_f64() * 1e6).collect();
-    us.sort_by(f64::total_cmp);
-    let at = |q: f64| us[((us.len() as f64 - 1.0) * q).round() as usize];
-    Percentiles {
-        samples: us.len(),
-        p50_us: at(0.5),
-        p99_us: at(0.99),
-        max_us: at(1.0),
-        mean_us: us.iter().sum::<f64>() / us.len() as f64,
+/// An HDR histogram of timings in nanoseconds (1 ns to an hour).
+pub fn histogram(samples: &[Duration]) -> hdrhistogram::Histogram<u64> {
+    let mut h = hdrhistogram::Histogram::<u64>::new_with_bounds(1, 3_600_000_000_000, 3)
+        .expect("valid histogram bounds");
+    for d in samples {
+        h.saturating_record((d.as_nanos() as u64).max(1));
     }
+    h
+}
+
+pub fn percentiles(samples: &[Duration]) -> Percentiles {
+    let h = histogram(samples);
+    let us = |ns: u64| ns as f64 / 1e3;
+    Percentiles {
+        samples: samples.len(),
+        p50_us: us(h.value_at_quantile(0.5)),
+        p99_us: us(h.value_at_quantile(0.99)),
+        p999_us: us(h.value_at_quantile(0.999)),
+        max_us: us(h.max()),
+        mean_us: h.mean() / 1e3,
+    }
+}
+
+/// The latency at each quantile of `QUANTILES`, in microseconds (for distribution plots).
+pub fn distribution(samples: &[Duration]) -> Vec<(f64, f64)> {
+    let h = histogram(samples);
+    QUANTILES
+        .iter()
+        .map(|&q| (q, h.value_at_quantile(q) as f64 / 1e3))
+        .collect()
+}
+
+/// Quantiles a distribution plot shows, spaced as the usual HDR percentile plots are.
+pub const QUANTILES: [f64; 9] = [0.0, 0.5, 0.75, 0.9, 0.99, 0.999, 0.9999, 0.99999, 1.0];
+
+/// Time a process's main thread has been on the CPU (see `ipc::process::cpu_time`).
+pub fn cpu_of(pid: u32) -> Duration {
+    ipc::process::cpu_time(pid).unwrap_or_default()
+}
+
+/// Percentile cells `p50 / p99 / p99.9 / max` for a Markdown table, in microseconds.
+pub fn cells(p: &Percentiles) -> String {
+    format!(
+        "{} / {} / {} / {}",
+        fmt_us(p.p50_us),
+        fmt_us(p.p99_us),
+        fmt_us(p.p999_us),
+        fmt_us(p.max_us)
+    )
+}
+
+/// A microsecond figure with sensible precision.
+pub fn fmt_us(us: f64) -> String {
+    if us < 10.0 {
+        format!("{us:.2}")
+    } else if us < 100.0 {
+        format!("{us:.1}")
+    } else {
+        format!("{us:.0}")
+    }
+}
+
+/// The header line of every Markdown table: commit, date, machine.
+pub fn provenance(commit: &str, date: &str, m: &Machine) -> String {
+    format!("commit `{commit}`, {date}, {} ({} cores)", m.cpu, m.cores)
 }
 
 pub fn write(out: &Path, part: &str, json: &impl Serialize, markdown: &str) -> anyhow::Result<()> {

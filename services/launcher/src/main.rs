@@ -52,50 +52,13 @@ enum Cmd {
 
 /// Where a process's binary is: a path as given, or a name beside this launcher.
 fn find_binary(binary: &str) -> Result<PathBuf> {
-    let path = if binary.contains('/') {
-        PathBuf::from(binary)
-    } else {
-        std::env::current_exe()?.with_file_name(binary)
-    };
-    if !path.is_file() {
-        bail!(
-            "binary {binary:?} not found (looked for {}); build the workspace first",
-            path.display()
-        );
-    }
-    Ok(path)
+    ipc::process::sibling_binary(binary).map_err(anyhow::Error::msg)
 }
 
-/// Under `cargo run` (CARGO is set), builds the pipeline's binaries that are missing beside
-/// the launcher, in the launcher's own profile: `cargo run --release -p launcher` then works
-/// on a fresh clone.
+/// Builds the pipeline's binaries that are missing (under `cargo run` only).
 fn build_missing_binaries(config: &PipelineConfig) -> Result<()> {
-    let missing = config
-        .processes
-        .values()
-        .any(|p| find_binary(&p.binary).is_err());
-    let Some(cargo) = std::env::var_os("CARGO").filter(|_| missing) else {
-        return Ok(());
-    };
-    let exe = std::env::current_exe()?;
-    let profile = match exe
-        .parent()
-        .and_then(|d| d.file_name())
-        .and_then(|n| n.to_str())
-    {
-        Some("debug") => "dev".to_string(),
-        Some(dir) => dir.to_string(),
-        None => return Ok(()),
-    };
-    eprintln!("tgrasp: building the pipeline's processes (cargo build --profile {profile} --workspace --bins)");
-    let status = Command::new(cargo)
-        .args(["build", "--profile", &profile, "--workspace", "--bins"])
-        .status()
-        .context("running cargo build")?;
-    if !status.success() {
-        bail!("building the pipeline's processes failed ({status})");
-    }
-    Ok(())
+    ipc::process::build_missing_binaries(config.processes.values().map(|p| p.binary.as_str()))
+        .map_err(anyhow::Error::msg)
 }
 
 struct Running {

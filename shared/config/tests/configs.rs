@@ -89,8 +89,8 @@ fn bad_pipeline_configs_give_one_clear_error_each() {
     assert!(e.contains("sometimes") || e.contains("policy"), "{e}");
     let with_idle = |idle: &str| {
         good.replace(
-            "binary = \"stability\"",
-            &format!("binary = \"stability\"\nidle = {idle}"),
+            "idle = { strategy = \"block\" }\nbinary = \"stability\"",
+            &format!("idle = {idle}\nbinary = \"stability\""),
         )
     };
     let e = err(with_idle("{ strategy = \"spin-then-block\", spin_us = 0 }"));
@@ -106,8 +106,8 @@ fn bad_pipeline_configs_give_one_clear_error_each() {
 fn idle_strategies_parse_per_process_and_default_to_block() {
     let good = std::fs::read_to_string(shipped("pipeline.toml")).unwrap();
     let text = good.replace(
-        "binary = \"stability\"",
-        "binary = \"stability\"\nidle = { strategy = \"spin-then-block\", spin_us = 250 }",
+        "idle = { strategy = \"block\" }\nbinary = \"stability\"",
+        "idle = { strategy = \"spin-then-block\", spin_us = 250 }\nbinary = \"stability\"",
     );
     let c = config::PipelineConfig::parse(&text, Path::new("pipeline.toml")).unwrap();
     assert_eq!(

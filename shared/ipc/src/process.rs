@@ -28,3 +28,64 @@ pub fn cpu_time(pid: u32) -> Option<std::time::Duration> {
     let ns: u64 = text.split_whitespace().next()?.parse().ok()?;
     Some(std::time::Duration::from_nanos(ns))
 }
+
+/// Where a pipeline binary is: a path as given, or a name beside the running executable.
+pub fn sibling_binary(binary: &str) -> Result<std::path::PathBuf, String> {
+    let path = if binary.contains('/') {
+        std::path::PathBuf::from(binary)
+    } else {
+        std::env::current_exe()
+            .map_err(|e| format!("finding the running executable: {e}"))?
+            .with_file_name(binary)
+    };
+    if !path.is_file() {
+        return Err(format!(
+            "binary {binary:?} not found (looked for {}); build the workspace first",
+            path.display()
+        ));
+    }
+    Ok(path)
+}
+
+/// Under `cargo run` (CARGO is set), builds the workspace's binaries, in the running
+/// executable's own profile, when any of `binaries` is missing beside it: `cargo run
+/// --release -p launcher` then works on a fresh clone.
+pub fn build_missing_binaries<'a>(
+    binaries: impl IntoIterator<Item = &'a str>,
+) -> Result<(), String> {
+    if binaries.into_iter().all(|b| sibling_binary(b).is_ok()) {
+        return Ok(());
+    }
+    build_sibling_binaries()
+}
+
+/// Under `cargo run` (CARGO is set), brings the workspace's binaries beside the running
+/// executable up to date (a no-op when they are). Without cargo, does nothing.
+pub fn build_sibling_binaries() -> Result<(), String> {
+    let Some(cargo) = std::env::var_os("CARGO") else {
+        return Ok(());
+    };
+    let exe = std::env::current_exe().map_err(|e| e.to_string())?;
+    let profile = match exe
+        .parent()
+        .and_then(|d| d.file_name())
+        .and_then(|n| n.to_str())
+    {
+        Some("debug") => "dev".to_string(),
+        Some(dir) => dir.to_string(),
+        None => return Ok(()),
+    };
+    eprintln!(
+        "building the pipeline's processes (cargo build --profile {profile} --workspace --bins)"
+    );
+    let status = std::process::Command::new(cargo)
+        .args(["build", "--profile", &profile, "--workspace", "--bins"])
+        .status()
+        .map_err(|e| format!("running cargo build: {e}"))?;
+    if !status.success() {
+        return Err(format!(
+            "building the pipeline's processes failed ({status})"
+        ));
+    }
+    Ok(())
+}

@@ -168,15 +168,37 @@ pub fn serve_until(
             WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt
         ))
     };
+    // Polling loops read the clock only when there is a tick to keep.
     let mut next_tick = options.tick.map(|t| Instant::now() + t);
-    let mut tick_due = |now: Instant| match (next_tick.as_mut(), options.tick) {
-        (Some(at), Some(every)) if now >= *at => {
-            *at = now + every;
-            true
+    let mut tick_due = || match (next_tick.as_mut(), options.tick) {
+        (Some(at), Some(every)) => {
+            let now = Instant::now();
+            let due = now >= *at;
+            if due {
+                *at = now + every;
+            }
+            due
         }
         _ => false,
     };
     match options.idle {
+        // One inbox and no tick: wait in the listener itself (a blocking read of its socket,
+        // which the kernel wakes like a socket reader, often on the waker's core), not in a
+        // WaitSet (epoll, whose wake-ups cost about twice as much here).
+        IdleStrategy::Block if inboxes.len() == 1 && options.tick.is_none() => loop {
+            use iceoryx2::port::listener::ListenerWaitError;
+            match inboxes[0].listener().blocking_wait(|_| {}) {
+                Ok(_) => {}
+                Err(ListenerWaitError::InterruptSignal) => {}
+                Err(e) => return Err(fail("waiting for messages", &e)),
+            }
+            if SignalHandler::termination_requested() {
+                return Ok(());
+            }
+            if !step()? {
+                return Ok(());
+            }
+        },
         IdleStrategy::Block => loop {
             if !block()? {
                 return Ok(());
@@ -189,7 +211,7 @@ pub fn serve_until(
         IdleStrategy::BusyPoll => {
             let mut polls = 0u32;
             loop {
-                if pending()? || tick_due(Instant::now()) {
+                if pending()? || tick_due() {
                     if !step()? {
                         return Ok(());
                     }
@@ -205,15 +227,19 @@ pub fn serve_until(
         }
         IdleStrategy::SpinThenBlock { spin } => {
             let mut polls = 0u32;
+            // Only messages restart the spin budget: a tick alone goes back to sleep.
             let mut last_message = Instant::now();
             loop {
-                let now = Instant::now();
-                if pending()? || tick_due(now) {
+                if pending()? {
                     if !step()? {
                         return Ok(());
                     }
-                    last_message = now;
-                } else if now.duration_since(last_message) < spin {
+                    last_message = Instant::now();
+                } else if tick_due() {
+                    if !step()? {
+                        return Ok(());
+                    }
+                } else if last_message.elapsed() < spin {
                     std::hint::spin_loop();
                 } else {
                     consume_notifications()?;
@@ -223,7 +249,14 @@ pub fn serve_until(
                     if !block()? {
                         return Ok(());
                     }
-                    last_message = Instant::now();
+                    // Woken by a message or the tick: step either way, as `Block` does.
+                    let message = pending()?;
+                    if !step()? {
+                        return Ok(());
+                    }
+                    if message {
+                        last_message = Instant::now();
+                    }
                     continue;
                 }
                 polls = polls.wrapping_add(1);

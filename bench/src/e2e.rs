@@ -1,0 +1,308 @@
+//! End to end through the real processes: this benchmark plays the hand executor, publishes
+//! TactileFrames of unstable grasps, and times each until the Adjustment it receives, through
+//! the stability and experience_query processes (on the full database), under each idle
+//! strategy. The stages come from the timestamps in the messages (one clock on the machine):
+//! frame hop, classification, verdict hop, query, adjustment hop.
+
+use crate::report::{self, Percentiles};
+use anyhow::{bail, Context, Result};
+use ipc::{Adjustment, Header, IdleStrategy, Receiver, Sender, ServeOptions, StabilityVerdict};
+use ipc::{TactileFrame, TrialStart};
+use rand::{Rng, SeedableRng};
+use serde::Serialize;
+use std::path::Path;
+use std::time::Duration;
+
+/// Frames of unstable grasps on the novel objects, random pose errors in the paper's ranges.
+fn unstable_frames(count: usize) -> Result<Vec<TactileFrame>> {
+    let estimate = stability::StabilityEstimate::new(Default::default());
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    let objects = ["box", "paint_bottle", "wineglass", "mug", "canteen"];
+    let dir = world::default_objects_dir();
+    let mut out = Vec::new();
+    let mut tried = 0;
+    while out.len() < count && tried < 20 * count {
+        tried += 1;
+        let item = world::load_object(&format!("novel:{}", objects[tried % objects.len()]), &dir)?;
+        let g = item.grasp(None)?.to_pose()?;
+        let error = world::PoseError {
+            x_mm: rng.random_range(-30.0..=30.0),
+            y_mm: rng.random_range(-30.0..=30.0),
+            theta_deg: rng.random_range(-20.0..=20.0),
+        };
+        let sim = world::SimWorld::new(
+            item.object.clone(),
+            error,
+            item.on_table,
+            Default::default(),
+        );
+        let Ok(o) = sim.execute(&g.hand_in_object, g.spread) else {
+            continue;
+        };
+        let frame = hand_executor::tactile_frame(Header::default(), &o);
+        if frame.contact_count > 0 && estimate.judge(&frame, 0).is_ok_and(|v| v.stable == 0) {
+            out.push(frame);
+        }
+    }
+    if out.is_empty() {
+        bail!("no unstable grasp found in {tried} tries");
+    }
+    Ok(out)
+}
+
+/// Picks one stage's time out of a frame's stages.
+type StageOf = fn(&Stages) -> u64;
+
+/// One frame's way through the pipeline, ns.
+#[derive(Clone, Copy, Debug, Default)]
+struct Stages {
+    frame_hop: u64,
+    classification: u64,
+    verdict_hop: u64,
+    query: u64,
+    adjustment_hop: u64,
+    total: u64,
+    decision: u32,
+}
+
+fn stages(frame_sent: u64, v: &StabilityVerdict, a: &Adjustment, received: u64) -> Stages {
+    let d = |later: u64, earlier: u64| later.saturating_sub(earlier);
+    Stages {
+        frame_hop: d(v.frame_received_ns, frame_sent),
+        classification: d(v.header.sent_ns, v.frame_received_ns),
+        verdict_hop: d(a.verdict_received_ns, v.header.sent_ns),
+        query: d(a.header.sent_ns, a.verdict_received_ns),
+        adjustment_hop: d(received, a.header.sent_ns),
+        total: d(received, frame_sent),
+        decision: a.decision,
+    }
+}
+
+/// Runs `n` frames (after a warm-up round of every distinct frame) through stability and
+/// experience_query started with `idle`, this side waiting with `idle` too.
+fn run_strategy(
+    idle: IdleStrategy,
+    frames: &[TactileFrame],
+    n: usize,
+    gap: Duration,
+    db: &Path,
+) -> Result<Vec<Stages>> {
+    let prefix = ipc::testing::unique_prefix("bench_e2e");
+    let (node, names) = ipc::open_node(&prefix)?;
+    let tx: Sender<TactileFrame> = Sender::open(&node, &names.tactile_frame())?;
+    let verdicts: Receiver<StabilityVerdict> = Receiver::open(&node, &names.stability_verdict())?;
+    let answers: Receiver<Adjustment> = Receiver::open(&node, &names.adjustment())?;
+    // Unused here, but opened so that the services' view of the pipeline is complete.
+    let _starts: Sender<TrialStart> = Sender::open(&node, &names.trial_start())?;
+    let idle_arg = idle.to_string();
+    let db_arg = db.display().to_string();
+    let start = |binary: &str, extra: &[&str]| -> Result<ipc::testing::ServiceProcess> {
+        let exe = ipc::process::sibling_binary(binary).map_err(anyhow::Error::msg)?;
+        let mut args = vec!["--prefix", prefix.as_str(), "--idle", idle_arg.as_str()];
+        args.extend_from_slice(extra);
+        ipc::testing::ServiceProcess::start(&exe.display().to_string(), &args, &prefix)
+            .with_context(|| format!("starting {binary}"))
+    };
+    let stability = start("stability", &[])?;
+    let query = start("experience_query", &["--db", &db_arg])?;
+    let options = ServeOptions {
+        idle,
+        tick: Some(Duration::from_millis(500)),
+    };
+    let warmup = frames.len();
+    let mut out = Vec::with_capacity(n);
+    for i in 0..warmup + n {
+        let mut frame = frames[i % frames.len()];
+        frame.header = Header {
+            trial: 1,
+            attempt: 0,
+            seq: i as u32,
+            _reserved: 0,
+            sent_ns: ipc::now_ns(),
+        };
+        tx.send(frame)?;
+        let mut verdict = None;
+        let mut answer = None;
+        let deadline = std::time::Instant::now() + Duration::from_secs(10);
+        ipc::serve_until(&[&verdicts, &answers], options, || {
+            let now = ipc::now_ns();
+            for v in verdicts.drain()? {
+                if v.header.seq == frame.header.seq {
+                    verdict = Some(v);
+                }
+            }
+            for a in answers.drain()? {
+                if a.header.seq == frame.header.seq {
+                    answer = Some((a, now));
+                }
+            }
+            Ok(answer.is_none() && std::time::Instant::now() < deadline)
+        })?;
+        let (Some(v), Some((a, received))) = (verdict, answer) else {
+            bail!("frame {i}: no adjustment within 10 s (verdict {verdict:?})");
+        };
+        if i >= warmup {
+            out.push(stages(frame.header.sent_ns, &v, &a, received));
+        }
+        if !gap.is_zero() {
+            std::thread::sleep(gap);
+        }
+    }
+    for (name, p) in [("stability", stability), ("experience_query", query)] {
+        if p.terminate()? != Some(0) {
+            bail!("{name} did not stop cleanly");
+        }
+    }
+    drop((tx, verdicts, answers, _starts, node));
+    ipc::remove_pipeline_files(Path::new("/dev/shm"), &prefix)?;
+    Ok(out)
+}
+
+#[derive(Serialize)]
+struct StageShare {
+    stage: &'static str,
+    p50_us: f64,
+    p99_us: f64,
+    mean_us: f64,
+    /// Mean of the stage over mean of the total.
+    share: f64,
+}
+
+#[derive(Serialize)]
+struct StrategyResult {
+    idle: String,
+    frames: usize,
+    total: Percentiles,
+    stages: Vec<StageShare>,
+    decisions_adjust: usize,
+    decisions_no_similar_experience: usize,
+    decisions_close_enough: usize,
+    #[serde(skip)]
+    distribution: Vec<(f64, f64)>,
+}
+
+#[derive(Serialize)]
+struct E2eReport {
+    part: &'static str,
+    machine: report::Machine,
+    commit: String,
+    date: String,
+    database: String,
+    distinct_frames: usize,
+    gap_us: u128,
+    results: Vec<StrategyResult>,
+}
+
+pub fn run(db: &Path, out: &Path, n: usize) -> Result<()> {
+    if !db.is_file() {
+        bail!(
+            "{} is missing: build it with `cargo run --release -p db_tools -- build`",
+            db.display()
+        );
+    }
+    ipc::process::build_sibling_binaries().map_err(anyhow::Error::msg)?;
+    let frames = unstable_frames(40)?;
+    let gap = crate::hop::PACED_GAP;
+    let mut results = Vec::new();
+    for idle in [
+        IdleStrategy::Block,
+        IdleStrategy::SpinThenBlock {
+            spin: crate::hop::SPIN,
+        },
+        IdleStrategy::BusyPoll,
+    ] {
+        eprintln!("e2e: {idle}");
+        let s = run_strategy(idle, &frames, n, gap, db)?;
+        let of = |f: fn(&Stages) -> u64| -> Vec<Duration> {
+            s.iter().map(|x| Duration::from_nanos(f(x))).collect()
+        };
+        let total = of(|x| x.total);
+        let mean_total = report::percentiles(&total).mean_us;
+        let stage_list: [(&'static str, StageOf); 5] = [
+            ("frame hop (IPC)", |x| x.frame_hop),
+            ("classification", |x| x.classification),
+            ("verdict hop (IPC)", |x| x.verdict_hop),
+            ("query", |x| x.query),
+            ("adjustment hop (IPC)", |x| x.adjustment_hop),
+        ];
+        let stages = stage_list
+            .iter()
+            .map(|(stage, f)| {
+                let p = report::percentiles(&of(*f));
+                StageShare {
+                    stage,
+                    p50_us: p.p50_us,
+                    p99_us: p.p99_us,
+                    mean_us: p.mean_us,
+                    share: p.mean_us / mean_total,
+                }
+            })
+            .collect();
+        let count = |d: ipc::Decision| s.iter().filter(|x| x.decision == d as u32).count();
+        results.push(StrategyResult {
+            idle: idle.to_string(),
+            frames: s.len(),
+            total: report::percentiles(&total),
+            stages,
+            decisions_adjust: count(ipc::Decision::Adjust),
+            decisions_no_similar_experience: count(ipc::Decision::NoSimilarExperience),
+            decisions_close_enough: count(ipc::Decision::CloseEnough),
+            distribution: report::distribution(&total),
+        });
+    }
+    let report = E2eReport {
+        part: "e2e",
+        machine: report::machine(),
+        commit: report::commit(),
+        date: report::date(),
+        database: db.display().to_string(),
+        distinct_frames: frames.len(),
+        gap_us: gap.as_micros(),
+        results,
+    };
+    let mut md = format!(
+        "### End to end: TactileFrame published to Adjustment received, through stability and experience_query\n\n\
+         {}; full database; {} unstable frames of the novel objects ({} distinct), one every {} ms\n\n\
+         | idle strategy | frame to adjustment p50 / p99 / p99.9 / max (us) | frame hop | classification | verdict hop | query | adjustment hop | decisions adjust / no experience / close enough |\n|---|---|---|---|---|---|---|---|\n",
+        report::provenance(&report.commit, &report.date, &report.machine),
+        n,
+        report.distinct_frames,
+        gap.as_millis()
+    );
+    for r in &report.results {
+        let stage = |i: usize| {
+            let s = &r.stages[i];
+            format!(
+                "{} us p50, {:.0}%",
+                report::fmt_us(s.p50_us),
+                100.0 * s.share
+            )
+        };
+        md += &format!(
+            "| {} | {} | {} | {} | {} | {} | {} | {} / {} / {} |\n",
+            r.idle,
+            report::cells(&r.total),
+            stage(0),
+            stage(1),
+            stage(2),
+            stage(3),
+            stage(4),
+            r.decisions_adjust,
+            r.decisions_no_similar_experience,
+            r.decisions_close_enough
+        );
+    }
+    md += "\nStage cells: the stage's p50 and its share of the mean total. Target: p99 under 2 ms on the full database.\n";
+    let series: Vec<crate::plot::Series> = report
+        .results
+        .iter()
+        .map(|r| (r.idle.clone(), r.distribution.clone()))
+        .collect();
+    crate::plot::distributions(
+        &out.join("e2e.svg"),
+        "Frame to adjustment through the real processes",
+        &series,
+    )?;
+    md += "\n![end to end, latency distributions](e2e.svg)\n";
+    report::write(out, "e2e", &report, &md)
+}
