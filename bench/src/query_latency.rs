@@ -134,6 +134,7 @@ struct QueryReport {
     date: String,
     settings: QuerySettings,
     queries: usize,
+    reference_every: usize,
     sizes: Vec<SizeResult>,
 }
 
@@ -230,12 +231,13 @@ pub fn run(db_path: &Path, out: &Path, queries: usize, reference_every: usize) -
         date: report::date(),
         settings,
         queries: samples.len(),
+        reference_every,
         sizes,
     };
     let mut md = format!(
-        "### Query latency (Algorithm 1, one core)\n\ncommit `{}`, {}, {} ({} cores); {} simulated grasps with random pose errors; k = {}, {} best entries\n\n\
+        "### Query latency (Algorithm 1, one core)\n\ncommit `{}`, {}, {} ({} cores); {} simulated grasps with random pose errors (each timed three times, the median kept; the reference on every {}th); k = {}, {} best entries\n\n\
          | size | stable grasps | entries | reference p50 / p99 | fast p50 / p99 / max | speed-up (p50) | mismatches |\n|---|---|---|---|---|---|---|\n",
-        report.commit, report.date, report.machine.cpu, report.machine.cores, report.queries, settings.k, settings.best_entries
+        report.commit, report.date, report.machine.cpu, report.machine.cores, report.queries, reference_every, settings.k, settings.best_entries
     );
     for s in &report.sizes {
         md += &format!(
