@@ -173,6 +173,8 @@ struct StrategyResult {
     idle: String,
     frames: usize,
     total: Percentiles,
+    /// The total less the classification stage (what the IPC and the query cost).
+    without_classification: Percentiles,
     stages: Vec<StageShare>,
     decisions_adjust: usize,
     decisions_no_similar_experience: usize,
@@ -243,6 +245,7 @@ pub fn run(db: &Path, out: &Path, n: usize) -> Result<()> {
             idle: idle.to_string(),
             frames: s.len(),
             total: report::percentiles(&total),
+            without_classification: report::percentiles(&of(|x| x.total - x.classification)),
             stages,
             decisions_adjust: count(ipc::Decision::Adjust),
             decisions_no_similar_experience: count(ipc::Decision::NoSimilarExperience),
@@ -263,7 +266,7 @@ pub fn run(db: &Path, out: &Path, n: usize) -> Result<()> {
     let mut md = format!(
         "### End to end: TactileFrame published to Adjustment received, through stability and experience_query\n\n\
          {}; full database; {} unstable frames of the novel objects ({} distinct), one every {} ms\n\n\
-         | idle strategy | frame to adjustment p50 / p99 / p99.9 / max (us) | frame hop | classification | verdict hop | query | adjustment hop | decisions adjust / no experience / close enough |\n|---|---|---|---|---|---|---|---|\n",
+         | idle strategy | frame to adjustment p50 / p99 / p99.9 / max (us) | less classification | frame hop | classification | verdict hop | query | adjustment hop | decisions adjust / no experience / close enough |\n|---|---|---|---|---|---|---|---|---|\n",
         report::provenance(&report.commit, &report.date, &report.machine),
         n,
         report.distinct_frames,
@@ -279,9 +282,10 @@ pub fn run(db: &Path, out: &Path, n: usize) -> Result<()> {
             )
         };
         md += &format!(
-            "| {} | {} | {} | {} | {} | {} | {} | {} / {} / {} |\n",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} / {} / {} |\n",
             r.idle,
             report::cells(&r.total),
+            report::cells(&r.without_classification),
             stage(0),
             stage(1),
             stage(2),
@@ -292,7 +296,7 @@ pub fn run(db: &Path, out: &Path, n: usize) -> Result<()> {
             r.decisions_close_enough
         );
     }
-    md += "\nStage cells: the stage's p50 and its share of the mean total. Target: p99 under 2 ms on the full database.\n";
+    md += "\nStage cells: the stage's p50 and its share of the mean total; 'less classification' is the total without the stability stage (IPC and query). Target: p99 under 2 ms on the full database.\n";
     let series: Vec<crate::plot::Series> = report
         .results
         .iter()

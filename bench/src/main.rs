@@ -115,6 +115,9 @@ enum Part {
         db: PathBuf,
         #[arg(long, default_value_t = 200)]
         queries: usize,
+        /// Also run the reference on every query and stop at the first difference.
+        #[arg(long)]
+        check: bool,
     },
     /// The echo side of `hop` and `sweep` (started by them).
     #[command(hide = true)]
@@ -181,7 +184,7 @@ fn main() -> anyhow::Result<()> {
             queries,
             reference_every,
         } => query_latency::run(&common.db, &common.out, queries, reference_every),
-        Part::QueryProfile { db, queries } => query_latency::profile(&db, queries),
+        Part::QueryProfile { db, queries, check } => query_latency::profile(&db, queries, check),
         Part::Echo {
             kind,
             idle,

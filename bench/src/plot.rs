@@ -50,7 +50,7 @@ pub fn distributions(path: &Path, title: &str, series: &[Series]) -> Result<()> 
         .margin(12)
         .x_label_area_size(40)
         .y_label_area_size(70)
-        .build_cartesian_2d(0f64..6f64, (y0..y1).log_scale())
+        .build_cartesian_2d(0f64..6.3f64, (y0..y1).log_scale())
         .map_err(|e| anyhow!("{e}"))?;
     chart
         .configure_mesh()
@@ -58,11 +58,8 @@ pub fn distributions(path: &Path, title: &str, series: &[Series]) -> Result<()> 
         .y_desc("latency (us)")
         .x_labels(7)
         .x_label_formatter(&|x| {
-            let q = 100.0 * (1.0 - 10f64.powf(-x));
-            format!("{q:.4}%")
-                .trim_end_matches('0')
-                .trim_end_matches('.')
-                .to_string()
+            let q = format!("{:.4}", 100.0 * (1.0 - 10f64.powf(-x)));
+            format!("{}%", q.trim_end_matches('0').trim_end_matches('.'))
         })
         .draw()
         .map_err(|e| anyhow!("{e}"))?;

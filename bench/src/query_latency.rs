@@ -259,7 +259,7 @@ pub fn run(db_path: &Path, out: &Path, queries: usize, reference_every: usize) -
 
 /// Fast path only, per query: time, decision and what the bounds pruned (to see where the
 /// time goes).
-pub fn profile(db_path: &Path, queries: usize) -> Result<()> {
+pub fn profile(db_path: &Path, queries: usize, check: bool) -> Result<()> {
     let db = ExperienceDb::open(db_path)?;
     let samples = samples(db.data(), queries)?;
     let q = ExperienceQuery::new(db.data(), QuerySettings::default());
@@ -273,6 +273,20 @@ pub fn profile(db_path: &Path, queries: usize) -> Result<()> {
         };
         let mut stats = experience::query::QueryStats::default();
         let r = q.query_with_stats(&actual, &mut stats);
+        if check {
+            let reference = q.query_reference(&actual);
+            if reference.chosen_stable != r.chosen_stable
+                || reference.best_entries != r.best_entries
+            {
+                anyhow::bail!(
+                    "fast path differs: reference {:?} {:?}, fast {:?} {:?}",
+                    reference.chosen_stable,
+                    reference.best_entries,
+                    r.chosen_stable,
+                    r.best_entries
+                );
+            }
+        }
         // The fastest of five runs: this machine is shared and noisy.
         let us = (0..5)
             .map(|_| {

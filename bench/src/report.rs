@@ -39,8 +39,17 @@ pub fn commit() -> String {
             .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
     };
     let head = run(&["rev-parse", "--short=12", "HEAD"]).unwrap_or_else(|| "unknown".to_string());
-    let dirty =
-        run(&["status", "--porcelain", "--untracked-files=no"]).is_some_and(|s| !s.is_empty());
+    // The results and the README the benchmarks write themselves do not count.
+    let dirty = run(&[
+        "status",
+        "--porcelain",
+        "--untracked-files=no",
+        "--",
+        ".",
+        ":!bench/results",
+        ":!bench/README.md",
+    ])
+    .is_some_and(|s| !s.is_empty());
     if dirty {
         format!("{head}+dirty")
     } else {
@@ -144,5 +153,30 @@ pub fn write(out: &Path, part: &str, json: &impl Serialize, markdown: &str) -> a
     )?;
     std::fs::write(out.join(format!("{part}.md")), markdown)?;
     eprintln!("wrote {0}/{part}.json and {0}/{part}.md", out.display());
+    update_readme(out, part, markdown)
+}
+
+/// The bench README beside the results folder shows the latest tables: the part's section
+/// between `<!-- part -->` and `<!-- /part -->` is replaced (when the README has one), its
+/// figure links pointing into the results folder.
+fn update_readme(out: &Path, part: &str, markdown: &str) -> anyhow::Result<()> {
+    let Some(folder) = out.file_name().and_then(|f| f.to_str()) else {
+        return Ok(());
+    };
+    let readme = out.join("..").join("README.md");
+    let Ok(text) = std::fs::read_to_string(&readme) else {
+        return Ok(());
+    };
+    let (open, close) = (format!("<!-- {part} -->\n"), format!("<!-- /{part} -->"));
+    let (Some(a), Some(b)) = (text.find(&open), text.find(&close)) else {
+        return Ok(());
+    };
+    if b < a {
+        return Ok(());
+    }
+    let body = markdown.replace("](", &format!("]({folder}/"));
+    let updated = format!("{}{open}{body}{}", &text[..a], &text[b..]);
+    std::fs::write(&readme, updated)?;
+    eprintln!("updated the {part} section of {}", readme.display());
     Ok(())
 }

@@ -629,10 +629,11 @@ impl<'db> ExperienceQuery<'db> {
                 let range = self.local_range(neighbours[rank].1);
                 let mut best = Best::new(n);
                 let bar_now = |best: &Best| best.bar().min(with_slack(best_reference)).min(t2);
-                // Every entry still to come is at least `floor` away: if even then the
-                // best-entries sum cannot reach the best so far, this neighbourhood loses.
+                // Every entry still to come is at least `floor` away, so the final best
+                // entries are at least the best so far capped at `floor`, padded with
+                // `floor`: if even that sum exceeds the best so far, this neighbourhood loses.
                 let loses = |best: &Best, floor: f32| {
-                    let have: f32 = best.items.iter().map(|e| e.0).sum();
+                    let have: f32 = best.items.iter().map(|e| e.0.min(floor)).sum();
                     let to_come = n.saturating_sub(best.items.len()) as f32 * floor;
                     have + to_come > with_slack(best_reference)
                 };
