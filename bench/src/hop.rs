@@ -209,9 +209,7 @@ pub fn echo(kind: EchoKind, idle: IdleStrategy, prefix: &str, socket: Option<&Pa
             let rx: Receiver<TactileFrame> = Receiver::open(&node, &ping)?;
             let tx: Sender<TactileFrame> = Sender::open(&node, &pong)?;
             ipc::serve(&[&rx], options, || {
-                for f in rx.drain()? {
-                    tx.send(f)?;
-                }
+                rx.for_each(|f| tx.send(*f))?;
                 Ok(())
             })?;
         }
@@ -364,19 +362,23 @@ fn iceoryx2_frames(
         let mut t0 = Instant::now();
         tx.send(frame)?;
         ipc::serve_until(&[&rx], options, || {
-            for _ in rx.drain()? {
+            // Read in place: the pong is looked at, not copied.
+            let mut done = false;
+            rx.for_each(|pong| {
+                std::hint::black_box(pong.header.seq);
                 rtts.push(t0.elapsed());
                 if rtts.len() == n {
-                    return Ok(false);
+                    done = true;
+                    return Ok(());
                 }
                 if !gap.is_zero() {
                     std::thread::sleep(gap);
                 }
                 frame.header.seq = frame.header.seq.wrapping_add(1);
                 t0 = Instant::now();
-                tx.send(frame)?;
-            }
-            Ok(true)
+                tx.send(frame)
+            })?;
+            Ok(!done)
         })?;
         Ok(rtts)
     });
@@ -882,5 +884,33 @@ fn human_bytes(n: usize) -> String {
         n if n >= 1 << 20 => format!("{} MB", n >> 20),
         n if n >= 1 << 10 => format!("{} KB", n >> 10),
         n => format!("{n} B"),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+
+    #[test]
+    fn a_frame_survives_the_socket_format() {
+        let mut frame = TactileFrame::empty(Header {
+            trial: 3,
+            attempt: 1,
+            seq: 9,
+            _reserved: 0,
+            sent_ns: 77,
+        });
+        frame.contact_count = 2;
+        frame.contacts[0] = [1.0, 2.0, 3.0];
+        frame.contacts[1] = [-4.0, 5.5, 6.0];
+        frame.contact_cells[..2].copy_from_slice(&[7, 80]);
+        frame.readings[7] = 0.5;
+        frame.joints[0] = 0.25;
+        let bytes = postcard::to_stdvec(&WireFrame::from(&frame)).unwrap();
+        let back: WireFrame = postcard::from_bytes(&bytes).unwrap();
+        assert_eq!(back.to_frame(), frame);
+        // Only the contacts in use travel: far less than the fixed 1720 bytes.
+        assert!(bytes.len() < 500, "{}", bytes.len());
     }
 }

@@ -180,3 +180,45 @@ fn update_readme(out: &Path, part: &str, markdown: &str) -> anyhow::Result<()> {
     eprintln!("updated the {part} section of {}", readme.display());
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+
+    #[test]
+    fn percentiles_come_from_the_histogram_within_its_precision() {
+        let samples: Vec<Duration> = (1..=1000).map(Duration::from_micros).collect();
+        let p = percentiles(&samples);
+        assert_eq!(p.samples, 1000);
+        for (got, want) in [
+            (p.p50_us, 500.0),
+            (p.p99_us, 990.0),
+            (p.p999_us, 999.0),
+            (p.max_us, 1000.0),
+        ] {
+            assert!((got - want).abs() <= want * 2e-3, "{got} vs {want}");
+        }
+        assert!((p.mean_us - 500.5).abs() < 1.0, "{}", p.mean_us);
+    }
+
+    #[test]
+    fn a_run_replaces_only_its_own_readme_section() {
+        let dir = std::env::temp_dir().join(format!("tgrasp-bench-readme-{}", std::process::id()));
+        let out = dir.join("results");
+        std::fs::create_dir_all(&out).unwrap();
+        let readme = dir.join("README.md");
+        std::fs::write(
+            &readme,
+            "intro\n<!-- hop -->\nold\n<!-- /hop -->\nmiddle\n<!-- sweep -->\nkeep\n<!-- /sweep -->\n",
+        )
+        .unwrap();
+        update_readme(&out, "hop", "new table\n![plot](hop.svg)\n").unwrap();
+        let text = std::fs::read_to_string(&readme).unwrap();
+        assert_eq!(
+            text,
+            "intro\n<!-- hop -->\nnew table\n![plot](results/hop.svg)\n<!-- /hop -->\nmiddle\n<!-- sweep -->\nkeep\n<!-- /sweep -->\n"
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

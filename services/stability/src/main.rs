@@ -33,8 +33,9 @@ fn run(args: &Args) -> Result<()> {
         tick: None,
     };
     ipc::serve(&[&frames], options, || {
-        for f in frames.drain()? {
-            match estimate.judge(&f, ipc::now_ns()) {
+        // Judged in place in shared memory: the frame is never copied.
+        frames.for_each(|f| {
+            match estimate.judge(f, ipc::now_ns()) {
                 Ok(mut v) => {
                     // Stamped when published: sent - frame_received is the judging.
                     v.header.sent_ns = ipc::now_ns();
@@ -46,7 +47,8 @@ fn run(args: &Args) -> Result<()> {
                     tracing::warn!("stability: dropped a tactile frame: {e}");
                 }
             }
-        }
+            Ok(())
+        })?;
         Ok(())
     })?;
     tracing::info!(judged, rejected, "stability stopping");

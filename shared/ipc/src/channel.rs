@@ -134,8 +134,26 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
         })
     }
 
-    /// Everything that arrived since the last call. Notifications are the service loop's
+    /// Hands every sample that arrived since the last call to `f`, in place in shared
+    /// memory (no copy), in order; the number handled. Notifications are the service loop's
     /// business (see `serve`).
+    pub fn for_each(
+        &self,
+        mut f: impl FnMut(&T) -> Result<(), TransportError>,
+    ) -> Result<usize, TransportError> {
+        let mut n = 0;
+        while let Some(sample) = self.subscriber.receive().map_err(|x| TransportError {
+            what: "receive".to_string(),
+            why: format!("{x:?}"),
+        })? {
+            f(&sample)?;
+            n += 1;
+        }
+        Ok(n)
+    }
+
+    /// Everything that arrived since the last call, copied out of shared memory (for
+    /// messages a process keeps or reorders).
     pub fn drain(&self) -> Result<Vec<T>, TransportError> {
         let e = |x: &dyn Debug| TransportError {
             what: "receive".to_string(),
