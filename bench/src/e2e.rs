@@ -195,13 +195,20 @@ struct E2eReport {
     results: Vec<StrategyResult>,
 }
 
-pub fn run(db: &Path, out: &Path, n: usize) -> Result<()> {
+/// The database the parts need, or an error that says how to get it.
+pub fn require_database(db: &Path) -> Result<()> {
     if !db.is_file() {
         bail!(
-            "{} is missing: build it with `cargo run --release -p db_tools -- build`",
+            "{} is missing: build it with `cargo run --release -p db_tools -- build` \
+             (or run the README's main command once)",
             db.display()
         );
     }
+    Ok(())
+}
+
+pub fn run(db: &Path, out: &Path, n: usize) -> Result<()> {
+    require_database(db)?;
     ipc::process::build_sibling_binaries().map_err(anyhow::Error::msg)?;
     let frames = unstable_frames(40)?;
     let gap = crate::hop::PACED_GAP;

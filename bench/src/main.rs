@@ -136,6 +136,8 @@ enum Part {
 fn all(common: &Common) -> anyhow::Result<()> {
     let t0 = std::time::Instant::now();
     let out = &common.out;
+    // Found missing now rather than after the first parts.
+    e2e::require_database(&common.db)?;
     hop::run_hop(out, 20_000, 2_000)?;
     hop::run_sweep(out, 2_000)?;
     e2e::run(&common.db, out, 1_000)?;

@@ -12,6 +12,14 @@ use std::time::{Duration, Instant};
 
 const DB_CONFIG: &str = include_str!("../../../tests/data/db-small-2d.toml");
 
+/// The launcher, without `CARGO` in its environment: under `cargo test` it would otherwise
+/// try to build a missing binary (the bad-config case) while cargo holds the build lock.
+fn tgrasp() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_tgrasp"));
+    c.env_remove("CARGO");
+    c
+}
+
 fn setup(prefix: &str) -> (PathBuf, PathBuf) {
     let dir = std::env::temp_dir().join(prefix);
     std::fs::create_dir_all(&dir).unwrap();
@@ -103,7 +111,7 @@ fn pids_of(pattern: &str) -> Vec<u32> {
 fn runs_trials_restarts_a_killed_process_and_stops_cleanly() {
     let prefix = ipc::testing::unique_prefix("launcher");
     let (dir, config) = setup(&prefix);
-    let mut launcher = Command::new(env!("CARGO_BIN_EXE_tgrasp"))
+    let mut launcher = tgrasp()
         .args(["run", "--config", config.to_str().unwrap()])
         .stdout(Stdio::piped())
         .stderr(Stdio::null())
@@ -180,7 +188,7 @@ fn a_bad_config_starts_nothing() {
         ),
     ] {
         std::fs::write(&config, bad).unwrap();
-        let out = Command::new(env!("CARGO_BIN_EXE_tgrasp"))
+        let out = tgrasp()
             .args(["run", "--config", config.to_str().unwrap()])
             .output()
             .unwrap();
@@ -201,7 +209,7 @@ fn the_experiment_writes_table_and_figure_and_resumes() {
     std::fs::write(&experiment, "objects = [\"cylinder:diameter=60,height=150\", \"novel:mug\"]\ntrials_per_object = 1\nseed = 3\nmax_adjustments = 2\n[pose_error]\nx_mm = 20.0\ny_mm = 20.0\ntheta_deg = 10.0\n").unwrap();
     let out = dir.join("results");
     let run = || {
-        Command::new(env!("CARGO_BIN_EXE_tgrasp"))
+        tgrasp()
             .args([
                 "experiment",
                 "--config",
