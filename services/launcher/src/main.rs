@@ -176,8 +176,21 @@ fn build_database(db_config: &Path, path: &Path) -> Result<()> {
 fn experiment(config: &Path, pipeline: &Path, db_config: &Path, out: &Path) -> Result<()> {
     let experiment = config::ExperimentConfig::load(config)?;
     let pipeline_config = PipelineConfig::load(pipeline)?;
-    if let Some(db) = database_path(&pipeline_config).filter(|p| !p.is_file()) {
-        build_database(db_config, &db)?;
+    if let Some(db) = database_path(&pipeline_config) {
+        // Missing, or written by an older build (the format changed since): build it anew.
+        let outdated = matches!(
+            experience::ExperienceDb::open(&db),
+            Err(experience::file::DbError::OlderVersion { .. })
+        );
+        if outdated {
+            eprintln!(
+                "tgrasp: {} has an older format: rebuilding it",
+                db.display()
+            );
+        }
+        if outdated || !db.is_file() {
+            build_database(db_config, &db)?;
+        }
     }
     let mut driver: Option<experiment::Driver> = None;
     let bar = indicatif::ProgressBar::new(0);

@@ -208,6 +208,13 @@ fn the_experiment_writes_table_and_figure_and_resumes() {
     let experiment = dir.join("experiment.toml");
     std::fs::write(&experiment, "objects = [\"cylinder:diameter=60,height=150\", \"novel:mug\"]\ntrials_per_object = 1\nseed = 3\nmax_adjustments = 2\n[pose_error]\nx_mm = 20.0\ny_mm = 20.0\ntheta_deg = 10.0\n").unwrap();
     let out = dir.join("results");
+    // The database as an older build wrote it (format version 1): rebuilt from --db-config.
+    let db = dir.join("db.rkyv");
+    let mut bytes = std::fs::read(&db).unwrap();
+    bytes[8..12].copy_from_slice(&1u32.to_le_bytes());
+    std::fs::write(&db, bytes).unwrap();
+    let db_config = dir.join("db.toml");
+    std::fs::write(&db_config, DB_CONFIG).unwrap();
     let run = || {
         tgrasp()
             .args([
@@ -216,6 +223,8 @@ fn the_experiment_writes_table_and_figure_and_resumes() {
                 experiment.to_str().unwrap(),
                 "--pipeline",
                 pipeline.to_str().unwrap(),
+                "--db-config",
+                db_config.to_str().unwrap(),
                 "--out",
                 out.to_str().unwrap(),
             ])
@@ -223,12 +232,10 @@ fn the_experiment_writes_table_and_figure_and_resumes() {
             .unwrap()
     };
     let first = run();
-    assert_eq!(
-        first.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&first.stderr)
-    );
+    let stderr = String::from_utf8_lossy(&first.stderr);
+    assert_eq!(first.status.code(), Some(0), "{stderr}");
+    assert!(stderr.contains("older format: rebuilding"), "{stderr}");
+    assert!(experience::ExperienceDb::open(&db).is_ok());
     let trials = std::fs::read_to_string(out.join("trials.jsonl")).unwrap();
     assert_eq!(
         trials.lines().count(),
