@@ -872,7 +872,6 @@ pub fn run_sweep(out: &Path, n: usize) -> Result<()> {
         &out.join("sweep.svg"),
         "Payload sweep: round trip p50",
         ("payload (bytes)", "round trip p50 (us)"),
-        true,
         &series,
     )?;
     md += "\n![payload sweep](sweep.svg)\n";

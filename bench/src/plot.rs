@@ -45,11 +45,7 @@ pub fn distributions(path: &Path, title: &str, series: &[Series]) -> Result<()> 
     let (y0, y1) = y_range(&mapped);
     let root = SVGBackend::new(path, (820, 500)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(title, ("sans-serif", 20))
-        .margin(12)
-        .x_label_area_size(40)
-        .y_label_area_size(70)
+    let mut chart = builder(&root, title)
         .build_cartesian_2d(0f64..6.3f64, (y0..y1).log_scale())
         .map_err(|e| anyhow!("{e}"))?;
     chart
@@ -68,12 +64,11 @@ pub fn distributions(path: &Path, title: &str, series: &[Series]) -> Result<()> 
     Ok(())
 }
 
-/// y (logarithmic) against x, linear or logarithmic, one line per alternative.
+/// y against x, both logarithmic, one line per alternative.
 pub fn lines(
     path: &Path,
     title: &str,
     (x_desc, y_desc): (&str, &str),
-    log_x: bool,
     series: &[Series],
 ) -> Result<()> {
     let xs = series.iter().flat_map(|s| s.1.iter().map(|p| p.0));
@@ -83,38 +78,31 @@ pub fn lines(
     let (y0, y1) = y_range(series);
     let root = SVGBackend::new(path, (820, 500)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
-    let mut builder = ChartBuilder::on(&root);
-    builder
-        .caption(title, ("sans-serif", 20))
+    let mut chart = builder(&root, title)
+        .build_cartesian_2d((x0 * 0.8..x1 * 1.25).log_scale(), (y0..y1).log_scale())
+        .map_err(|e| anyhow!("{e}"))?;
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .draw()
+        .map_err(|e| anyhow!("{e}"))?;
+    draw_lines(&mut chart, series)?;
+    root.present().map_err(|e| anyhow!("{e}"))?;
+    Ok(())
+}
+
+/// The chart frame every plot shares: title, margins, room for the axis labels.
+fn builder<'a, 'b>(
+    root: &'a DrawingArea<SVGBackend<'b>, plotters::coord::Shift>,
+    title: &str,
+) -> ChartBuilder<'a, 'b, SVGBackend<'b>> {
+    let mut b = ChartBuilder::on(root);
+    b.caption(title, ("sans-serif", 20))
         .margin(12)
         .x_label_area_size(40)
         .y_label_area_size(70);
-    if log_x {
-        let mut chart = builder
-            .build_cartesian_2d((x0 * 0.8..x1 * 1.25).log_scale(), (y0..y1).log_scale())
-            .map_err(|e| anyhow!("{e}"))?;
-        chart
-            .configure_mesh()
-            .x_desc(x_desc)
-            .y_desc(y_desc)
-            .draw()
-            .map_err(|e| anyhow!("{e}"))?;
-        draw_lines(&mut chart, series)?;
-    } else {
-        let pad = (x1 - x0).max(1e-9) * 0.05;
-        let mut chart = builder
-            .build_cartesian_2d(x0 - pad..x1 + pad, (y0..y1).log_scale())
-            .map_err(|e| anyhow!("{e}"))?;
-        chart
-            .configure_mesh()
-            .x_desc(x_desc)
-            .y_desc(y_desc)
-            .draw()
-            .map_err(|e| anyhow!("{e}"))?;
-        draw_lines(&mut chart, series)?;
-    }
-    root.present().map_err(|e| anyhow!("{e}"))?;
-    Ok(())
+    b
 }
 
 fn draw_lines<'a, X, Y>(

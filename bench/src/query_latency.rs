@@ -254,6 +254,28 @@ pub fn run(db_path: &Path, out: &Path, queries: usize, reference_every: usize) -
             s.mismatches
         );
     }
+    let line = |name: &str, pick: fn(&SizeResult) -> f64| {
+        (
+            name.to_string(),
+            report
+                .sizes
+                .iter()
+                .map(|s| (s.scale, pick(s)))
+                .collect::<Vec<_>>(),
+        )
+    };
+    crate::plot::lines(
+        &out.join("query.svg"),
+        "Query latency versus database size (one core)",
+        ("database size (x the default)", "latency (us)"),
+        &[
+            line("fast p50", |s| s.fast.p50_us),
+            line("fast p99", |s| s.fast.p99_us),
+            line("reference p50", |s| s.reference.p50_us),
+            line("reference p99", |s| s.reference.p99_us),
+        ],
+    )?;
+    md += "\n![query latency versus database size](query.svg)\n";
     report::write(out, "query", &report, &md)
 }
 

@@ -178,6 +178,21 @@ fn feel(
     ))
 }
 
+/// `feel` on the database's `i`-th model (cyclically), with a random pose error over the
+/// paper's ranges.
+fn feel_random(
+    f: &Fixture,
+    rng: &mut rand_chacha::ChaCha8Rng,
+    i: usize,
+) -> Option<(f32, Vec<[f32; 3]>, Vec<u8>)> {
+    let error = PoseError {
+        x_mm: rng.random_range(-30.0..30.0),
+        y_mm: rng.random_range(-30.0..30.0),
+        theta_deg: rng.random_range(-20.0..20.0),
+    };
+    feel(&f.db, i % f.db.data().stable.len(), error)
+}
+
 #[test]
 fn fast_path_equals_reference_on_random_queries() {
     for f in [fixture(), wide_fixture()] {
@@ -205,13 +220,7 @@ fn fast_equals_reference(f: &Fixture) {
         let q = ExperienceQuery::new(f.db.data(), settings);
         for i in 0..60 {
             // Beyond the small grid too: partial contacts, pads that come and go.
-            let error = PoseError {
-                x_mm: rng.random_range(-30.0..30.0),
-                y_mm: rng.random_range(-30.0..30.0),
-                theta_deg: rng.random_range(-20.0..20.0),
-            };
-            let Some((spread, contacts, cells)) = feel(&f.db, i % f.db.data().stable.len(), error)
-            else {
+            let Some((spread, contacts, cells)) = feel_random(f, &mut rng, i) else {
                 continue;
             };
             let actual = ActualGrasp {
@@ -223,7 +232,7 @@ fn fast_equals_reference(f: &Fixture) {
             assert_eq!(r.decision, fast.decision);
             assert_eq!(r.neighbours, fast.neighbours);
             assert_eq!(r.chosen_stable, fast.chosen_stable);
-            assert_eq!(r.best_entries, fast.best_entries, "{error}");
+            assert_eq!(r.best_entries, fast.best_entries, "query {i}");
             assert!((r.adjustment.position_mm - fast.adjustment.position_mm).norm() < 1e-4);
             assert!(
                 r.adjustment
@@ -387,13 +396,7 @@ fn every_bound_is_at_most_the_distance_and_neighbours_match_the_reference() {
     let entries = f.db.data().entry_count();
     let (mut checked, mut tight) = (0usize, 0usize);
     for i in 0..20 {
-        let error = PoseError {
-            x_mm: rng.random_range(-30.0..30.0),
-            y_mm: rng.random_range(-30.0..30.0),
-            theta_deg: rng.random_range(-20.0..20.0),
-        };
-        let Some((spread, contacts, cells)) = feel(&f.db, i % f.db.data().stable.len(), error)
-        else {
+        let Some((spread, contacts, cells)) = feel_random(f, &mut rng, i) else {
             continue;
         };
         let actual = ActualGrasp {
