@@ -194,47 +194,41 @@ impl ArchivedExperienceData {
 
     /// Block `b`'s union pad boxes, fewest contacts per pad, and spread range.
     pub fn block_bounds(&self, b: usize) -> ([f32; PAD_BOUNDS_LEN], [u8; PADS], [f32; 2]) {
-        (
-            std::array::from_fn(|k| self.block_pad_bounds[b * PAD_BOUNDS_LEN + k].to_native()),
-            std::array::from_fn(|k| self.block_pad_counts[b * PADS + k]),
-            [
-                self.block_spreads[2 * b].to_native(),
-                self.block_spreads[2 * b + 1].to_native(),
-            ],
+        bounds_record(
+            &self.block_pad_bounds,
+            &self.block_pad_counts,
+            &self.block_spreads,
+            b,
         )
     }
 
     /// Group `g`'s bounds, as `block_bounds` over its GROUP_BLOCKS blocks.
     pub fn group_bounds(&self, g: usize) -> ([f32; PAD_BOUNDS_LEN], [u8; PADS], [f32; 2]) {
-        (
-            std::array::from_fn(|k| self.group_pad_bounds[g * PAD_BOUNDS_LEN + k].to_native()),
-            std::array::from_fn(|k| self.group_pad_counts[g * PADS + k]),
-            [
-                self.group_spreads[2 * g].to_native(),
-                self.group_spreads[2 * g + 1].to_native(),
-            ],
+        bounds_record(
+            &self.group_pad_bounds,
+            &self.group_pad_counts,
+            &self.group_spreads,
+            g,
         )
     }
 
     /// Stable grasp `i`'s neighbourhood bounds, as `block_bounds` over all its local entries.
     pub fn neighbourhood_bounds(&self, i: usize) -> ([f32; PAD_BOUNDS_LEN], [u8; PADS], [f32; 2]) {
-        (
-            std::array::from_fn(|k| {
-                self.neighbourhood_pad_bounds[i * PAD_BOUNDS_LEN + k].to_native()
-            }),
-            std::array::from_fn(|k| self.neighbourhood_pad_counts[i * PADS + k]),
-            [
-                self.neighbourhood_spreads[2 * i].to_native(),
-                self.neighbourhood_spreads[2 * i + 1].to_native(),
-            ],
+        bounds_record(
+            &self.neighbourhood_pad_bounds,
+            &self.neighbourhood_pad_counts,
+            &self.neighbourhood_spreads,
+            i,
         )
     }
 
     /// The boxes around entry `j`'s contacts on each pad, and the count per pad.
     pub fn entry_pad_bounds(&self, j: usize) -> ([f32; PAD_BOUNDS_LEN], [u8; PADS]) {
+        let boxes = &self.local_pad_bounds[j * PAD_BOUNDS_LEN..(j + 1) * PAD_BOUNDS_LEN];
+        let counts = &self.local_pad_counts[j * PADS..(j + 1) * PADS];
         (
-            std::array::from_fn(|k| self.local_pad_bounds[j * PAD_BOUNDS_LEN + k].to_native()),
-            std::array::from_fn(|k| self.local_pad_counts[j * PADS + k]),
+            std::array::from_fn(|k| boxes[k].to_native()),
+            std::array::from_fn(|k| counts[k]),
         )
     }
 
@@ -268,4 +262,23 @@ impl ArchivedExperienceData {
     pub fn stable_contacts_of(&self, i: usize) -> &[F32] {
         contacts_of(&self.stable_contacts, &self.stable_contact_offsets, i)
     }
+}
+
+/// Record `i` of one level of bounds (PAD_BOUNDS_LEN box values, PADS counts and 2 spreads
+/// per record): one range check per array, then plain copies (this runs for every block
+/// a query looks at).
+fn bounds_record(
+    boxes: &[F32],
+    counts: &[u8],
+    spreads: &[F32],
+    i: usize,
+) -> ([f32; PAD_BOUNDS_LEN], [u8; PADS], [f32; 2]) {
+    let b = &boxes[i * PAD_BOUNDS_LEN..(i + 1) * PAD_BOUNDS_LEN];
+    let c = &counts[i * PADS..(i + 1) * PADS];
+    let s = &spreads[2 * i..2 * i + 2];
+    (
+        std::array::from_fn(|k| b[k].to_native()),
+        std::array::from_fn(|k| c[k]),
+        [s[0].to_native(), s[1].to_native()],
+    )
 }
