@@ -2,11 +2,10 @@
 
 use anyhow::{Context, Result};
 use clap::Args;
-use experience::{ExperienceDb, Progress};
+use experience::ExperienceDb;
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 use std::path::PathBuf;
-use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
 #[derive(Args, Debug)]
@@ -33,28 +32,33 @@ pub fn build(args: &BuildArgs) -> Result<()> {
         .threads
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     anyhow::ensure!(threads >= 1, "--threads must be at least 1");
-    let progress = Progress::default();
     let started = Instant::now();
-    let data = std::thread::scope(|scope| {
-        let worker = scope.spawn(|| experience::build(&config, &text, threads, &progress));
-        if !args.quiet {
-            let bar = ProgressBar::new(1);
-            bar.set_style(
-                ProgressStyle::with_template(
-                    "{msg} [{elapsed_precise}] {wide_bar} {pos}/{len} grasps ({per_sec}, ETA {eta})",
-                )
-                .expect("a valid template"),
-            );
-            bar.set_message("building");
-            while !worker.is_finished() {
-                bar.set_length(progress.total.load(Ordering::Relaxed).max(1) as u64);
-                bar.set_position(progress.done.load(Ordering::Relaxed) as u64);
-                std::thread::sleep(Duration::from_millis(100));
+    let bar = (!args.quiet).then(|| {
+        let bar = ProgressBar::new(1);
+        bar.set_style(
+            ProgressStyle::with_template(
+                "{msg} [{elapsed_precise}] {wide_bar} {pos}/{len} grasps ({per_sec}, ETA {eta})",
+            )
+            .expect("a valid template"),
+        );
+        bar.set_message("building");
+        bar
+    });
+    let data = experience::build_reporting(
+        &config,
+        &text,
+        threads,
+        Duration::from_millis(100),
+        |done, total| {
+            if let Some(bar) = &bar {
+                bar.set_length(total.max(1) as u64);
+                bar.set_position(done as u64);
             }
-            bar.finish_and_clear();
-        }
-        worker.join().expect("the build thread panicked")
-    })?;
+        },
+    )?;
+    if let Some(bar) = bar {
+        bar.finish_and_clear();
+    }
     let header = experience::write_database(&data, &args.out)?;
     eprintln!(
         "wrote {}: {} models, {} stable grasps, {} local entries, {:.1} MB in {:.1} s on {threads} threads",

@@ -146,29 +146,29 @@ fn build_database(db_config: &Path, path: &Path) -> Result<()> {
     let config = config::DbConfig::load(db_config)?;
     let text = std::fs::read_to_string(db_config)?;
     eprintln!(
-        "tgrasp: {} is missing: building it from {}",
+        "tgrasp: building {} from {}",
         path.display(),
         db_config.display()
     );
-    let progress = experience::Progress::default();
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let data = std::thread::scope(|scope| {
-        let worker = scope.spawn(|| experience::build(&config, &text, threads, &progress));
-        let bar = indicatif::ProgressBar::new(1);
-        bar.set_style(
-            indicatif::ProgressStyle::with_template(
-                "database [{elapsed_precise}] {wide_bar} {pos}/{len} ({per_sec}, ETA {eta})",
-            )
-            .expect("a valid template"),
-        );
-        while !worker.is_finished() {
-            bar.set_length(progress.total.load(Ordering::Relaxed).max(1) as u64);
-            bar.set_position(progress.done.load(Ordering::Relaxed) as u64);
-            std::thread::sleep(Duration::from_millis(200));
-        }
-        bar.finish_and_clear();
-        worker.join().expect("the build thread panicked")
-    })?;
+    let bar = indicatif::ProgressBar::new(1);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "database [{elapsed_precise}] {wide_bar} {pos}/{len} ({per_sec}, ETA {eta})",
+        )
+        .expect("a valid template"),
+    );
+    let data = experience::build_reporting(
+        &config,
+        &text,
+        threads,
+        Duration::from_millis(200),
+        |done, total| {
+            bar.set_length(total.max(1) as u64);
+            bar.set_position(done as u64);
+        },
+    )?;
+    bar.finish_and_clear();
     experience::write_database(&data, path)?;
     Ok(())
 }

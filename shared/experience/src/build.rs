@@ -178,6 +178,30 @@ fn spread_in_range(spread: f32) -> f32 {
     spread.clamp(hand::barrett::SPREAD_RANGE.0, hand::barrett::SPREAD_RANGE.1)
 }
 
+/// `build` on a worker thread, calling `report(done, total)` every `every` until it ends:
+/// for callers that show progress (a progress bar) while the grasps are simulated.
+pub fn build_reporting(
+    config: &DbConfig,
+    config_text: &str,
+    threads: usize,
+    every: std::time::Duration,
+    mut report: impl FnMut(usize, usize),
+) -> Result<ExperienceData, BuildError> {
+    use std::sync::atomic::Ordering;
+    let progress = Progress::default();
+    std::thread::scope(|scope| {
+        let worker = scope.spawn(|| build(config, config_text, threads, &progress));
+        while !worker.is_finished() {
+            report(
+                progress.done.load(Ordering::Relaxed),
+                progress.total.load(Ordering::Relaxed),
+            );
+            std::thread::sleep(every);
+        }
+        worker.join().expect("the build thread panicked")
+    })
+}
+
 /// Builds the database content from a config (and its text, stored for `inspect`).
 pub fn build(
     config: &DbConfig,

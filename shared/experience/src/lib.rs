@@ -7,6 +7,6 @@ pub mod query;
 pub mod reader;
 pub mod schema;
 
-pub use build::{build, BuildError, Progress};
+pub use build::{build, build_reporting, BuildError, Progress};
 pub use file::{write_database, DbError, ExperienceDb, Header};
 pub use schema::{ArchivedExperienceData, ExperienceData};

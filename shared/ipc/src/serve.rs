@@ -121,6 +121,21 @@ pub fn serve_until(
     options: ServeOptions,
     mut step: impl FnMut() -> Result<bool, TransportError>,
 ) -> Result<(), TransportError> {
+    // One inbox and no tick: wait in the listener itself (a blocking read of its socket,
+    // which the kernel wakes like a socket reader, often on the waker's core), not in a
+    // WaitSet (epoll, whose wake-ups cost about twice as much here).
+    if options.idle == IdleStrategy::Block && inboxes.len() == 1 && options.tick.is_none() {
+        use iceoryx2::port::listener::ListenerWaitError;
+        loop {
+            match inboxes[0].listener().blocking_wait(|_| {}) {
+                Ok(_) | Err(ListenerWaitError::InterruptSignal) => {}
+                Err(e) => return Err(fail("waiting for messages", &e)),
+            }
+            if SignalHandler::termination_requested() || !step()? {
+                return Ok(());
+            }
+        }
+    }
     let waitset = WaitSetBuilder::new()
         .create::<Transport>()
         .map_err(|e| fail("creating the WaitSet", &e))?;
@@ -181,24 +196,13 @@ pub fn serve_until(
         }
         _ => false,
     };
+    // Polling loops ask the signal handler now and then, not every poll: it takes a lock.
+    let mut polls = 0u32;
+    let mut signal_came = || {
+        polls = polls.wrapping_add(1);
+        polls.is_multiple_of(1024) && SignalHandler::termination_requested()
+    };
     match options.idle {
-        // One inbox and no tick: wait in the listener itself (a blocking read of its socket,
-        // which the kernel wakes like a socket reader, often on the waker's core), not in a
-        // WaitSet (epoll, whose wake-ups cost about twice as much here).
-        IdleStrategy::Block if inboxes.len() == 1 && options.tick.is_none() => loop {
-            use iceoryx2::port::listener::ListenerWaitError;
-            match inboxes[0].listener().blocking_wait(|_| {}) {
-                Ok(_) => {}
-                Err(ListenerWaitError::InterruptSignal) => {}
-                Err(e) => return Err(fail("waiting for messages", &e)),
-            }
-            if SignalHandler::termination_requested() {
-                return Ok(());
-            }
-            if !step()? {
-                return Ok(());
-            }
-        },
         IdleStrategy::Block => loop {
             if !block()? {
                 return Ok(());
@@ -208,25 +212,19 @@ pub fn serve_until(
                 return Ok(());
             }
         },
-        IdleStrategy::BusyPoll => {
-            let mut polls = 0u32;
-            loop {
-                if pending()? || tick_due() {
-                    if !step()? {
-                        return Ok(());
-                    }
-                } else {
-                    std::hint::spin_loop();
-                }
-                // The signal handler takes a lock: ask it now and then, not every poll.
-                polls = polls.wrapping_add(1);
-                if polls.is_multiple_of(1024) && SignalHandler::termination_requested() {
+        IdleStrategy::BusyPoll => loop {
+            if pending()? || tick_due() {
+                if !step()? {
                     return Ok(());
                 }
+            } else {
+                std::hint::spin_loop();
             }
-        }
+            if signal_came() {
+                return Ok(());
+            }
+        },
         IdleStrategy::SpinThenBlock { spin } => {
-            let mut polls = 0u32;
             // Only messages restart the spin budget: a tick alone goes back to sleep.
             let mut last_message = Instant::now();
             loop {
@@ -259,8 +257,7 @@ pub fn serve_until(
                     }
                     continue;
                 }
-                polls = polls.wrapping_add(1);
-                if polls.is_multiple_of(1024) && SignalHandler::termination_requested() {
+                if signal_came() {
                     return Ok(());
                 }
             }
