@@ -6,7 +6,6 @@ use anyhow::Result;
 use clap::Parser;
 use grasp_planner::GraspPlanner;
 use ipc::{GraspCommand, ObjectPoseEstimate, Receiver, Sender};
-use std::path::PathBuf;
 
 #[derive(Parser, Debug)]
 #[command(
@@ -16,20 +15,12 @@ use std::path::PathBuf;
 struct Args {
     #[command(flatten)]
     service: ipc::ServiceArgs,
-    /// The experiment config: its object list gives each object's predefined grasp.
-    #[arg(long, default_value = "configs/experiment.toml")]
-    experiment: PathBuf,
-    /// Folder with the novel-object files.
-    #[arg(long)]
-    objects_dir: Option<PathBuf>,
+    #[command(flatten)]
+    experiment: config::ExperimentArgs,
 }
 
 fn run(args: &Args) -> Result<()> {
-    let experiment = config::ExperimentConfig::load(&args.experiment)?;
-    let dir = args
-        .objects_dir
-        .clone()
-        .unwrap_or_else(world::default_objects_dir);
+    let (experiment, dir) = args.experiment.load()?;
     let planner = GraspPlanner::from_objects(&experiment.objects, &dir)?;
     let (node, names) = ipc::open_node(&args.service.prefix)?;
     let poses: Receiver<ObjectPoseEstimate> = Receiver::open(&node, &names.object_pose())?;

@@ -9,7 +9,6 @@ use ipc::{
     Adjustment, GraspCommand, Receiver, Sender, StabilityVerdict, TactileFrame, TrialReport,
     TrialStart,
 };
-use std::path::PathBuf;
 use std::sync::Arc;
 
 #[derive(Parser, Debug)]
@@ -20,20 +19,12 @@ use std::sync::Arc;
 struct Args {
     #[command(flatten)]
     service: ipc::ServiceArgs,
-    /// The experiment config: its objects (by index) and the cap on adjustments.
-    #[arg(long, default_value = "configs/experiment.toml")]
-    experiment: PathBuf,
-    /// Folder with the novel-object files.
-    #[arg(long)]
-    objects_dir: Option<PathBuf>,
+    #[command(flatten)]
+    experiment: config::ExperimentArgs,
 }
 
 fn run(args: &Args) -> Result<()> {
-    let experiment = config::ExperimentConfig::load(&args.experiment)?;
-    let dir = args
-        .objects_dir
-        .clone()
-        .unwrap_or_else(world::default_objects_dir);
+    let (experiment, dir) = args.experiment.load()?;
     let objects = experiment
         .objects
         .iter()

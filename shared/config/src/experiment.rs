@@ -72,3 +72,26 @@ impl ExperimentConfig {
         Ok(())
     }
 }
+
+/// The command-line arguments of the processes that read the experiment config (grasp
+/// planner, hand executor): the config and where the novel-object files are.
+#[derive(clap::Args, Clone, Debug)]
+pub struct ExperimentArgs {
+    /// The experiment config: its object list (trials refer to objects by index).
+    #[arg(long, default_value = "configs/experiment.toml")]
+    pub experiment: std::path::PathBuf,
+    /// Folder with the novel-object files (default: the shipped configs/objects).
+    #[arg(long)]
+    pub objects_dir: Option<std::path::PathBuf>,
+}
+
+impl ExperimentArgs {
+    /// The loaded experiment config and the objects folder.
+    pub fn load(&self) -> Result<(ExperimentConfig, std::path::PathBuf), ConfigError> {
+        let dir = self
+            .objects_dir
+            .clone()
+            .unwrap_or_else(world::default_objects_dir);
+        Ok((ExperimentConfig::load(&self.experiment)?, dir))
+    }
+}
