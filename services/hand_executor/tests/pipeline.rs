@@ -21,74 +21,106 @@ fn sibling(name: &str) -> PathBuf {
     exe
 }
 
-/// The test's database and experiment config in a scratch folder: (folder, db, experiment).
-fn scratch_files(prefix: &str) -> (PathBuf, PathBuf, PathBuf) {
-    let scratch = std::env::temp_dir().join(prefix);
-    std::fs::create_dir_all(&scratch).unwrap();
-    let db = scratch.join("db.rkyv");
-    let config = config::DbConfig::parse(CONFIG, Path::new("test.toml")).unwrap();
-    experience::write_database(
-        &experience::build(&config, CONFIG, 2, &experience::Progress::default()).unwrap(),
-        &db,
-    )
-    .unwrap();
-    let experiment = scratch.join("experiment.toml");
-    std::fs::write(
-        &experiment,
-        "objects = [\"cylinder:diameter=60,height=150\"]\ntrials_per_object = 1\nseed = 1\nmax_adjustments = 2\n[pose_error]\nx_mm = 30.0\ny_mm = 30.0\ntheta_deg = 20.0\n",
-    )
-    .unwrap();
-    (scratch, db, experiment)
+/// A test's pipeline files in a scratch folder (its database and experiment config), and
+/// how to start its processes with them.
+struct Scratch {
+    prefix: String,
+    dir: PathBuf,
+    db: String,
+    experiment: String,
+    objects: String,
 }
 
-#[test]
-fn five_processes_run_a_trial_to_its_report() {
-    let prefix = ipc::testing::unique_prefix("pipeline");
-    let (scratch, db, experiment) = scratch_files(&prefix);
-    let objects = world::default_objects_dir();
-    let (db_s, exp_s, obj_s) = (
-        db.to_str().unwrap(),
-        experiment.to_str().unwrap(),
-        objects.to_str().unwrap(),
-    );
-    let start = |name: &str, extra: &[&str]| {
-        let mut args = vec!["--prefix", &*prefix];
+impl Scratch {
+    fn new(tag: &str) -> Self {
+        let prefix = ipc::testing::unique_prefix(tag);
+        let dir = std::env::temp_dir().join(&prefix);
+        std::fs::create_dir_all(&dir).unwrap();
+        let db = dir.join("db.rkyv");
+        let config = config::DbConfig::parse(CONFIG, Path::new("test.toml")).unwrap();
+        experience::write_database(
+            &experience::build(&config, CONFIG, 2, &experience::Progress::default()).unwrap(),
+            &db,
+        )
+        .unwrap();
+        let experiment = dir.join("experiment.toml");
+        std::fs::write(
+            &experiment,
+            "objects = [\"cylinder:diameter=60,height=150\"]\ntrials_per_object = 1\nseed = 1\nmax_adjustments = 2\n[pose_error]\nx_mm = 30.0\ny_mm = 30.0\ntheta_deg = 20.0\n",
+        )
+        .unwrap();
+        let text = |p: &Path| p.to_str().unwrap().to_string();
+        Scratch {
+            db: text(&db),
+            experiment: text(&experiment),
+            objects: text(&world::default_objects_dir()),
+            prefix,
+            dir,
+        }
+    }
+
+    /// Starts pipeline process `name` with the arguments it needs here, then `extra`.
+    fn start(&self, name: &str, extra: &[&str]) -> ServiceProcess {
+        let mut args = vec!["--prefix", self.prefix.as_str()];
+        match name {
+            "experience_query" => args.extend(["--db", self.db.as_str()]),
+            "grasp_planner" | "hand_executor" => args.extend([
+                "--experiment",
+                self.experiment.as_str(),
+                "--objects-dir",
+                self.objects.as_str(),
+            ]),
+            _ => {}
+        }
         args.extend_from_slice(extra);
-        ServiceProcess::start(sibling(name).to_str().unwrap(), &args, &prefix).unwrap()
-    };
-    let processes = vec![
-        start("experience_query", &["--db", db_s]),
-        start("stability", &[]),
-        start("perception", &[]),
-        start(
-            "grasp_planner",
-            &["--experiment", exp_s, "--objects-dir", obj_s],
-        ),
-        start(
-            "hand_executor",
-            &["--experiment", exp_s, "--objects-dir", obj_s],
-        ),
-    ];
-    let (node, names) = ipc::open_node(&prefix).unwrap();
-    let starts: Sender<TrialStart> = Sender::open(&node, &names.trial_start()).unwrap();
-    let reports: Receiver<TrialReport> = Receiver::open(&node, &names.trial_report()).unwrap();
-    for (trial, error) in [(1u32, [0.0f32, 0.0, 0.0]), (2, [10.0, -10.0, 0.17])] {
-        let header = Header {
+        ServiceProcess::start(sibling(name).to_str().unwrap(), &args, &self.prefix).unwrap()
+    }
+
+    /// Stops the processes (each must exit 0) and removes everything the test made.
+    fn finish(self, processes: Vec<ServiceProcess>) {
+        for p in processes {
+            assert_eq!(p.terminate().unwrap(), Some(0));
+        }
+        ipc::remove_pipeline_files(Path::new("/dev/shm"), &self.prefix).unwrap();
+        std::fs::remove_dir_all(&self.dir).unwrap();
+    }
+}
+
+/// A trial start with adjustment on the experiment's first object.
+fn trial_start(trial: u32, pose_error: [f32; 3]) -> TrialStart {
+    TrialStart {
+        header: Header {
             trial,
             attempt: 0,
             seq: 0,
             _reserved: 0,
             sent_ns: ipc::now_ns(),
-        };
-        starts
-            .send(TrialStart {
-                header,
-                object: 0,
-                adjust: 1,
-                pose_error: error,
-                _reserved: 0,
-            })
-            .unwrap();
+        },
+        object: 0,
+        adjust: 1,
+        pose_error,
+        _reserved: 0,
+    }
+}
+
+#[test]
+fn five_processes_run_a_trial_to_its_report() {
+    let scratch = Scratch::new("pipeline");
+    let processes = [
+        "experience_query",
+        "stability",
+        "perception",
+        "grasp_planner",
+        "hand_executor",
+    ]
+    .iter()
+    .map(|name| scratch.start(name, &[]))
+    .collect();
+    let (node, names) = ipc::open_node(&scratch.prefix).unwrap();
+    let starts: Sender<TrialStart> = Sender::open(&node, &names.trial_start()).unwrap();
+    let reports: Receiver<TrialReport> = Receiver::open(&node, &names.trial_report()).unwrap();
+    for (trial, error) in [(1u32, [0.0f32, 0.0, 0.0]), (2, [10.0, -10.0, 0.17])] {
+        starts.send(trial_start(trial, error)).unwrap();
         let deadline = Instant::now() + Duration::from_secs(20);
         let report = loop {
             if let Some(r) = reports
@@ -112,66 +144,29 @@ fn five_processes_run_a_trial_to_its_report() {
             );
         }
     }
-    for p in processes {
-        assert_eq!(p.terminate().unwrap(), Some(0));
-    }
     drop((starts, reports, node));
-    ipc::remove_pipeline_files(Path::new("/dev/shm"), &prefix).unwrap();
-    std::fs::remove_dir_all(&scratch).unwrap();
+    scratch.finish(processes);
 }
 
 #[test]
 fn a_trial_completes_when_experience_query_comes_up_late() {
     // The query process is down when the hand needs an answer; the executor sends the same
     // frame again after its deadline (2 s), by which time the query process is up.
-    let prefix = ipc::testing::unique_prefix("pipeline_late");
-    let (scratch, db, experiment) = scratch_files(&prefix);
-    let objects = world::default_objects_dir();
-    let (db_s, exp_s, obj_s) = (
-        db.to_str().unwrap(),
-        experiment.to_str().unwrap(),
-        objects.to_str().unwrap(),
-    );
-    let start = |name: &str, extra: &[&str]| {
-        let mut args = vec!["--prefix", &*prefix];
-        args.extend_from_slice(extra);
-        ServiceProcess::start(sibling(name).to_str().unwrap(), &args, &prefix).unwrap()
-    };
+    let scratch = Scratch::new("pipeline_late");
     let mut processes = vec![
         // Every grasp judged unstable: the trial needs the query's answer.
-        start("stability", &["--min-epsilon", "1000"]),
-        start("perception", &[]),
-        start(
-            "grasp_planner",
-            &["--experiment", exp_s, "--objects-dir", obj_s],
-        ),
-        start(
-            "hand_executor",
-            &["--experiment", exp_s, "--objects-dir", obj_s],
-        ),
+        scratch.start("stability", &["--min-epsilon", "1000"]),
+        scratch.start("perception", &[]),
+        scratch.start("grasp_planner", &[]),
+        scratch.start("hand_executor", &[]),
     ];
-    let (node, names) = ipc::open_node(&prefix).unwrap();
+    let (node, names) = ipc::open_node(&scratch.prefix).unwrap();
     let starts: Sender<TrialStart> = Sender::open(&node, &names.trial_start()).unwrap();
     let reports: Receiver<TrialReport> = Receiver::open(&node, &names.trial_report()).unwrap();
     let sent = Instant::now();
-    let header = Header {
-        trial: 1,
-        attempt: 0,
-        seq: 0,
-        _reserved: 0,
-        sent_ns: ipc::now_ns(),
-    };
-    starts
-        .send(TrialStart {
-            header,
-            object: 0,
-            adjust: 1,
-            pose_error: [10.0, -10.0, 0.17],
-            _reserved: 0,
-        })
-        .unwrap();
+    starts.send(trial_start(1, [10.0, -10.0, 0.17])).unwrap();
     std::thread::sleep(Duration::from_millis(500));
-    processes.push(start("experience_query", &["--db", db_s]));
+    processes.push(scratch.start("experience_query", &[]));
     let deadline = Instant::now() + Duration::from_secs(30);
     let report = loop {
         if let Some(r) = reports.drain().unwrap().into_iter().next() {
@@ -189,10 +184,6 @@ fn a_trial_completes_when_experience_query_comes_up_late() {
         sent.elapsed() >= Duration::from_secs(2),
         "the answer can only have come after a re-sent frame"
     );
-    for p in processes {
-        assert_eq!(p.terminate().unwrap(), Some(0));
-    }
     drop((starts, reports, node));
-    ipc::remove_pipeline_files(Path::new("/dev/shm"), &prefix).unwrap();
-    std::fs::remove_dir_all(&scratch).unwrap();
+    scratch.finish(processes);
 }
