@@ -242,39 +242,40 @@ impl SoaContacts {
         counts: &[u8; PADS],
         bar: f32,
     ) -> (f32, f32) {
-        // Squared gaps between every actual pad box (rows) and every other box (columns).
-        let mut gap2 = [[0f32; PADS]; PADS];
-        for (p, row) in gap2.iter_mut().enumerate() {
-            let a = &self.pad_boxes[6 * p..6 * p + 6];
-            for (q, g) in row.iter_mut().enumerate() {
-                let b = &boxes[6 * q..6 * q + 6];
-                let gap = |k: usize| max_no_nan(max_no_nan(a[k] - b[k + 3], b[k] - a[k + 3]), 0.0);
-                let (gx, gy, gz) = (gap(0), gap(1), gap(2));
-                *g = gx * gx + gy * gy + gz * gz;
-            }
-        }
-        let mut term_b = 0.0;
-        for q in (0..PADS).filter(|&q| counts[q] > 0) {
-            let best = (0..PADS)
-                .map(|p| gap2[p][q])
-                .fold(f32::INFINITY, min_no_nan);
-            term_b += counts[q] as f32 * best.sqrt();
-        }
-        let mut by_pads = 0.0;
-        for p in (0..PADS).filter(|&p| self.pad_counts[p] > 0) {
-            let best = gap2[p].iter().copied().fold(f32::INFINITY, min_no_nan);
-            by_pads += self.pad_counts[p] as f32 * best.sqrt();
-        }
-        let cheap = 0.5 * by_pads + 0.5 * term_b;
-        if cheap > bar {
-            return (cheap, 0.0);
-        }
-        // The boxes transposed (per axis, per pad), so that the inner loop runs over pads.
+        // The other side's boxes transposed (per axis, per pad), so that the inner loops run
+        // over its four pads side by side.
         let lo: [[f32; PADS]; 3] =
             std::array::from_fn(|k| std::array::from_fn(|q| boxes[6 * q + k]));
         let hi: [[f32; PADS]; 3] =
             std::array::from_fn(|k| std::array::from_fn(|q| boxes[6 * q + 3 + k]));
         let (max, min) = (max_no_nan, min_no_nan);
+        // Squared gaps between every actual pad box and every other box: each actual pad's
+        // nearest other box, and each other box's nearest actual pad.
+        let mut column_min = [f32::INFINITY; PADS];
+        let mut by_pads = 0.0;
+        for p in 0..PADS {
+            let a = &self.pad_boxes[6 * p..6 * p + 6];
+            let mut row_min = f32::INFINITY;
+            for q in 0..PADS {
+                let gx = max(max(a[0] - hi[0][q], lo[0][q] - a[3]), 0.0);
+                let gy = max(max(a[1] - hi[1][q], lo[1][q] - a[4]), 0.0);
+                let gz = max(max(a[2] - hi[2][q], lo[2][q] - a[5]), 0.0);
+                let g2 = gx * gx + gy * gy + gz * gz;
+                column_min[q] = min(column_min[q], g2);
+                row_min = min(row_min, g2);
+            }
+            if self.pad_counts[p] > 0 {
+                by_pads += self.pad_counts[p] as f32 * row_min.sqrt();
+            }
+        }
+        let mut term_b = 0.0;
+        for q in (0..PADS).filter(|&q| counts[q] > 0) {
+            term_b += counts[q] as f32 * column_min[q].sqrt();
+        }
+        let cheap = 0.5 * by_pads + 0.5 * term_b;
+        if cheap > bar {
+            return (cheap, 0.0);
+        }
         // Stops as soon as the partial sum exceeds the bar: most records are pruned.
         let stop = 2.0 * bar - term_b;
         let mut term_a = 0.0;
