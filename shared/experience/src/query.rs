@@ -227,30 +227,17 @@ impl SoaContacts {
         base + self.chamfer_bound(boxes, min_counts, bar - base).0
     }
 
-    /// Lower bound of the chamfer part against contacts known only by their pad boxes and
-    /// (at least) these counts per pad, cut short once it exceeds `bar`. Every nearest
-    /// neighbour of an actual contact lies in one of the other side's boxes; every other
-    /// contact on pad q has its nearest actual contact in one of the actual pad boxes.
-    /// Empty boxes (min +inf, max -inf) give infinite gaps, so they never are the nearest.
-    /// First the cheap bound from box-to-box gaps alone (independent of the contact count),
-    /// then the per-contact one.
-    /// Also returns the per-contact sum on its own (0 when cut short before it): a floor of
-    /// the first chamfer term that `distance_within` abandons with.
-    fn chamfer_bound(
+    /// The bound from box-to-box gaps alone (independent of the contact count): each actual
+    /// pad's contacts are at least its box's gap from the nearest other box, and each other
+    /// box's contacts at least the gap from the nearest actual pad box. Returns it with its
+    /// second term.
+    fn box_gaps_bound(
         &self,
-        boxes: &[f32; PAD_BOUNDS_LEN],
+        lo: &[[f32; PADS]; 3],
+        hi: &[[f32; PADS]; 3],
         counts: &[u8; PADS],
-        bar: f32,
     ) -> (f32, f32) {
-        // The other side's boxes transposed (per axis, per pad), so that the inner loops run
-        // over its four pads side by side.
-        let lo: [[f32; PADS]; 3] =
-            std::array::from_fn(|k| std::array::from_fn(|q| boxes[6 * q + k]));
-        let hi: [[f32; PADS]; 3] =
-            std::array::from_fn(|k| std::array::from_fn(|q| boxes[6 * q + 3 + k]));
         let (max, min) = (max_no_nan, min_no_nan);
-        // Squared gaps between every actual pad box and every other box: each actual pad's
-        // nearest other box, and each other box's nearest actual pad.
         let mut column_min = [f32::INFINITY; PADS];
         let mut by_pads = 0.0;
         for p in 0..PADS {
@@ -272,12 +259,41 @@ impl SoaContacts {
         for q in (0..PADS).filter(|&q| counts[q] > 0) {
             term_b += counts[q] as f32 * column_min[q].sqrt();
         }
-        let cheap = 0.5 * by_pads + 0.5 * term_b;
+        (0.5 * by_pads + 0.5 * term_b, term_b)
+    }
+
+    /// Lower bound of the chamfer part against contacts known only by their pad boxes and
+    /// (at least) these counts per pad, cut short once it exceeds `bar`. Every nearest
+    /// neighbour of an actual contact lies in one of the other side's boxes; every other
+    /// contact in box q is at least as far from its nearest actual contact as the box is
+    /// from the nearest actual contact (or actual pad box).
+    /// Empty boxes (min +inf, max -inf) give infinite gaps, so they never are the nearest.
+    /// First the cheap bound from box-to-box gaps alone (independent of the contact count),
+    /// then the per-contact one.
+    /// Also returns the per-contact sum on its own (0 when cut short before it): a floor of
+    /// the first chamfer term that `distance_within` abandons with.
+    fn chamfer_bound(
+        &self,
+        boxes: &[f32; PAD_BOUNDS_LEN],
+        counts: &[u8; PADS],
+        bar: f32,
+    ) -> (f32, f32) {
+        // The other side's boxes transposed (per axis, per pad), so that the inner loops run
+        // over its four pads side by side.
+        let lo: [[f32; PADS]; 3] =
+            std::array::from_fn(|k| std::array::from_fn(|q| boxes[6 * q + k]));
+        let hi: [[f32; PADS]; 3] =
+            std::array::from_fn(|k| std::array::from_fn(|q| boxes[6 * q + 3 + k]));
+        let (max, min) = (max_no_nan, min_no_nan);
+        let (cheap, term_b) = self.box_gaps_bound(&lo, &hi, counts);
         if cheap > bar {
             return (cheap, 0.0);
         }
         // Stops as soon as the partial sum exceeds the bar: most records are pruned.
         let stop = 2.0 * bar - term_b;
+        // Per other box, its nearest actual contact: a second term at least as tight as the
+        // one by actual pad boxes.
+        let mut box_nearest = [f32::INFINITY; PADS];
         let mut term_a = 0.0;
         for m in 0..self.x.len() {
             let (x, y, z) = (self.x[m], self.y[m], self.z[m]);
@@ -286,13 +302,20 @@ impl SoaContacts {
                 let gx = max(max(lo[0][q] - x, x - hi[0][q]), 0.0);
                 let gy = max(max(lo[1][q] - y, y - hi[1][q]), 0.0);
                 let gz = max(max(lo[2][q] - z, z - hi[2][q]), 0.0);
-                best = min(best, gx * gx + gy * gy + gz * gz);
+                let g2 = gx * gx + gy * gy + gz * gz;
+                best = min(best, g2);
+                box_nearest[q] = min(box_nearest[q], g2);
             }
             term_a += best.sqrt();
             if term_a > stop {
                 return (cheap.max(0.5 * term_a + 0.5 * term_b), 0.0);
             }
         }
+        let mut by_contacts = 0.0;
+        for q in (0..PADS).filter(|&q| counts[q] > 0) {
+            by_contacts += counts[q] as f32 * box_nearest[q].sqrt();
+        }
+        let term_b = term_b.max(by_contacts);
         (cheap.max(0.5 * term_a + 0.5 * term_b), term_a)
     }
 
