@@ -159,15 +159,9 @@ pub fn run(db_path: &Path, out: &Path, queries: usize, reference_every: usize) -
         drop(content);
         let db = ExperienceDb::open(&path)?;
         let q = ExperienceQuery::new(db.data(), settings);
-        // Touch every page once, as a running experience_query process has.
-        let warm: u64 = db
-            .data()
-            .local_contacts
-            .iter()
-            .step_by(1024)
-            .map(|v| v.to_native() as u64)
-            .sum();
-        std::hint::black_box(warm);
+        // Every page mapped in, as in the running experience_query process (it prefaults
+        // the database at start).
+        db.prefault();
         let (mut reference, mut fast, mut mismatches) = (Vec::new(), Vec::new(), 0);
         for (i, s) in samples.iter().enumerate() {
             let actual = ActualGrasp {

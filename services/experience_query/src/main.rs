@@ -24,6 +24,9 @@ struct Args {
 
 fn run(args: &Args) -> Result<()> {
     let db = experience::ExperienceDb::open(&args.db)?;
+    // Pages mapped in now, not faulted in by the first queries.
+    let pages = db.prefault();
+    tracing::debug!(pages, "experience database mapped in");
     let mut service = ExperienceQueryService::new(db, QuerySettings::default());
     let (node, names) = ipc::open_node(&args.service.prefix)?;
     let frames: Receiver<TactileFrame> = Receiver::open(&node, &names.tactile_frame())?;

@@ -335,6 +335,16 @@ impl ExperienceDb {
         unsafe { rkyv::access_unchecked::<ArchivedExperienceData>(&self.map[HEADER_LEN..]) }
     }
 
+    /// Reads one byte of every page of the map, so that the pages are mapped in before the
+    /// first query rather than faulted in by it (a service calls this once at start: its
+    /// first queries are then as fast as the rest). Returns the pages touched.
+    pub fn prefault(&self) -> usize {
+        const PAGE: usize = 4096;
+        let touched: u64 = self.map.iter().step_by(PAGE).map(|&b| b as u64).sum();
+        std::hint::black_box(touched);
+        self.map.len().div_ceil(PAGE)
+    }
+
     /// Full check: every contact offset, and the checksum over every payload byte.
     pub fn verify(&self) -> Result<(), DbError> {
         crate::reader::check_offsets(self.data()).map_err(|why| DbError::Corrupt {

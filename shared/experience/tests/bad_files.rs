@@ -55,6 +55,9 @@ fn message(tag: &str, bytes: &[u8]) -> String {
 fn good_file_opens_and_verifies() {
     let db = open_bytes("good-open", good_bytes()).unwrap();
     assert_eq!(db.data().entry_count(), 4 * 3);
+    // Every 4 KiB page of the map, the partial last one included.
+    assert_eq!(db.prefault() as u64, db.file_len().div_ceil(4096));
+    assert!(db.file_len() > 4096, "the test file spans several pages");
 }
 
 #[test]
