@@ -171,6 +171,32 @@ fn chamfer(a: &[[f32; 3]], b: &[F32]) -> f32 {
     0.5 * term_a + 0.5 * term_b
 }
 
+/// The squared distance from `p` to the nearest of the points (xs, ys, zs): four points
+/// side by side, each lane with its own minimum (exact in any order, so the reference's
+/// result bit for bit), so that the loop vectorises.
+fn nearest_squared(xs: &[f32], ys: &[f32], zs: &[f32], p: (f32, f32, f32)) -> f32 {
+    const LANES: usize = 4;
+    let min = min_no_nan;
+    let d2 = |x: f32, y: f32, z: f32| {
+        let (dx, dy, dz) = (p.0 - x, p.1 - y, p.2 - z);
+        dx * dx + dy * dy + dz * dz
+    };
+    let (x4, rx) = xs.as_chunks::<LANES>();
+    let (y4, ry) = ys.as_chunks::<LANES>();
+    let (z4, rz) = zs.as_chunks::<LANES>();
+    let mut lanes = [f32::INFINITY; LANES];
+    for ((x, y), z) in x4.iter().zip(y4).zip(z4) {
+        for l in 0..LANES {
+            lanes[l] = min(lanes[l], d2(x[l], y[l], z[l]));
+        }
+    }
+    let mut best = min(min(lanes[0], lanes[1]), min(lanes[2], lanes[3]));
+    for ((&x, &y), &z) in rx.iter().zip(ry).zip(rz) {
+        best = min(best, d2(x, y, z));
+    }
+    best
+}
+
 /// Eq. 1 between an actual grasp and a stored one (spread, flat x, y, z contacts).
 pub fn grasp_distance(alpha: f32, actual: &ActualGrasp, spread: f32, contacts: &[F32]) -> f32 {
     match (actual.contacts.is_empty(), contacts.is_empty()) {
@@ -192,8 +218,8 @@ struct SoaContacts {
     z: Vec<f32>,
     pad_boxes: [f32; PAD_BOUNDS_LEN],
     pad_counts: [u8; PADS],
-    /// Per contact, the running minimum squared distance (scratch).
-    row_min: Vec<f32>,
+    /// The other side's contacts as x, y, z arrays (scratch).
+    stored: [Vec<f32>; 3],
 }
 
 impl SoaContacts {
@@ -206,7 +232,7 @@ impl SoaContacts {
             z: actual.contacts.iter().map(|c| c[2]).collect(),
             pad_boxes,
             pad_counts,
-            row_min: vec![0.0; actual.contacts.len()],
+            stored: Default::default(),
         }
     }
 
@@ -331,29 +357,29 @@ impl SoaContacts {
         term_a_floor: f32,
     ) -> Option<f32> {
         let n = b.len() / 3;
-        self.row_min.iter_mut().for_each(|r| *r = f32::INFINITY);
+        // The stored contacts as structure of arrays too.
+        let stored = &mut self.stored;
+        for (k, axis) in stored.iter_mut().enumerate() {
+            axis.clear();
+            axis.extend((0..n).map(|j| b[3 * j + k].to_native()));
+        }
+        let [sx, sy, sz] = &self.stored;
+        // First the second term (per stored contact its nearest actual one), abandoning as
+        // soon as it can: most distances end here.
         let mut term_b = 0.0f32;
         for j in 0..n {
-            let (qx, qy, qz) = (
-                b[3 * j].to_native(),
-                b[3 * j + 1].to_native(),
-                b[3 * j + 2].to_native(),
-            );
-            let mut best = f32::INFINITY;
-            for m in 0..self.x.len() {
-                let (dx, dy, dz) = (self.x[m] - qx, self.y[m] - qy, self.z[m] - qz);
-                let d2 = dx * dx + dy * dy + dz * dz;
-                best = min_no_nan(best, d2);
-                self.row_min[m] = min_no_nan(self.row_min[m], d2);
-            }
-            term_b += best.sqrt();
+            term_b += nearest_squared(&self.x, &self.y, &self.z, (sx[j], sy[j], sz[j])).sqrt();
             if base + 0.5 * (term_a_floor + term_b) > bound {
                 return None;
             }
         }
+        // Then the first, with the second known.
         let mut term_a = 0.0f32;
-        for r in &self.row_min {
-            term_a += r.sqrt();
+        for m in 0..self.x.len() {
+            term_a += nearest_squared(sx, sy, sz, (self.x[m], self.y[m], self.z[m])).sqrt();
+            if base + 0.5 * (term_a + term_b) > bound {
+                return None;
+            }
         }
         Some(base + (0.5 * term_a + 0.5 * term_b))
     }
