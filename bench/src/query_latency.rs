@@ -120,7 +120,10 @@ struct SizeResult {
     stable_grasps: usize,
     local_entries: usize,
     reference: Percentiles,
+    /// Per query the fastest of its runs: the query's own cost.
     fast: Percentiles,
+    /// Per query the median of its runs: with the machine's noise.
+    fast_median_of_runs: Percentiles,
     speedup_p50: f64,
     /// Queries where the fast path's neighbours or adjustment differed (must be 0).
     mismatches: usize,
@@ -137,6 +140,9 @@ struct QueryReport {
     reference_every: usize,
     sizes: Vec<SizeResult>,
 }
+
+/// Timed runs per query.
+const RUNS_PER_QUERY: usize = 5;
 
 pub fn run(db_path: &Path, out: &Path, queries: usize, reference_every: usize) -> Result<()> {
     let db =
@@ -162,15 +168,18 @@ pub fn run(db_path: &Path, out: &Path, queries: usize, reference_every: usize) -
         // Every page mapped in, as in the running experience_query process (it prefaults
         // the database at start).
         db.prefault();
-        let (mut reference, mut fast, mut mismatches) = (Vec::new(), Vec::new(), 0);
+        let (mut reference, mut fast, mut fast_median, mut mismatches) =
+            (Vec::new(), Vec::new(), Vec::new(), 0);
         for (i, s) in samples.iter().enumerate() {
             let actual = ActualGrasp {
                 spread: s.spread,
                 contacts: &s.contacts,
                 cells: &s.cells,
             };
-            // Each query three times, its median kept: the machine is shared and noisy.
-            let mut times: Vec<std::time::Duration> = (0..3)
+            // Each query five times. The fastest run is the query's own cost; the others
+            // carry whatever the shared machine's neighbours did meanwhile (bursts of 10-30%
+            // here). Both are reported.
+            let mut times: Vec<std::time::Duration> = (0..RUNS_PER_QUERY)
                 .map(|_| {
                     let t = Instant::now();
                     std::hint::black_box(q.query(&actual));
@@ -178,7 +187,8 @@ pub fn run(db_path: &Path, out: &Path, queries: usize, reference_every: usize) -
                 })
                 .collect();
             times.sort();
-            fast.push(times[1]);
+            fast.push(times[0]);
+            fast_median.push(times[RUNS_PER_QUERY / 2]);
             if i % reference_every.max(1) != 0 {
                 continue;
             }
@@ -203,9 +213,10 @@ pub fn run(db_path: &Path, out: &Path, queries: usize, reference_every: usize) -
             }
         }
         let (r, f) = (report::percentiles(&reference), report::percentiles(&fast));
+        let fm = report::percentiles(&fast_median);
         eprintln!(
-            "{scale}x: reference p50 {:.0} us, fast p50 {:.0} p99 {:.0} max {:.0} us, {mismatches} mismatches",
-            r.p50_us, f.p50_us, f.p99_us, f.max_us
+            "{scale}x: reference p50 {:.0} us, fast p50 {:.0} p99 {:.0} max {:.0} us (median of runs: p50 {:.0} p99 {:.0}), {mismatches} mismatches",
+            r.p50_us, f.p50_us, f.p99_us, f.max_us, fm.p50_us, fm.p99_us
         );
         sizes.push(SizeResult {
             scale,
@@ -213,6 +224,7 @@ pub fn run(db_path: &Path, out: &Path, queries: usize, reference_every: usize) -
             local_entries: db.data().entry_count(),
             reference: r,
             fast: f,
+            fast_median_of_runs: fm,
             speedup_p50: r.p50_us / f.p50_us,
             mismatches,
         });
@@ -229,13 +241,13 @@ pub fn run(db_path: &Path, out: &Path, queries: usize, reference_every: usize) -
         sizes,
     };
     let mut md = format!(
-        "### Query latency (Algorithm 1, one core)\n\ncommit `{}`, {}, {} ({} cores); {} simulated grasps with random pose errors (each timed three times, the median kept; the reference on every {}th); k = {}, {} best entries\n\n\
-         | size | stable grasps | entries | reference p50 / p99 | fast p50 / p99 / max | speed-up (p50) | mismatches |\n|---|---|---|---|---|---|---|\n",
-        report.commit, report.date, report.machine.cpu, report.machine.cores, report.queries, reference_every, settings.k, settings.best_entries
+        "### Query latency (Algorithm 1, one core)\n\ncommit `{}`, {}, {} ({} cores); {} simulated grasps with random pose errors (each timed {} times: the fastest run, and in the last column the median run; the reference on every {}th); k = {}, {} best entries\n\n\
+         | size | stable grasps | entries | reference p50 / p99 | fast p50 / p99 / max | speed-up (p50) | mismatches | fast p50 / p99, median run |\n|---|---|---|---|---|---|---|---|\n",
+        report.commit, report.date, report.machine.cpu, report.machine.cores, report.queries, RUNS_PER_QUERY, reference_every, settings.k, settings.best_entries
     );
     for s in &report.sizes {
         md += &format!(
-            "| {}x | {} | {} | {:.0} / {:.0} us | {:.0} / {:.0} / {:.0} us | {:.1}x | {} |\n",
+            "| {}x | {} | {} | {:.0} / {:.0} us | {:.0} / {:.0} / {:.0} us | {:.1}x | {} | {:.0} / {:.0} us |\n",
             s.scale,
             s.stable_grasps,
             s.local_entries,
@@ -245,7 +257,9 @@ pub fn run(db_path: &Path, out: &Path, queries: usize, reference_every: usize) -
             s.fast.p99_us,
             s.fast.max_us,
             s.speedup_p50,
-            s.mismatches
+            s.mismatches,
+            s.fast_median_of_runs.p50_us,
+            s.fast_median_of_runs.p99_us
         );
     }
     let line = |name: &str, pick: fn(&SizeResult) -> f64| {
