@@ -124,6 +124,7 @@ struct SizeResult {
     fast: Percentiles,
     /// Per query the median of its runs: with the machine's noise.
     fast_median_of_runs: Percentiles,
+    /// Reference p50 over the fast path's median-run p50 (the reference runs once per query).
     speedup_p50: f64,
     /// Queries where the fast path's neighbours or adjustment differed (must be 0).
     mismatches: usize,
@@ -225,7 +226,8 @@ pub fn run(db_path: &Path, out: &Path, queries: usize, reference_every: usize) -
             reference: r,
             fast: f,
             fast_median_of_runs: fm,
-            speedup_p50: r.p50_us / f.p50_us,
+            // The reference runs once per query: compare it with the fast path's median run.
+            speedup_p50: r.p50_us / fm.p50_us,
             mismatches,
         });
     }
@@ -242,7 +244,7 @@ pub fn run(db_path: &Path, out: &Path, queries: usize, reference_every: usize) -
     };
     let mut md = format!(
         "### Query latency (Algorithm 1, one core)\n\ncommit `{}`, {}, {} ({} cores); {} simulated grasps with random pose errors (each timed {} times: the fastest run, and in the last column the median run; the reference on every {}th); k = {}, {} best entries\n\n\
-         | size | stable grasps | entries | reference p50 / p99 | fast p50 / p99 / max | speed-up (p50) | mismatches | fast p50 / p99, median run |\n|---|---|---|---|---|---|---|---|\n",
+         | size | stable grasps | entries | reference p50 / p99 | fast p50 / p99 / max | speed-up (p50, median run) | mismatches | fast p50 / p99, median run |\n|---|---|---|---|---|---|---|---|\n",
         report.commit, report.date, report.machine.cpu, report.machine.cores, report.queries, RUNS_PER_QUERY, reference_every, settings.k, settings.best_entries
     );
     for s in &report.sizes {

@@ -11,11 +11,12 @@
 //! entries ranks after every full one. This is also what lets the search prune hard.
 //!
 //! Two implementations share the same arithmetic for every distance they finish, so they
-//! agree bit for bit: `reference` computes every distance and sorts; `fast` skips entries
-//! whose lower bound (exact spread term + contact-to-box distances) cannot beat the current
-//! best, and abandons a distance as soon as its partial sum does. D is not a metric: no
-//! bound here uses the triangle inequality, only that a nearest-neighbour distance is at
-//! least the distance to the neighbour set's bounding box.
+//! agree bit for bit: `reference` computes every distance and sorts; `fast` skips records
+//! (neighbourhoods, groups, blocks, entries) whose lower bound (exact spread term + gaps
+//! between contacts and pad boxes) cannot beat the current best, and abandons a distance as
+//! soon as its partial sum does. D is not a metric: no bound here uses the triangle
+//! inequality, only that the distance between two points is at least the gap between boxes
+//! that contain them.
 
 use crate::reader::F32;
 use crate::schema::{
@@ -253,7 +254,7 @@ impl SoaContacts {
         base + self.chamfer_bound(boxes, min_counts, bar - base).0
     }
 
-    /// The bound from box-to-box gaps alone (independent of the contact count): each actual
+    /// The bound from box-to-box gaps alone (no loop over contacts): each actual
     /// pad's contacts are at least its box's gap from the nearest other box, and each other
     /// box's contacts at least the gap from the nearest actual pad box. Returns it with its
     /// second term.
@@ -294,9 +295,9 @@ impl SoaContacts {
     /// contact in box q is at least as far from its nearest actual contact as the box is
     /// from the nearest actual contact (or actual pad box).
     /// Empty boxes (min +inf, max -inf) give infinite gaps, so they never are the nearest.
-    /// First the cheap bound from box-to-box gaps alone (independent of the contact count),
-    /// then the per-contact one.
-    /// Also returns the per-contact sum on its own (0 when cut short before it): a floor of
+    /// First the cheap bound from box-to-box gaps alone (no loop over contacts), then the
+    /// per-contact one.
+    /// Also returns the per-contact sum on its own (0 when cut short anywhere): a floor of
     /// the first chamfer term that `distance_within` abandons with.
     fn chamfer_bound(
         &self,
@@ -404,7 +405,9 @@ pub struct QueryStats {
 /// (distance, index) pairs, nearest first.
 type Ranked = Vec<(f32, usize)>;
 
-/// A bar loosened by the rounding the lower bounds may carry.
+/// A bar loosened by the rounding the lower bounds may carry (a count times a distance
+/// against the same distances added one by one: under 96 x 2^-24 relative for the at most
+/// 96 contacts of a grasp).
 fn with_slack(d: f32) -> f32 {
     d + d.abs() * 1e-5 + 1e-5
 }
