@@ -23,10 +23,8 @@ struct SizeResult {
 
 #[derive(Serialize)]
 struct DbOpenReport {
-    part: &'static str,
-    machine: report::Machine,
-    commit: String,
-    date: String,
+    #[serde(flatten)]
+    stamp: report::Stamp,
     database: String,
     sizes: Vec<SizeResult>,
 }
@@ -150,18 +148,15 @@ pub fn run(db_path: &Path, out: &Path) -> Result<()> {
     }
     std::fs::remove_dir_all(&scratch)?;
     let report = DbOpenReport {
-        part: "db_open",
-        machine: report::machine(),
-        commit: report::commit(),
-        date: report::date(),
+        stamp: report::Stamp::now("db_open"),
         database: db_path.display().to_string(),
         sizes,
     };
     let mut md = format!(
-        "### Database open: zero-copy versus deserialising\n\ncommit `{}`, {}, {} ({} cores)\n\n\
+        "### Database open: zero-copy versus deserialising\n\n{}\n\n\
          | size | file | entries | zero-copy open p50 / p99 / max | postcard read + decode p50 | decode only p50 | speed-up (p50) |\n\
          |---|---|---|---|---|---|---|\n",
-        report.commit, report.date, report.machine.cpu, report.machine.cores
+        report.stamp.provenance()
     );
     for s in &report.sizes {
         md += &format!(

@@ -185,10 +185,8 @@ struct StrategyResult {
 
 #[derive(Serialize)]
 struct E2eReport {
-    part: &'static str,
-    machine: report::Machine,
-    commit: String,
-    date: String,
+    #[serde(flatten)]
+    stamp: report::Stamp,
     database: String,
     distinct_frames: usize,
     gap_us: u128,
@@ -261,10 +259,7 @@ pub fn run(db: &Path, out: &Path, n: usize) -> Result<()> {
         });
     }
     let report = E2eReport {
-        part: "e2e",
-        machine: report::machine(),
-        commit: report::commit(),
-        date: report::date(),
+        stamp: report::Stamp::now("e2e"),
         database: db.display().to_string(),
         distinct_frames: frames.len(),
         gap_us: gap.as_micros(),
@@ -274,7 +269,7 @@ pub fn run(db: &Path, out: &Path, n: usize) -> Result<()> {
         "### End to end: TactileFrame published to Adjustment received, through stability and experience_query\n\n\
          {}; full database; {} unstable frames of the novel objects ({} distinct), one every {} ms\n\n\
          | idle strategy | frame to adjustment p50 / p99 / p99.9 / max (us) | less classification | frame hop | classification | verdict hop | query | adjustment hop | decisions adjust / no experience / close enough |\n|---|---|---|---|---|---|---|---|---|\n",
-        report::provenance(&report.commit, &report.date, &report.machine),
+        report.stamp.provenance(),
         n,
         report.distinct_frames,
         gap.as_millis()

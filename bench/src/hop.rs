@@ -523,10 +523,8 @@ pub const SPIN: Duration = Duration::from_millis(5);
 
 #[derive(Serialize)]
 struct HopReport {
-    part: &'static str,
-    machine: report::Machine,
-    commit: String,
-    date: String,
+    #[serde(flatten)]
+    stamp: report::Stamp,
     frame_bytes: usize,
     serialised_bytes: usize,
     contacts: u32,
@@ -587,10 +585,7 @@ pub fn run_hop(out: &Path, back_to_back: usize, paced: usize) -> Result<()> {
     ));
 
     let report = HopReport {
-        part: "hop",
-        machine: report::machine(),
-        commit: report::commit(),
-        date: report::date(),
+        stamp: report::Stamp::now("hop"),
         frame_bytes: size_of::<TactileFrame>(),
         serialised_bytes: postcard::to_stdvec(&WireFrame::from(&frame))?.len(),
         contacts: frame.contact_count,
@@ -604,7 +599,7 @@ pub fn run_hop(out: &Path, back_to_back: usize, paced: usize) -> Result<()> {
         "### One hop of a TactileFrame between two processes (ping-pong, one way = half the round trip)\n\n{}; \
          frame {} B in shared memory, {} B serialised ({} contacts); spin budget {} us\n\n\
          | transport | pacing | one way p50 / p99 / p99.9 / max (us) | CPU per round trip, ping / echo (us) | core share, ping / echo |\n|---|---|---|---|---|\n",
-        report::provenance(&report.commit, &report.date, &report.machine),
+        report.stamp.provenance(),
         report.frame_bytes,
         report.serialised_bytes,
         report.contacts,
@@ -680,10 +675,8 @@ struct SweepPoint {
 
 #[derive(Serialize)]
 struct SweepReport {
-    part: &'static str,
-    machine: report::Machine,
-    commit: String,
-    date: String,
+    #[serde(flatten)]
+    stamp: report::Stamp,
     round_trips_per_size: usize,
     points: Vec<SweepPoint>,
 }
@@ -799,10 +792,7 @@ pub fn run_sweep(out: &Path, n: usize) -> Result<()> {
         }
     }
     let report = SweepReport {
-        part: "sweep",
-        machine: report::machine(),
-        commit: report::commit(),
-        date: report::date(),
+        stamp: report::Stamp::now("sweep"),
         round_trips_per_size: n,
         points,
     };
@@ -810,7 +800,7 @@ pub fn run_sweep(out: &Path, n: usize) -> Result<()> {
         "### Payload sweep: payload out, 8-byte acknowledgement back (round trip)\n\n{}; {} round trips per size; \
          the payload is written before the clock starts\n\n\
          | payload | {} |\n|---|---|---|---|\n",
-        report::provenance(&report.commit, &report.date, &report.machine),
+        report.stamp.provenance(),
         n,
         runs.map(|r| format!("{} p50 / p99 (us), CPU ping+echo", r.0))
             .join(" | ")

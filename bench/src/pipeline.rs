@@ -183,10 +183,8 @@ fn throughput(
 
 #[derive(Serialize)]
 struct PipelineReport {
-    part: &'static str,
-    machine: report::Machine,
-    commit: String,
-    date: String,
+    #[serde(flatten)]
+    stamp: report::Stamp,
     idle_cpu: Vec<IdleResult>,
     throughput: Vec<ThroughputResult>,
 }
@@ -211,10 +209,7 @@ pub fn run(base: &Path, experiment: &Path, out: &Path, trials_per_object: usize)
     }
     std::fs::remove_dir_all(&scratch)?;
     let report = PipelineReport {
-        part: "pipeline",
-        machine: report::machine(),
-        commit: report::commit(),
-        date: report::date(),
+        stamp: report::Stamp::now("pipeline"),
         idle_cpu: idle,
         throughput: runs,
     };
@@ -229,7 +224,7 @@ pub fn run(base: &Path, experiment: &Path, out: &Path, trials_per_object: usize)
         "### The pipeline under each idle strategy\n\n{}\n\n\
          Idle CPU: the five processes up, no trial, share of one core over {:.0} s (after 0.5 s to settle).\n\n\
          | idle strategy | {} | launcher |\n|---|{}---|\n",
-        report::provenance(&report.commit, &report.date, &report.machine),
+        report.stamp.provenance(),
         report.idle_cpu.first().map_or(0.0, |r| r.window_s),
         names.join(" | "),
         "---|".repeat(names.len()),

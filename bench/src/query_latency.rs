@@ -132,10 +132,8 @@ struct SizeResult {
 
 #[derive(Serialize)]
 struct QueryReport {
-    part: &'static str,
-    machine: report::Machine,
-    commit: String,
-    date: String,
+    #[serde(flatten)]
+    stamp: report::Stamp,
     settings: QuerySettings,
     queries: usize,
     reference_every: usize,
@@ -233,19 +231,16 @@ pub fn run(db_path: &Path, out: &Path, queries: usize, reference_every: usize) -
     }
     std::fs::remove_dir_all(&scratch)?;
     let report = QueryReport {
-        part: "query",
-        machine: report::machine(),
-        commit: report::commit(),
-        date: report::date(),
+        stamp: report::Stamp::now("query"),
         settings,
         queries: samples.len(),
         reference_every,
         sizes,
     };
     let mut md = format!(
-        "### Query latency (Algorithm 1, one core)\n\ncommit `{}`, {}, {} ({} cores); {} simulated grasps with random pose errors (each timed {} times: the fastest run, and in the last column the median run; the reference on every {}th); k = {}, {} best entries\n\n\
+        "### Query latency (Algorithm 1, one core)\n\n{}; {} simulated grasps with random pose errors (each timed {} times: the fastest run, and in the last column the median run; the reference on every {}th); k = {}, {} best entries\n\n\
          | size | stable grasps | entries | reference p50 / p99 | fast p50 / p99 / max | speed-up (p50, median run) | mismatches | fast p50 / p99, median run |\n|---|---|---|---|---|---|---|---|\n",
-        report.commit, report.date, report.machine.cpu, report.machine.cores, report.queries, RUNS_PER_QUERY, reference_every, settings.k, settings.best_entries
+        report.stamp.provenance(), report.queries, RUNS_PER_QUERY, reference_every, settings.k, settings.best_entries
     );
     for s in &report.sizes {
         md += &format!(

@@ -11,7 +11,7 @@ pub struct Machine {
     pub os: String,
 }
 
-pub fn machine() -> Machine {
+fn machine() -> Machine {
     let cpu = std::fs::read_to_string("/proc/cpuinfo")
         .ok()
         .and_then(|s| {
@@ -29,7 +29,7 @@ pub fn machine() -> Machine {
 }
 
 /// The commit the benchmark ran on (with `+dirty` when the tree has changes).
-pub fn commit() -> String {
+fn commit() -> String {
     let run = |args: &[&str]| {
         std::process::Command::new("git")
             .args(args)
@@ -57,7 +57,7 @@ pub fn commit() -> String {
     }
 }
 
-pub fn date() -> String {
+fn date() -> String {
     std::process::Command::new("date")
         .args(["-u", "+%Y-%m-%dT%H:%M:%SZ"])
         .output()
@@ -140,9 +140,34 @@ pub fn fmt_us(us: f64) -> String {
     }
 }
 
-/// The header line of every Markdown table: commit, date, machine.
-pub fn provenance(commit: &str, date: &str, m: &Machine) -> String {
-    format!("commit `{commit}`, {date}, {} ({} cores)", m.cpu, m.cores)
+/// What every report starts with: which part, on what machine, at which commit, when.
+/// Flattened into each report's JSON.
+#[derive(Serialize, Debug, Clone)]
+pub struct Stamp {
+    pub part: &'static str,
+    pub machine: Machine,
+    pub commit: String,
+    pub date: String,
+}
+
+impl Stamp {
+    pub fn now(part: &'static str) -> Self {
+        Stamp {
+            part,
+            machine: machine(),
+            commit: commit(),
+            date: date(),
+        }
+    }
+
+    /// The header line of every Markdown table: commit, date, machine.
+    pub fn provenance(&self) -> String {
+        let m = &self.machine;
+        format!(
+            "commit `{}`, {}, {} ({} cores)",
+            self.commit, self.date, m.cpu, m.cores
+        )
+    }
 }
 
 pub fn write(out: &Path, part: &str, json: &impl Serialize, markdown: &str) -> anyhow::Result<()> {
