@@ -1,16 +1,22 @@
-//! `query` and `eval-adjust`: the experience query on simulated grasps.
+//! `query` and `eval-adjust`: the experience query on simulated grasps. `eval-adjust` runs
+//! the pipeline's own trial loop (`trial::TrialLoop`) in-process: the simulated hand, the
+//! stability judge (the analytic estimate, as the pipeline, or the simulated truth) and the
+//! experience query service's answer, called directly instead of over iceoryx2.
 
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
-use experience::query::{ActualGrasp, Decision, ExperienceQuery, QueryResult, QuerySettings};
+use experience::query::{ActualGrasp, Decision, ExperienceQuery, QuerySettings};
 use experience::ExperienceDb;
+use experience_query::ExperienceQueryService;
+use hand_executor::{OracleJudge, SimHand};
 use indicatif::{ProgressBar, ProgressStyle};
-use nalgebra::{Isometry3, Translation3};
+use ipc::{Header, StabilityVerdict, TactileFrame, TrialStart};
 use rand::{Rng, SeedableRng};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::time::Instant;
+use trial::{Breakdown, LoopSettings, TrialLoop, TrialRecord};
 use world::{load_object, CatalogObject, GraspOutcome, PoseError, SimWorld, WorldSettings};
 
 /// The query's inputs from a closed grasp: tactile contact positions and their cells.
@@ -19,13 +25,6 @@ pub fn tactile_contacts(outcome: &GraspOutcome) -> (Vec<[f32; 3]>, Vec<u8>) {
     (
         c.iter().map(|c| c.position.coords.into()).collect(),
         c.iter().map(|c| c.cell as u8).collect(),
-    )
-}
-
-fn adjustment_motion(r: &QueryResult) -> Isometry3<f32> {
-    Isometry3::from_parts(
-        Translation3::from(r.adjustment.position_mm),
-        r.adjustment.orientation,
     )
 }
 
@@ -182,6 +181,16 @@ pub enum ObjectSet {
     Novel,
 }
 
+/// Who says whether a grasp is stable.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum JudgeKind {
+    /// The stability process's estimate from the tactile frame (what the pipeline uses).
+    Estimate,
+    /// The simulated truth: force closure and holds through lift and shake (an upper bound).
+    Oracle,
+}
+
 #[derive(Args, Debug)]
 pub struct EvalArgs {
     /// The experience database.
@@ -190,7 +199,8 @@ pub struct EvalArgs {
     /// Which objects.
     #[arg(long, value_enum)]
     pub objects: ObjectSet,
-    /// Random pose errors (uniform over x, y in [-30, 30] mm, theta in [-20, 20] deg).
+    /// Random pose errors (uniform over x, y in [-30, 30] mm, theta in [-20, 20] deg); each
+    /// runs with and without adjustment.
     #[arg(long, default_value_t = 100)]
     pub trials: usize,
     /// Seed of the pose errors.
@@ -198,7 +208,10 @@ pub struct EvalArgs {
     pub seed: u64,
     /// Most adjustments per trial.
     #[arg(long, default_value_t = 3)]
-    pub max_adjustments: usize,
+    pub max_adjustments: u32,
+    /// Who judges stability: `estimate` (the pipeline's) or `oracle` (the simulated truth).
+    #[arg(long, value_enum, default_value_t = JudgeKind::Estimate)]
+    pub judge: JudgeKind,
     #[command(flatten)]
     pub query: QueryFlags,
     /// Print one JSON object.
@@ -206,25 +219,27 @@ pub struct EvalArgs {
     pub json: bool,
 }
 
-/// One trial's story.
+/// One pose error's story, with and without adjustment.
 #[derive(Serialize, Clone, Debug)]
 struct Trial {
     object: String,
     pose_error: PoseError,
-    first_decision: Option<Decision>,
+    /// The first attempt's decision (with adjustment on).
+    first_decision: Option<String>,
+    /// The simulated truth of the first grasp: force closure and holds through lift and shake.
     stable_before: bool,
     force_closure_before: bool,
     force_closure_after_one: Option<bool>,
     residual_before: (f32, f32),
     residual_after_one: Option<(f32, f32)>,
-    /// Adjustments until "close enough" or a stable grasp; None if not reached in the cap.
-    adjustments_to_stable: Option<usize>,
+    /// Some attempt of the adjusted trial was in force closure.
     force_closure_within_cap: bool,
-    blocked: bool,
-    /// An adjusted approach could not start (the hand would start inside the object).
-    adjustment_blocked: bool,
-    /// Why the adjustment loop ended: the last decision.
-    last_decision: Option<Decision>,
+    adjustments: u32,
+    score: f32,
+    score_without_adjustment: f32,
+    /// The adjusted trial's trace and the unadjusted one's.
+    trace: trial::TrialTrace,
+    trace_without_adjustment: trial::TrialTrace,
     query_us: Vec<f64>,
 }
 
@@ -232,7 +247,7 @@ struct Trial {
 struct Summary {
     trials: usize,
     blocked: usize,
-    decisions: BTreeMap<String, usize>,
+    first_decisions: BTreeMap<String, usize>,
     median_residual_before_mm: f32,
     median_residual_before_deg: f32,
     median_residual_after_one_mm: f32,
@@ -240,11 +255,16 @@ struct Summary {
     adjusted_trials: usize,
     force_closure_before: f32,
     force_closure_after_one: f32,
+    /// Truly unstable first grasps (the simulated truth, whoever judged).
     unstable_at_start: usize,
     unstable_reaching_force_closure_within_cap: f32,
     /// Of the unstable starts that did not reach force closure: how their loop ended.
     unstable_failures: BTreeMap<String, usize>,
-    mean_adjustments_to_stable: f32,
+    mean_adjustments: f32,
+    score: f32,
+    score_without_adjustment: f32,
+    breakdown: Breakdown,
+    breakdown_without_adjustment: Breakdown,
     query_p50_us: f64,
     query_max_us: f64,
 }
@@ -257,48 +277,43 @@ fn median(mut v: Vec<f32>) -> f32 {
     v[v.len() / 2]
 }
 
+fn mean(v: impl Iterator<Item = f32>) -> f32 {
+    let (n, sum) = v.fold((0usize, 0.0f32), |(n, s), x| (n + 1, s + x));
+    if n == 0 {
+        f32::NAN
+    } else {
+        sum / n as f32
+    }
+}
+
+fn frac(n: usize, d: usize) -> f32 {
+    if d == 0 {
+        f32::NAN
+    } else {
+        n as f32 / d as f32
+    }
+}
+
 fn summarise(trials: &[&Trial]) -> Summary {
     let mut s = Summary {
         trials: trials.len(),
         ..Default::default()
     };
     for t in trials {
-        let key = match (t.blocked, t.first_decision) {
-            (true, _) => "blocked".to_string(),
-            (_, Some(d)) => serde_json::to_value(d)
-                .map_or("?".into(), |v| v.as_str().unwrap_or("?").to_string()),
-            _ => "none".to_string(),
-        };
-        *s.decisions.entry(key).or_default() += 1;
+        let key = t.first_decision.clone().unwrap_or_else(|| "blocked".into());
+        *s.first_decisions.entry(key).or_default() += 1;
     }
-    let ok: Vec<&&Trial> = trials.iter().filter(|t| !t.blocked).collect();
+    let ok: Vec<&&Trial> = trials
+        .iter()
+        .filter(|t| t.first_decision.is_some())
+        .collect();
     s.blocked = trials.len() - ok.len();
     s.median_residual_before_mm = median(ok.iter().map(|t| t.residual_before.0).collect());
     s.median_residual_before_deg = median(ok.iter().map(|t| t.residual_before.1).collect());
-    let adjusted: Vec<&&&Trial> = ok
-        .iter()
-        .filter(|t| t.residual_after_one.is_some())
-        .collect();
-    s.adjusted_trials = adjusted.len();
-    s.median_residual_after_one_mm = median(
-        adjusted
-            .iter()
-            .filter_map(|t| t.residual_after_one.map(|r| r.0))
-            .collect(),
-    );
-    s.median_residual_after_one_deg = median(
-        adjusted
-            .iter()
-            .filter_map(|t| t.residual_after_one.map(|r| r.1))
-            .collect(),
-    );
-    let frac = |n: usize, d: usize| {
-        if d == 0 {
-            f32::NAN
-        } else {
-            n as f32 / d as f32
-        }
-    };
+    let after: Vec<(f32, f32)> = ok.iter().filter_map(|t| t.residual_after_one).collect();
+    s.adjusted_trials = after.len();
+    s.median_residual_after_one_mm = median(after.iter().map(|r| r.0).collect());
+    s.median_residual_after_one_deg = median(after.iter().map(|r| r.1).collect());
     s.force_closure_before = frac(
         ok.iter().filter(|t| t.force_closure_before).count(),
         ok.len(),
@@ -319,129 +334,184 @@ fn summarise(trials: &[&Trial]) -> Summary {
         unstable.len(),
     );
     for t in unstable.iter().filter(|t| !t.force_closure_within_cap) {
-        let why = if t.adjustment_blocked {
-            "adjusted approach blocked".to_string()
-        } else {
-            t.last_decision
-                .and_then(|d| serde_json::to_value(d).ok())
-                .and_then(|v| v.as_str().map(|s| format!("ended on {s}")))
-                .unwrap_or_default()
-        };
+        let why = trial::Ending::of(&t.trace).heading().to_string();
         *s.unstable_failures.entry(why).or_default() += 1;
     }
-    let reached: Vec<usize> = ok.iter().filter_map(|t| t.adjustments_to_stable).collect();
-    s.mean_adjustments_to_stable =
-        reached.iter().sum::<usize>() as f32 / reached.len().max(1) as f32;
-    let mut q: Vec<f64> = ok.iter().flat_map(|t| t.query_us.iter().copied()).collect();
+    s.mean_adjustments = mean(trials.iter().map(|t| t.adjustments as f32));
+    s.score = mean(trials.iter().map(|t| t.score));
+    s.score_without_adjustment = mean(trials.iter().map(|t| t.score_without_adjustment));
+    s.breakdown = Breakdown::of(trials.iter().map(|t| &t.trace));
+    s.breakdown_without_adjustment =
+        Breakdown::of(trials.iter().map(|t| &t.trace_without_adjustment));
+    let mut q: Vec<f64> = trials
+        .iter()
+        .flat_map(|t| t.query_us.iter().copied())
+        .collect();
     q.sort_by(f64::total_cmp);
     s.query_p50_us = q.get(q.len() / 2).copied().unwrap_or(f64::NAN);
     s.query_max_us = q.last().copied().unwrap_or(f64::NAN);
     s
 }
 
-fn run_trial(
-    q: &ExperienceQuery,
-    item: &CatalogObject,
-    error: PoseError,
-    cap: usize,
-) -> Result<Trial> {
-    let grasp = item.grasp(None)?.to_pose()?;
-    let sim = SimWorld::new(
-        item.object.clone(),
-        error,
-        item.on_table,
-        WorldSettings::default(),
-    );
-    let mut trial = Trial {
-        object: item.spec.clone(),
-        pose_error: error,
-        first_decision: None,
-        stable_before: false,
-        force_closure_before: false,
-        force_closure_after_one: None,
-        residual_before: (f32::NAN, f32::NAN),
-        residual_after_one: None,
-        adjustments_to_stable: None,
-        force_closure_within_cap: false,
-        blocked: false,
-        adjustment_blocked: false,
-        last_decision: None,
-        query_us: Vec::new(),
-    };
-    let Ok(mut outcome) = sim.execute(&grasp.hand_in_object, grasp.spread) else {
-        trial.blocked = true;
-        return Ok(trial);
-    };
-    // Residuals compare where the hand ended up, relative to the object, with where the
-    // grasp puts it without pose error: the guarded approach absorbs an error along the
-    // approach (the hand stops at contact), which planned poses would count as error.
-    let reference = SimWorld::new(
-        item.object.clone(),
-        PoseError::default(),
-        item.on_table,
-        WorldSettings::default(),
-    )
-    .execute(&grasp.hand_in_object, grasp.spread)
-    .map_or(grasp.hand_in_object, |o| o.hand_pose);
-    trial.residual_before = sim.residual(&outcome.hand_pose, &reference, item.vertical_symmetry);
-    let (mut planned, mut spread) = (grasp.hand_in_object, grasp.spread);
-    let a = sim.analyse(&outcome);
-    trial.stable_before = a.force_closure && a.lift_ok && a.shake_ok;
-    trial.force_closure_before = a.force_closure;
-    trial.force_closure_within_cap = a.force_closure;
-    for n in 0..=cap {
-        let (contacts, cells) = tactile_contacts(&outcome);
-        let started = Instant::now();
-        let r = q.query(&ActualGrasp {
-            spread: outcome.joints.spread,
-            contacts: &contacts,
-            cells: &cells,
-        });
-        trial.query_us.push(started.elapsed().as_secs_f64() * 1e6);
-        if n == 0 {
-            trial.first_decision = Some(r.decision);
-        }
-        trial.last_decision = Some(r.decision);
-        let a = sim.analyse(&outcome);
-        let stable = a.force_closure && a.lift_ok && a.shake_ok;
-        if trial.adjustments_to_stable.is_none() && (r.decision == Decision::CloseEnough || stable)
-        {
-            trial.adjustments_to_stable = Some(n);
-        }
-        // Follow the query as the pipeline would: adjust while it says so, up to the cap.
-        if r.decision != Decision::Adjust || n == cap {
-            break;
-        }
-        let (goal, new_spread, next) = sim.adjust(
-            &planned,
-            spread,
-            &adjustment_motion(&r),
-            r.adjustment.spread_rad,
+/// What eval-adjust holds for every trial: the query service, the estimate, the settings.
+struct Evaluator {
+    service: ExperienceQueryService,
+    estimate: stability::StabilityEstimate,
+    judge: JudgeKind,
+    settings: LoopSettings,
+}
+
+impl Evaluator {
+    /// One run of the pipeline's trial loop on the simulated hand.
+    fn run(
+        &self,
+        item: &CatalogObject,
+        error: PoseError,
+        trial: u32,
+        adjust: bool,
+        query_us: &mut Vec<f64>,
+    ) -> Result<TrialRecord> {
+        let grasp = item.grasp(None)?.to_pose()?;
+        let hand = SimHand::new(
+            item.object.clone(),
+            error,
+            item.on_table,
+            WorldSettings::default(),
         );
-        (planned, spread) = (goal, new_spread);
-        let Ok(next) = next else {
-            trial.adjustment_blocked = true;
-            break;
+        let mut oracle = hand.oracle_judge();
+        let start = TrialStart {
+            header: Header {
+                trial,
+                ..Header::default()
+            },
+            object: 0,
+            adjust: adjust as u32,
         };
-        outcome = next;
-        let after = sim.analyse(&outcome);
-        trial.force_closure_within_cap |= after.force_closure;
-        if n == 0 {
-            trial.residual_after_one =
-                Some(sim.residual(&outcome.hand_pose, &reference, item.vertical_symmetry));
-            trial.force_closure_after_one = Some(after.force_closure);
-        }
+        let command = grasp_command(&start, &grasp);
+        let trial_loop = TrialLoop::new(&start, hand, self.settings);
+        let estimate = self.estimate;
+        let mut estimate_judge = move |f: &TactileFrame| -> StabilityVerdict {
+            estimate
+                .judge(f, ipc::now_ns())
+                // The loop's own frames are valid; were one not, it is not stable.
+                .unwrap_or(StabilityVerdict {
+                    header: f.header,
+                    stable: 0,
+                    score: f32::NAN,
+                    frame_sent_ns: f.header.sent_ns,
+                    frame_received_ns: 0,
+                })
+        };
+        let judge: &mut dyn trial::Judge = match self.judge {
+            JudgeKind::Estimate => &mut estimate_judge,
+            JudgeKind::Oracle => &mut oracle,
+        };
+        let mut advisor = |f: &TactileFrame| {
+            let started = Instant::now();
+            let answer = self.service.adjustment_for(f, ipc::now_ns());
+            query_us.push(started.elapsed().as_secs_f64() * 1e6);
+            answer
+        };
+        Ok(trial::run_in_process(
+            trial_loop,
+            &command,
+            judge,
+            &mut advisor,
+        ))
     }
-    Ok(trial)
+
+    fn trial(&self, item: &CatalogObject, error: PoseError, n: u32) -> Result<Trial> {
+        let mut query_us = Vec::new();
+        let with = self.run(item, error, 2 * n + 1, true, &mut query_us)?;
+        let without = self.run(item, error, 2 * n + 2, false, &mut Vec::new())?;
+        let world = SimWorld::new(
+            item.object.clone(),
+            error,
+            item.on_table,
+            WorldSettings::default(),
+        );
+        let truth = OracleJudge::of_world(world.clone());
+        // Residuals compare where the hand ended up, relative to the object, with where the
+        // grasp puts it without pose error: the guarded approach absorbs an error along the
+        // approach (the hand stops at contact), which planned poses would count as error.
+        let grasp = item.grasp(None)?.to_pose()?;
+        let reference = SimWorld::new(
+            item.object.clone(),
+            PoseError::default(),
+            item.on_table,
+            WorldSettings::default(),
+        )
+        .execute(&grasp.hand_in_object, grasp.spread)
+        .map_or(grasp.hand_in_object, |o| o.hand_pose);
+        let residual =
+            |f: &TactileFrame| world.residual(&hand_pose_of(f), &reference, item.vertical_symmetry);
+        let analyses: Vec<world::GraspAnalysis> = with
+            .attempts
+            .iter()
+            .map(|a| truth.analyse(&a.frame))
+            .collect();
+        let first = with.attempts.first();
+        let second = with.attempts.get(1);
+        Ok(Trial {
+            object: item.spec.clone(),
+            pose_error: error,
+            first_decision: first.map(|a| a.decision.name().to_string()),
+            stable_before: analyses
+                .first()
+                .is_some_and(|a| a.force_closure && a.lift_ok && a.shake_ok),
+            force_closure_before: analyses.first().is_some_and(|a| a.force_closure),
+            force_closure_after_one: analyses.get(1).map(|a| a.force_closure),
+            residual_before: first.map_or((f32::NAN, f32::NAN), |a| residual(&a.frame)),
+            residual_after_one: second.map(|a| residual(&a.frame)),
+            force_closure_within_cap: analyses.iter().any(|a| a.force_closure),
+            adjustments: with.adjustments,
+            score: with.score(),
+            score_without_adjustment: without.score(),
+            trace: with.trace(),
+            trace_without_adjustment: without.trace(),
+            query_us,
+        })
+    }
+}
+
+/// The planner's command for a grasp at the object's nominal pose (what perception reports).
+fn grasp_command(start: &TrialStart, grasp: &world::GraspPose) -> ipc::GraspCommand {
+    let (t, r) = (
+        grasp.hand_in_object.translation.vector,
+        grasp.hand_in_object.rotation.quaternion(),
+    );
+    ipc::GraspCommand {
+        header: start.header,
+        hand_pose: [t.x, t.y, t.z, r.w, r.i, r.j, r.k],
+        spread: grasp.spread,
+    }
+}
+
+fn hand_pose_of(f: &TactileFrame) -> nalgebra::Isometry3<f32> {
+    let p = &f.hand_pose;
+    nalgebra::Isometry3::from_parts(
+        nalgebra::Translation3::new(p[0], p[1], p[2]),
+        nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+            p[3], p[4], p[5], p[6],
+        )),
+    )
 }
 
 fn kind_of(spec: &str) -> String {
     spec.split(':').next().unwrap_or(spec).to_string()
 }
 
+fn opt(v: Option<f32>) -> String {
+    v.map_or("-".into(), |v| format!("{v:.2}"))
+}
+
 pub fn eval_adjust(args: &EvalArgs) -> Result<()> {
+    let settings = LoopSettings {
+        max_adjustments: args.max_adjustments,
+        ..LoopSettings::default()
+    };
+    settings.validate().context("--max-adjustments")?;
     let db = ExperienceDb::open(&args.db)?;
-    let q = ExperienceQuery::new(db.data(), args.query.settings()?);
     let objects_dir = world::default_objects_dir();
     let items: Vec<CatalogObject> = match args.objects {
         ObjectSet::Primitives => (0..db.data().stable.len())
@@ -452,6 +522,19 @@ pub fn eval_adjust(args: &EvalArgs) -> Result<()> {
             .map(|n| load_object(&format!("novel:{n}"), &objects_dir))
             .collect::<Result<_, _>>()?,
     };
+    let evaluator = Evaluator {
+        service: ExperienceQueryService::new(db, args.query.settings()?),
+        estimate: stability::StabilityEstimate::default(),
+        judge: args.judge,
+        settings,
+    };
+    let judge_name = match args.judge {
+        JudgeKind::Estimate => {
+            "estimate (the stability process's analytic estimate from the tactile frame)"
+        }
+        JudgeKind::Oracle => "oracle (the simulated truth: force closure, lift and shake)",
+    };
+    eprintln!("eval-adjust: judge = {judge_name}");
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(args.seed);
     let bar = ProgressBar::new(args.trials as u64);
     bar.set_style(ProgressStyle::with_template(
@@ -465,7 +548,7 @@ pub fn eval_adjust(args: &EvalArgs) -> Result<()> {
             theta_deg: rng.random_range(-20.0..=20.0),
         };
         let item = &items[t % items.len()];
-        trials.push(run_trial(&q, item, error, args.max_adjustments)?);
+        trials.push(evaluator.trial(item, error, t as u32)?);
         bar.inc(1);
     }
     bar.finish_and_clear();
@@ -486,11 +569,14 @@ pub fn eval_adjust(args: &EvalArgs) -> Result<()> {
         #[derive(Serialize)]
         struct Out<'a> {
             objects: &'a str,
+            judge: JudgeKind,
             trials: usize,
             seed: u64,
-            max_adjustments: usize,
+            max_adjustments: u32,
             overall: &'a Summary,
             per_object: &'a BTreeMap<String, Summary>,
+            /// Every pose error's story, with both runs' traces.
+            per_trial: &'a [Trial],
         }
         let set = match args.objects {
             ObjectSet::Primitives => "primitives",
@@ -500,24 +586,27 @@ pub fn eval_adjust(args: &EvalArgs) -> Result<()> {
             "{}",
             serde_json::to_string_pretty(&Out {
                 objects: set,
+                judge: args.judge,
                 trials: args.trials,
                 seed: args.seed,
                 max_adjustments: args.max_adjustments,
                 overall: &overall,
                 per_object: &per_object,
+                per_trial: &trials,
             })?
         );
     } else {
-        println!("| object | trials | decisions | residual before (mm / deg, median) | after 1 adj. | FC before | FC after 1 | unstable -> FC within {} | mean adj. | query p50 |", args.max_adjustments);
-        println!("|---|---|---|---|---|---|---|---|---|---|");
+        println!("judge: {judge_name}\n");
+        println!("| object | trials | first decisions | residual before (mm / deg, median) | after 1 adj. | FC before | FC after 1 | unstable -> FC within {} | mean adj. | score | score without adj. | verdict precision / recall | query p50 |", args.max_adjustments);
+        println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
         for (name, s) in per_object
             .iter()
             .chain(std::iter::once((&"all".to_string(), &overall)))
         {
             println!(
-                "| {name} | {} | {} | {:.1} / {:.1} | {:.1} / {:.1} | {:.0}% | {:.0}% | {:.0}% of {} | {:.2} | {:.0} us |",
+                "| {name} | {} | {} | {:.1} / {:.1} | {:.1} / {:.1} | {:.0}% | {:.0}% | {:.0}% of {} | {:.2} | {:.2} | {:.2} | {} / {} | {:.0} us |",
                 s.trials,
-                s.decisions.iter().map(|(k, v)| format!("{k} {v}")).collect::<Vec<_>>().join(", "),
+                s.first_decisions.iter().map(|(k, v)| format!("{k} {v}")).collect::<Vec<_>>().join(", "),
                 s.median_residual_before_mm,
                 s.median_residual_before_deg,
                 s.median_residual_after_one_mm,
@@ -526,7 +615,11 @@ pub fn eval_adjust(args: &EvalArgs) -> Result<()> {
                 100.0 * s.force_closure_after_one,
                 100.0 * s.unstable_reaching_force_closure_within_cap,
                 s.unstable_at_start,
-                s.mean_adjustments_to_stable,
+                s.mean_adjustments,
+                s.score,
+                s.score_without_adjustment,
+                opt(s.breakdown.verdict_precision),
+                opt(s.breakdown.verdict_recall),
                 s.query_p50_us
             );
         }

@@ -21,6 +21,15 @@ pub enum Rejected {
     NoFrame { trial: u32, attempt: u32, seq: u32 },
 }
 
+/// A distance as the wire carries it: infinite as `f32::MAX`.
+fn wire_distance(d: f32) -> f32 {
+    if d.is_finite() {
+        d
+    } else {
+        f32::MAX
+    }
+}
+
 /// Counters a running process logs and reports.
 #[derive(Debug, Default, Clone, Copy, PartialEq, Eq)]
 pub struct Counters {
@@ -136,11 +145,9 @@ impl ExperienceQueryService {
                 Decision::Adjust => ipc::Decision::Adjust,
                 Decision::NoSimilarExperience => ipc::Decision::NoSimilarExperience,
             } as u32,
-            nearest_distance: if r.nearest_distance.is_finite() {
-                r.nearest_distance
-            } else {
-                f32::MAX
-            },
+            nearest_stable_distance: wire_distance(r.nearest_stable_distance),
+            nearest_experience_distance: wire_distance(r.nearest_distance),
+            _pad: 0,
             position: [p.x, p.y, p.z],
             orientation: [q.w, q.i, q.j, q.k],
             spread: r.adjustment.spread_rad,

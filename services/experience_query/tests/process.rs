@@ -81,7 +81,7 @@ fn answers_an_unstable_frame_across_processes_and_stops_cleanly() {
         (4, 0, 1)
     );
     assert_eq!(answer.decision(), Some(ipc::Decision::Adjust));
-    assert!(answer.nearest_distance < 1e-3);
+    assert!(answer.nearest_experience_distance < 1e-3);
     assert_eq!(answer.frame_sent_ns, 5);
     assert!(answer.validate().is_ok());
 

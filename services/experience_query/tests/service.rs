@@ -81,7 +81,11 @@ fn an_unstable_frame_on_the_grid_gets_the_adjustment_that_undoes_it() {
         (1, 0, 0)
     );
     assert_eq!((adj.header.sent_ns, adj.frame_sent_ns), (2000, 1000));
-    assert!(adj.nearest_distance < 1e-3, "{}", adj.nearest_distance);
+    assert!(
+        adj.nearest_experience_distance < 1e-3,
+        "{}",
+        adj.nearest_experience_distance
+    );
     assert_eq!(adj.validate(), Ok(()));
     // A stable verdict needs no answer.
     assert_eq!(s.on_verdict(&verdict(h, true), 2000), Ok(None));

@@ -1,13 +1,12 @@
-//! The hand executor's logic: the hand it drives (`hand`: a trait, and the simulated hand),
-//! the trial loop (`executor`: messages in, messages out), and turning what the hand felt
-//! into the `TactileFrame` the pipeline exchanges. The process, with deadlines and retries,
-//! comes with the rest of the pipeline issue.
+//! The hand executor's logic: the simulated hand behind `trial::Hand` (`hand`), the trial
+//! loop run over the pipeline's messages (`executor`), and turning what the simulated hand
+//! felt into the `TactileFrame` the pipeline exchanges.
 
 pub mod executor;
 pub mod hand;
 
-pub use executor::{Executor, ExecutorSettings, Outgoing};
-pub use hand::{score, Hand, HandError, SimHand};
+pub use executor::{trial_start, Executor, Outgoing};
+pub use hand::{hold_outcome, OracleJudge, SimHand};
 
 use ipc::{Header, TactileFrame, CELLS};
 use world::GraspOutcome;
@@ -30,4 +29,15 @@ pub fn tactile_frame(header: Header, outcome: &GraspOutcome) -> TactileFrame {
     let t = p.translation.vector;
     frame.hand_pose = [t.x, t.y, t.z, q.w, q.i, q.j, q.k];
     frame
+}
+
+/// The simulated world of a trial set-up: the object at its true pose (the set-up's pose
+/// error, theta in radians on the wire).
+pub fn pose_error_of(setup: &ipc::TrialSetup) -> world::PoseError {
+    let [x, y, theta] = setup.pose_error;
+    world::PoseError {
+        x_mm: x,
+        y_mm: y,
+        theta_deg: theta.to_degrees(),
+    }
 }

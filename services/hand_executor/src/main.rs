@@ -4,12 +4,13 @@
 
 use anyhow::Result;
 use clap::Parser;
-use hand_executor::{Executor, ExecutorSettings, Outgoing, SimHand};
+use hand_executor::{Executor, Outgoing, SimHand};
 use ipc::{
     Adjustment, GraspCommand, Receiver, Sender, StabilityVerdict, TactileFrame, TrialReport,
-    TrialStart,
+    TrialSetup,
 };
 use std::sync::Arc;
+use trial::LoopSettings;
 
 #[derive(Parser, Debug)]
 #[command(
@@ -32,36 +33,32 @@ fn run(args: &Args) -> Result<()> {
             world::load_object(spec, &dir).map(|item| (Arc::clone(&item.object), item.on_table))
         })
         .collect::<Result<Vec<_>, _>>()?;
-    let make_hand = move |start: &TrialStart| {
-        let (object, table) = objects.get(start.object as usize)?;
-        let [x, y, theta] = start.pose_error;
-        let error = world::PoseError {
-            x_mm: x,
-            y_mm: y,
-            theta_deg: theta.to_degrees(),
-        };
+    let make_hand = move |setup: &TrialSetup| {
+        let (object, table) = objects.get(setup.object as usize)?;
         Some(SimHand::new(
             Arc::clone(object),
-            error,
+            hand_executor::pose_error_of(setup),
             *table,
             Default::default(),
         ))
     };
-    let settings = ExecutorSettings {
+    let settings = LoopSettings {
         max_adjustments: experiment.max_adjustments as u32,
         ..Default::default()
     };
+    settings.validate()?;
     let mut executor = Executor::new(make_hand, settings);
     let settings = executor.settings;
     let (node, names) = ipc::open_node(&args.service.prefix)?;
-    let starts: Receiver<TrialStart> = Receiver::open(&node, &names.trial_start())?;
+    // The set-up, with the simulated truth, comes on a service only this process reads.
+    let setups: Receiver<TrialSetup> = Receiver::open(&node, &names.trial_setup())?;
     let commands: Receiver<GraspCommand> = Receiver::open(&node, &names.grasp_command())?;
     let verdicts: Receiver<StabilityVerdict> = Receiver::open(&node, &names.stability_verdict())?;
     let answers: Receiver<Adjustment> = Receiver::open(&node, &names.adjustment())?;
     let frames: Sender<TactileFrame> = Sender::open(&node, &names.tactile_frame())?;
     let reports: Sender<TrialReport> = Sender::open(&node, &names.trial_report())?;
     tracing::info!(prefix = %args.service.prefix, "hand_executor ready");
-    let inboxes: [&dyn ipc::Inbox; 4] = [&starts, &commands, &verdicts, &answers];
+    let inboxes: [&dyn ipc::Inbox; 4] = [&setups, &commands, &verdicts, &answers];
     let options = ipc::ServeOptions {
         idle: args.service.idle,
         // Wake up often enough to notice an overdue reply within a tenth of its deadline.
@@ -71,8 +68,8 @@ fn run(args: &Args) -> Result<()> {
     };
     ipc::serve(&inboxes, options, || {
         let mut out = executor.on_tick(ipc::now_ns());
-        for s in starts.drain()? {
-            out.extend(executor.on_trial_start(&s));
+        for s in setups.drain()? {
+            out.extend(executor.on_trial_setup(&s));
         }
         for c in commands.drain()? {
             out.extend(executor.on_command(&c));
@@ -91,6 +88,7 @@ fn run(args: &Args) -> Result<()> {
                         trial = r.header.trial,
                         score = r.score,
                         adjustments = r.adjustments,
+                        reason = r.reason().map_or("?", |x| x.name()),
                         "trial done"
                     );
                     reports.send(r)?

@@ -4,8 +4,12 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly by design
 
+#[path = "../../../tests/support/in_process.rs"]
+mod in_process;
+
+use iceoryx2::node::Node;
 use ipc::testing::ServiceProcess;
-use ipc::{Header, Receiver, Sender, TrialReport, TrialStart};
+use ipc::{Header, Receiver, Sender, TactileFrame, TrialReport, TrialSetup, TrialStart};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
@@ -86,20 +90,68 @@ impl Scratch {
     }
 }
 
-/// A trial start with adjustment on the experiment's first object.
-fn trial_start(trial: u32, pose_error: [f32; 3]) -> TrialStart {
-    TrialStart {
-        header: Header {
+/// The runner's side of a test pipeline: it sets up and starts trials (the pose error to
+/// the executor alone, as the launcher does) and collects reports.
+struct Runner {
+    setups: Sender<TrialSetup>,
+    starts: Sender<TrialStart>,
+    reports: Receiver<TrialReport>,
+    _node: Node<ipc::Transport>,
+}
+
+impl Runner {
+    fn new(prefix: &str) -> Self {
+        let (node, names) = ipc::open_node(prefix).unwrap();
+        Runner {
+            setups: Sender::open(&node, &names.trial_setup()).unwrap(),
+            starts: Sender::open(&node, &names.trial_start()).unwrap(),
+            reports: Receiver::open(&node, &names.trial_report()).unwrap(),
+            _node: node,
+        }
+    }
+
+    /// Starts a trial with adjustment on the experiment's first object.
+    fn start(&self, trial: u32, pose_error: [f32; 3]) {
+        let header = Header {
             trial,
             attempt: 0,
             seq: 0,
             _reserved: 0,
             sent_ns: ipc::now_ns(),
-        },
-        object: 0,
-        adjust: 1,
-        pose_error,
-        _reserved: 0,
+        };
+        self.setups
+            .send(TrialSetup {
+                header,
+                object: 0,
+                adjust: 1,
+                pose_error,
+                _reserved: 0,
+            })
+            .unwrap();
+        self.starts
+            .send(TrialStart {
+                header,
+                object: 0,
+                adjust: 1,
+            })
+            .unwrap();
+    }
+
+    fn report(&self, trial: u32, timeout: Duration) -> TrialReport {
+        let deadline = Instant::now() + timeout;
+        loop {
+            if let Some(r) = self
+                .reports
+                .drain()
+                .unwrap()
+                .into_iter()
+                .find(|r| r.header.trial == trial)
+            {
+                return r;
+            }
+            assert!(Instant::now() < deadline, "no report for trial {trial}");
+            std::thread::sleep(Duration::from_millis(5));
+        }
     }
 }
 
@@ -116,26 +168,20 @@ fn five_processes_run_a_trial_to_its_report() {
     .iter()
     .map(|name| scratch.start(name, &[]))
     .collect();
-    let (node, names) = ipc::open_node(&scratch.prefix).unwrap();
-    let starts: Sender<TrialStart> = Sender::open(&node, &names.trial_start()).unwrap();
-    let reports: Receiver<TrialReport> = Receiver::open(&node, &names.trial_report()).unwrap();
+    let runner = Runner::new(&scratch.prefix);
     for (trial, error) in [(1u32, [0.0f32, 0.0, 0.0]), (2, [10.0, -10.0, 0.17])] {
-        starts.send(trial_start(trial, error)).unwrap();
-        let deadline = Instant::now() + Duration::from_secs(20);
-        let report = loop {
-            if let Some(r) = reports
-                .drain()
-                .unwrap()
-                .into_iter()
-                .find(|r| r.header.trial == trial)
-            {
-                break r;
-            }
-            assert!(Instant::now() < deadline, "no report for trial {trial}");
-            std::thread::sleep(Duration::from_millis(5));
-        };
-        assert!([0.0, 0.5, 1.0].contains(&report.score));
-        assert!(report.adjustments <= 2);
+        runner.start(trial, error);
+        let report = runner.report(trial, Duration::from_secs(20));
+        // What came over iceoryx2 is the trial the loop runs in-process, attempt by attempt.
+        let want = in_process::expected_trial(
+            std::path::Path::new(&scratch.db),
+            "cylinder:diameter=60,height=150",
+            error,
+            true,
+            2,
+            trial,
+        );
+        assert_eq!(trial::TrialTrace::of_report(&report), want.trace());
         if trial == 1 {
             assert_eq!(
                 (report.score, report.adjustments),
@@ -144,7 +190,7 @@ fn five_processes_run_a_trial_to_its_report() {
             );
         }
     }
-    drop((starts, reports, node));
+    drop(runner);
     scratch.finish(processes);
 }
 
@@ -160,30 +206,37 @@ fn a_trial_completes_when_experience_query_comes_up_late() {
         scratch.start("grasp_planner", &[]),
         scratch.start("hand_executor", &[]),
     ];
+    let runner = Runner::new(&scratch.prefix);
     let (node, names) = ipc::open_node(&scratch.prefix).unwrap();
-    let starts: Sender<TrialStart> = Sender::open(&node, &names.trial_start()).unwrap();
-    let reports: Receiver<TrialReport> = Receiver::open(&node, &names.trial_report()).unwrap();
-    let sent = Instant::now();
-    starts.send(trial_start(1, [10.0, -10.0, 0.17])).unwrap();
-    std::thread::sleep(Duration::from_millis(500));
+    let frames: Receiver<TactileFrame> = Receiver::open(&node, &names.tactile_frame()).unwrap();
+    runner.start(1, [10.0, -10.0, 0.17]);
+    // The first frame is out (and nobody can answer it) before the query process starts.
+    let deadline = Instant::now() + Duration::from_secs(20);
+    let first = loop {
+        if let Some(f) = frames.drain().unwrap().into_iter().next() {
+            break f;
+        }
+        assert!(Instant::now() < deadline, "no frame");
+        std::thread::sleep(Duration::from_millis(5));
+    };
     processes.push(scratch.start("experience_query", &[]));
+    let mut seen = Vec::new();
     let deadline = Instant::now() + Duration::from_secs(30);
     let report = loop {
-        if let Some(r) = reports.drain().unwrap().into_iter().next() {
+        seen.extend(frames.drain().unwrap());
+        if let Some(r) = runner.reports.drain().unwrap().into_iter().next() {
             break r;
         }
         assert!(Instant::now() < deadline, "no report");
-        std::thread::sleep(Duration::from_millis(10));
+        std::thread::sleep(Duration::from_millis(5));
     };
     assert_eq!(report.header.trial, 1);
-    assert_ne!(
-        report.fail_reason,
-        hand_executor::executor::fail_reason::TIMEOUT
-    );
-    assert!(
-        sent.elapsed() >= Duration::from_secs(2),
-        "the answer can only have come after a re-sent frame"
-    );
-    drop((starts, reports, node));
+    assert_ne!(report.reason(), Some(ipc::FailReason::Timeout));
+    // The first attempt's answer came to the first frame sent again, after the deadline.
+    let same = |f: &&TactileFrame| (f.header.trial, f.header.attempt, f.header.seq) == (1, 0, 0);
+    let again = seen.iter().rfind(same).expect("the first frame sent again");
+    assert!(again.header.sent_ns - first.header.sent_ns >= 2_000_000_000);
+    assert_eq!(again.contacts, first.contacts);
+    drop((runner, frames, node));
     scratch.finish(processes);
 }

@@ -1,11 +1,14 @@
-//! The simulated hand behind the `Hand` trait: a good grasp scores 1, poor ones less.
+//! The simulated hand behind the `Hand` trait: a good grasp scores 1, poor ones less, and the
+//! score is the quasi-static analysis of the grasp it closed.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly by design
 
-use hand_executor::{score, Hand, HandError, SimHand};
+use hand_executor::SimHand;
+use trial::{Hand, HandError};
 use world::{load_object, PoseError, WorldSettings};
 
-fn trial(spec: &str, error: PoseError) -> (f32, usize) {
+/// Grasps `spec` with its default grasp: the hold outcome's score, and the truth's analysis.
+fn trial(spec: &str, error: PoseError) -> (f32, world::GraspAnalysis, u32) {
     let item = load_object(spec, &world::default_objects_dir()).unwrap();
     let grasp = item.grasp(None).unwrap().to_pose().unwrap();
     let mut hand = SimHand::new(
@@ -17,12 +20,10 @@ fn trial(spec: &str, error: PoseError) -> (f32, usize) {
     hand.guarded_move(&grasp.hand_in_object, grasp.spread, 120.0)
         .unwrap();
     let felt = hand.close().unwrap();
-    let (lifted, shaken, firm) = (
-        hand.lift().unwrap(),
-        hand.shake().unwrap(),
-        hand.held_firmly().unwrap(),
-    );
-    (score(lifted, shaken, firm), felt.tactile.contacts.len())
+    let analysis = hand.world().analyse(hand.closed().unwrap());
+    let hold = hand.lift_and_shake().unwrap();
+    assert_eq!(hold.epsilon, Some(analysis.epsilon as f32));
+    (hold.score(), analysis, felt.contact_count)
 }
 
 #[test]
@@ -32,7 +33,12 @@ fn scores_follow_the_grasp() {
         "novel:paint_bottle",
         "cylinder:diameter=60,height=150",
     ] {
-        assert_eq!(trial(spec, PoseError::default()).0, 1.0, "{spec}");
+        let (score, a, contacts) = trial(spec, PoseError::default());
+        assert_eq!(score, 1.0, "{spec}");
+        assert!(
+            a.epsilon > 0.01 && contacts >= 4,
+            "{spec}: {a:?}, {contacts}"
+        );
     }
     let errors = [
         (30.0, 30.0, 20.0),
@@ -40,34 +46,25 @@ fn scores_follow_the_grasp() {
         (30.0, -10.0, 10.0),
         (0.0, 30.0, 0.0),
     ];
-    let scores: Vec<f32> = errors
-        .iter()
-        .map(|&(x, y, t)| {
-            trial(
-                "novel:mug",
-                PoseError {
-                    x_mm: x,
-                    y_mm: y,
-                    theta_deg: t,
-                },
-            )
-            .0
-        })
-        .collect();
-    assert!(
-        scores.iter().any(|&s| s < 1.0),
-        "every perturbed mug grasp scored 1: {scores:?}"
-    );
-    assert!(scores.iter().all(|s| [0.0, 0.5, 1.0].contains(s)));
-    assert_eq!(
-        (
-            score(true, true, true),
-            score(true, true, false),
-            score(true, false, true),
-            score(false, true, true)
-        ),
-        (1.0, 0.5, 0.0, 0.0)
-    );
+    let mut below_one = 0;
+    for (x, y, t) in errors {
+        let error = PoseError {
+            x_mm: x,
+            y_mm: y,
+            theta_deg: t,
+        };
+        let (score, a, _) = trial("novel:mug", error);
+        // The quasi-static score: 0 when the contacts cannot hold the weight through lift
+        // and shake, 0.5 when they can without force closure, 1 with it.
+        let want = match (a.lift_ok && a.shake_ok, a.force_closure) {
+            (false, _) => 0.0,
+            (true, false) => 0.5,
+            (true, true) => 1.0,
+        };
+        assert_eq!(score, want, "{error}: {a:?}");
+        below_one += (score < 1.0) as usize;
+    }
+    assert!(below_one >= 1, "every perturbed mug grasp scored 1");
 }
 
 #[test]
@@ -80,11 +77,11 @@ fn the_hand_refuses_what_it_cannot_do() {
         WorldSettings::default(),
     );
     assert_eq!(hand.close().unwrap_err(), HandError::NotClosed);
-    assert_eq!(hand.lift().unwrap_err(), HandError::NotClosed);
+    assert_eq!(hand.lift_and_shake().unwrap_err(), HandError::NotClosed);
     // A goal inside the object, and no room to back off: blocked.
     let inside = nalgebra::Isometry3::translation(0.0, 0.0, 50.0);
     assert!(matches!(
         hand.guarded_move(&inside, 0.0, 10.0),
-        Err(HandError::Blocked(_))
+        Err(HandError::Blocked { .. })
     ));
 }

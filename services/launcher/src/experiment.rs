@@ -1,16 +1,20 @@
 //! The paper's experiment through the running pipeline: every object, the same seeded pose
-//! errors with and without adjustment; each report appended to `trials.jsonl` as it arrives
-//! (an interrupted run resumes where it stopped), then Table I and Fig. 7.
+//! errors with and without adjustment; each report appended to `trials.jsonl` as it arrives,
+//! with the trace of every attempt (an interrupted run resumes where it stopped), then the
+//! tables (`tables`).
+//!
+//! The pose error is the simulated truth: it goes in `TrialSetup` to the hand executor alone;
+//! perception and the planner get a `TrialStart` without it.
 
 use anyhow::{Context, Result};
 use config::ExperimentConfig;
-use ipc::{Header, Receiver, Sender, TrialReport, TrialStart};
+use ipc::{FailReason, Header, Receiver, Sender, TrialReport, TrialSetup, TrialStart};
 use rand::{Rng, SeedableRng};
 use serde::{Deserialize, Serialize};
-use std::collections::BTreeMap;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
+use trial::{AttemptJson, OutcomeTrace, TrialTrace};
 
 /// One planned trial.
 #[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq)]
@@ -22,15 +26,73 @@ pub struct PlannedTrial {
     pub pose_error: [f32; 3],
 }
 
-/// A finished trial as stored in `trials.jsonl`.
+/// A finished trial as stored in `trials.jsonl`: the plan, the score, and the trace (every
+/// attempt's verdict, decision, nearest distance, adjustment and contacts; how the final grasp
+/// held and why it scored below 1).
 #[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct TrialResult {
     pub plan: PlannedTrial,
     pub object_name: String,
     pub score: f32,
     pub adjustments: u32,
-    pub lifted: bool,
-    pub fail_reason: u32,
+    pub attempts: Vec<AttemptJson>,
+    pub outcome: OutcomeTrace,
+}
+
+impl TrialResult {
+    fn new(plan: PlannedTrial, object_name: String, adjustments: u32, trace: TrialTrace) -> Self {
+        TrialResult {
+            plan,
+            object_name,
+            score: trace.outcome.score,
+            adjustments,
+            attempts: trace.attempts,
+            outcome: trace.outcome,
+        }
+    }
+
+    /// The trace part, for the breakdown.
+    pub fn trace(&self) -> TrialTrace {
+        TrialTrace {
+            attempts: self.attempts.clone(),
+            outcome: self.outcome.clone(),
+        }
+    }
+}
+
+/// The results of an earlier run, to resume from. A line that is not JSON is an error (the
+/// file was damaged); a file written by an older build (no `attempts`) is moved aside, to
+/// `trials.jsonl.old`, and the experiment starts again.
+fn load_results(log: &Path) -> Result<Vec<TrialResult>> {
+    let Ok(text) = std::fs::read_to_string(log) else {
+        return Ok(Vec::new());
+    };
+    let mut results = Vec::new();
+    for (n, line) in text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty())
+    {
+        let value: serde_json::Value = serde_json::from_str(line)
+            .with_context(|| format!("{}: line {} is damaged", log.display(), n + 1))?;
+        if value.get("attempts").is_none() {
+            let old = log.with_extension("jsonl.old");
+            std::fs::rename(log, &old)
+                .with_context(|| format!("moving {} aside", log.display()))?;
+            eprintln!(
+                "tgrasp: {} was written by an older build (no trace): moved to {}; starting again",
+                log.display(),
+                old.display()
+            );
+            return Ok(Vec::new());
+        }
+        results.push(
+            serde_json::from_value(value)
+                .with_context(|| format!("{}: line {}", log.display(), n + 1))?,
+        );
+    }
+    Ok(results)
 }
 
 /// The trials of an experiment: per object, `trials_per_object` errors, each with and
@@ -67,6 +129,7 @@ pub struct Driver {
     in_flight: Option<(PlannedTrial, Instant)>,
     results: Vec<TrialResult>,
     log: PathBuf,
+    setups: Sender<TrialSetup>,
     starts: Sender<TrialStart>,
     reports: Receiver<TrialReport>,
     _node: iceoryx2::node::Node<ipc::Transport>,
@@ -77,15 +140,7 @@ impl Driver {
     pub fn new(config: ExperimentConfig, prefix: &str, out: &Path) -> Result<Self> {
         std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
         let log = out.join("trials.jsonl");
-        let mut results: Vec<TrialResult> = Vec::new();
-        if let Ok(text) = std::fs::read_to_string(&log) {
-            for line in text.lines().filter(|l| !l.trim().is_empty()) {
-                results.push(
-                    serde_json::from_str(line)
-                        .with_context(|| format!("{}: a damaged line", log.display()))?,
-                );
-            }
-        }
+        let results = load_results(&log)?;
         let planned = plan(&config);
         let done: Vec<PlannedTrial> = results.iter().map(|r| r.plan).collect();
         let todo: Vec<PlannedTrial> = planned
@@ -102,6 +157,7 @@ impl Driver {
         }
         let (node, names) = ipc::open_node(prefix)?;
         Ok(Driver {
+            setups: Sender::open(&node, &names.trial_setup())?,
             starts: Sender::open(&node, &names.trial_start())?,
             reports: Receiver::open(&node, &names.trial_report())?,
             _node: node,
@@ -138,14 +194,13 @@ impl Driver {
             {
                 self.in_flight = None;
                 let object_name = self.config.objects[plan.object as usize].clone();
-                self.record(TrialResult {
+                let trace = TrialTrace::of_report(&report);
+                self.record(TrialResult::new(
                     plan,
                     object_name,
-                    score: report.score,
-                    adjustments: report.adjustments,
-                    lifted: report.lifted != 0,
-                    fail_reason: report.fail_reason,
-                })?;
+                    report.adjustments,
+                    trace,
+                ))?;
                 eprintln!(
                     "tgrasp: trial {} done ({} to go)",
                     plan.trial,
@@ -156,15 +211,27 @@ impl Driver {
         if let Some((plan, since)) = self.in_flight {
             if since.elapsed() > self.trial_timeout {
                 self.in_flight = None;
+                eprintln!(
+                    "tgrasp: trial {} gave no report within {:?}: recorded as no_report",
+                    plan.trial, self.trial_timeout
+                );
                 let object_name = self.config.objects[plan.object as usize].clone();
-                self.record(TrialResult {
+                self.record(TrialResult::new(
                     plan,
                     object_name,
-                    score: 0.0,
-                    adjustments: 0,
-                    lifted: false,
-                    fail_reason: 99,
-                })?;
+                    0,
+                    TrialTrace {
+                        attempts: Vec::new(),
+                        outcome: OutcomeTrace {
+                            score: 0.0,
+                            lifted: false,
+                            held_through_shake: false,
+                            force_closure: None,
+                            epsilon: None,
+                            reason: Some(FailReason::NoReport.name().to_string()),
+                        },
+                    },
+                ))?;
             }
         }
         if self.in_flight.is_none() {
@@ -172,110 +239,37 @@ impl Driver {
                 return Ok(true);
             };
             let [x, y, t] = plan.pose_error;
-            self.starts.send(TrialStart {
-                header: Header {
-                    trial: plan.trial,
-                    attempt: 0,
-                    seq: 0,
-                    _reserved: 0,
-                    sent_ns: ipc::now_ns(),
-                },
+            let header = Header {
+                trial: plan.trial,
+                attempt: 0,
+                seq: 0,
+                _reserved: 0,
+                sent_ns: ipc::now_ns(),
+            };
+            // The set-up first: the executor must know the trial before the planner's
+            // command (which the start sets off) reaches it.
+            self.setups.send(TrialSetup {
+                header,
                 object: plan.object,
                 adjust: plan.adjust as u32,
                 pose_error: [x, y, t.to_radians()],
                 _reserved: 0,
+            })?;
+            self.starts.send(TrialStart {
+                header,
+                object: plan.object,
+                adjust: plan.adjust as u32,
             })?;
             self.in_flight = Some((plan, Instant::now()));
         }
         Ok(false)
     }
 
-    /// Table I (Markdown and JSON) and Fig. 7 (SVG) from every result.
-    pub fn write_tables(&self, out: &Path) -> Result<()> {
-        #[derive(Serialize, Default)]
-        struct Row {
-            object: String,
-            grasps: usize,
-            avg_adjustments: f32,
-            lift_up: usize,
-            score: f32,
-            score_without_adjustment: f32,
-        }
-        let mut rows: BTreeMap<u32, Row> = BTreeMap::new();
-        for (i, name) in self.config.objects.iter().enumerate() {
-            let with: Vec<&TrialResult> = self
-                .results
-                .iter()
-                .filter(|r| r.plan.object == i as u32 && r.plan.adjust)
-                .collect();
-            let without: Vec<&TrialResult> = self
-                .results
-                .iter()
-                .filter(|r| r.plan.object == i as u32 && !r.plan.adjust)
-                .collect();
-            let mean = |v: &[&TrialResult], f: &dyn Fn(&TrialResult) -> f32| {
-                if v.is_empty() {
-                    0.0
-                } else {
-                    v.iter().map(|r| f(r)).sum::<f32>() / v.len() as f32
-                }
-            };
-            rows.insert(
-                i as u32,
-                Row {
-                    object: name.trim_start_matches("novel:").to_string(),
-                    grasps: with.len(),
-                    avg_adjustments: mean(&with, &|r| r.adjustments as f32),
-                    lift_up: with.iter().filter(|r| r.lifted).count(),
-                    // Mean score per grasp, as the paper's Table I gives it.
-                    score: mean(&with, &|r| r.score),
-                    score_without_adjustment: mean(&without, &|r| r.score),
-                },
-            );
-        }
-        let rows: Vec<Row> = rows.into_values().collect();
-        std::fs::write(
-            out.join("table1.json"),
-            serde_json::to_string_pretty(&rows)? + "\n",
-        )?;
-        let mut md = String::from("| Object | # of grasps | Avg. # adj. | Lift-up | Score | Score without adjustment |\n|---|---|---|---|---|---|\n");
-        for r in &rows {
-            md += &format!(
-                "| {} | {} | {:.1} | {} | {:.2} | {:.2} |\n",
-                r.object,
-                r.grasps,
-                r.avg_adjustments,
-                r.lift_up,
-                r.score,
-                r.score_without_adjustment
-            );
-        }
-        std::fs::write(out.join("table1.md"), md)?;
-        // Fig. 7: bars per object, with (blue) and without (red) adjustment.
-        let (w, h, pad) = (120.0 * rows.len() as f32 + 80.0, 320.0f32, 40.0f32);
-        let top = 1.0f32;
-        let y = |v: f32| h - pad - (h - 2.0 * pad) * v / top;
-        let mut svg = format!("<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" font-family=\"sans-serif\" font-size=\"12\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n<text x=\"{pad}\" y=\"20\">Mean score per object (1 = stable throughout): with adjustment (blue), without (red)</text>\n<line x1=\"{pad}\" y1=\"{0}\" x2=\"{1}\" y2=\"{0}\" stroke=\"black\"/>\n", h - pad, w - 20.0);
-        for (i, r) in rows.iter().enumerate() {
-            let x = pad + 20.0 + 120.0 * i as f32;
-            for (k, (v, colour)) in [
-                (r.score, "#2b6cb0"),
-                (r.score_without_adjustment, "#c53030"),
-            ]
-            .into_iter()
-            .enumerate()
-            {
-                let bx = x + 40.0 * k as f32;
-                svg += &format!("<rect x=\"{bx}\" y=\"{:.1}\" width=\"34\" height=\"{:.1}\" fill=\"{colour}\"/>\n<text x=\"{:.1}\" y=\"{:.1}\">{v:.2}</text>\n", y(v), h - pad - y(v), bx + 4.0, y(v) - 4.0);
-            }
-            svg += &format!(
-                "<text x=\"{x}\" y=\"{:.1}\">{}</text>\n",
-                h - pad + 16.0,
-                r.object
-            );
-        }
-        svg += "</svg>\n";
-        std::fs::write(out.join("fig7.svg"), svg)?;
-        Ok(())
+    pub fn results(&self) -> &[TrialResult] {
+        &self.results
+    }
+
+    pub fn config(&self) -> &ExperimentConfig {
+        &self.config
     }
 }

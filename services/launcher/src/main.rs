@@ -4,6 +4,7 @@
 //! all (SIGTERM, grace period, SIGKILL), removes the pipeline's shared-memory files and exits 0.
 
 mod experiment;
+mod tables;
 
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
@@ -32,7 +33,8 @@ enum Cmd {
     },
     /// Run the paper's experiment through the pipeline: builds the database first if it is
     /// missing, then every object and pose error with and without adjustment; writes
-    /// trials.jsonl (as it goes: an interrupted run resumes), table1.md, table1.json, fig7.svg.
+    /// trials.jsonl (as it goes, with the trace of every attempt: an interrupted run resumes),
+    /// table1.md, table1.json, fig7.svg, breakdown.md, breakdown.json.
     Experiment {
         /// The experiment (objects, trials, seed). The pipeline's grasp_planner and
         /// hand_executor read the one named in their arguments in the pipeline config.
@@ -219,9 +221,10 @@ fn experiment(config: &Path, pipeline: &Path, db_config: &Path, out: &Path) -> R
             driver.remaining()
         );
     }
-    driver.write_tables(out)?;
+    tables::write_table1(driver.results(), driver.config(), out)?;
+    tables::write_breakdown(driver.results(), driver.config(), out)?;
     eprintln!(
-        "tgrasp: wrote {}/table1.md, table1.json, fig7.svg and trials.jsonl",
+        "tgrasp: wrote {}/table1.md, table1.json, fig7.svg, breakdown.md, breakdown.json and trials.jsonl",
         out.display()
     );
     Ok(())

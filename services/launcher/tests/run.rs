@@ -4,7 +4,10 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly by design
 
-use ipc::{Header, Receiver, Sender, TrialReport, TrialStart};
+#[path = "../../../tests/support/in_process.rs"]
+mod in_process;
+
+use ipc::{Header, Receiver, Sender, TrialReport, TrialSetup, TrialStart};
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -64,7 +67,9 @@ restart = {{ policy = "never" }}
     (dir, path)
 }
 
-fn trial(starts: &Sender<TrialStart>, reports: &Receiver<TrialReport>, trial: u32) -> TrialReport {
+/// Runs trial `trial` (the cylinder, 10 mm off, with adjustment) through the launched
+/// pipeline and checks its report against the same trial run in-process.
+fn trial(runner: &Runner, dir: &Path, trial: u32) -> TrialReport {
     let header = Header {
         trial,
         attempt: 0,
@@ -72,27 +77,68 @@ fn trial(starts: &Sender<TrialStart>, reports: &Receiver<TrialReport>, trial: u3
         _reserved: 0,
         sent_ns: ipc::now_ns(),
     };
-    starts
+    let pose_error = [10.0, 0.0, 0.0];
+    runner
+        .setups
+        .send(TrialSetup {
+            header,
+            object: 0,
+            adjust: 1,
+            pose_error,
+            _reserved: 0,
+        })
+        .unwrap();
+    runner
+        .starts
         .send(TrialStart {
             header,
             object: 0,
             adjust: 1,
-            pose_error: [10.0, 0.0, 0.0],
-            _reserved: 0,
         })
         .unwrap();
     let deadline = Instant::now() + Duration::from_secs(30);
-    loop {
-        if let Some(r) = reports
+    let report = loop {
+        if let Some(r) = runner
+            .reports
             .drain()
             .unwrap()
             .into_iter()
             .find(|r| r.header.trial == trial)
         {
-            return r;
+            break r;
         }
         assert!(Instant::now() < deadline, "no report for trial {trial}");
         std::thread::sleep(Duration::from_millis(10));
+    };
+    let want = in_process::expected_trial(
+        &dir.join("db.rkyv"),
+        "cylinder:diameter=60,height=150",
+        pose_error,
+        true,
+        2,
+        trial,
+    );
+    assert_eq!(trial::TrialTrace::of_report(&report), want.trace());
+    report
+}
+
+/// The test's side of the pipeline: trial set-ups and starts out, reports in.
+struct Runner {
+    setups: Sender<TrialSetup>,
+    starts: Sender<TrialStart>,
+    reports: Receiver<TrialReport>,
+    _node: iceoryx2::node::Node<ipc::Transport>,
+}
+
+impl Runner {
+    fn new(prefix: &str) -> Self {
+        let (node, names) = ipc::open_node(prefix).unwrap();
+        Runner {
+            setups: Sender::open(&node, &names.trial_setup()).unwrap(),
+            starts: Sender::open(&node, &names.trial_start()).unwrap(),
+            reports: Receiver::open(&node, &names.trial_report()).unwrap(),
+            _node: node,
+        }
     }
 }
 
@@ -119,10 +165,8 @@ fn runs_trials_restarts_a_killed_process_and_stops_cleanly() {
         .unwrap();
     let mut lines = BufReader::new(launcher.stdout.take().unwrap()).lines();
     assert_eq!(lines.next().unwrap().unwrap(), "pipeline ready");
-    let (node, names) = ipc::open_node(&prefix).unwrap();
-    let starts: Sender<TrialStart> = Sender::open(&node, &names.trial_start()).unwrap();
-    let reports: Receiver<TrialReport> = Receiver::open(&node, &names.trial_report()).unwrap();
-    assert!([0.0, 0.5, 1.0].contains(&trial(&starts, &reports, 1).score));
+    let runner = Runner::new(&prefix);
+    trial(&runner, &dir, 1);
 
     // SIGKILL experience_query: the launcher starts it again and trials go on.
     let db_arg = dir.join("db.rkyv").display().to_string();
@@ -144,9 +188,10 @@ fn runs_trials_restarts_a_killed_process_and_stops_cleanly() {
         );
         std::thread::sleep(Duration::from_millis(50));
     }
-    assert!([0.0, 0.5, 1.0].contains(&trial(&starts, &reports, 2).score));
+    // The restarted process answers as the first one did.
+    trial(&runner, &dir, 2);
 
-    drop((starts, reports, node));
+    drop(runner);
     Command::new("kill")
         .args(["-TERM", &launcher.id().to_string()])
         .status()
@@ -242,6 +287,48 @@ fn the_experiment_writes_table_and_figure_and_resumes() {
         4,
         "2 objects x 1 error x with/without"
     );
+    // Every line carries the trace: one attempt per closure, and how the final grasp held.
+    let lines: Vec<serde_json::Value> = trials
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    for line in &lines {
+        let attempts = line["attempts"].as_array().unwrap();
+        let adjustments = line["adjustments"].as_u64().unwrap() as usize;
+        assert_eq!(attempts.len(), adjustments + 1, "{line}");
+        let adjusted = attempts
+            .iter()
+            .filter(|a| a["decision"] == "adjust" && a["adjustment"].is_object())
+            .count();
+        assert_eq!(adjusted, adjustments, "{line}");
+        assert_eq!(line["score"], line["outcome"]["score"]);
+        let score = line["score"].as_f64().unwrap();
+        assert_eq!(line["outcome"]["reason"].is_null(), score == 1.0, "{line}");
+        assert!(line["outcome"]["epsilon"].is_number(), "{line}");
+        if line["plan"]["adjust"] == false {
+            assert_eq!(adjustments, 0);
+        }
+    }
+    // The breakdown: per object and all, with and without; its endings add up.
+    let breakdown: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("breakdown.json")).unwrap())
+            .unwrap();
+    let rows = breakdown.as_array().unwrap();
+    assert_eq!(rows.len(), 6, "(2 objects + all) x with/without");
+    for row in rows {
+        let want = if row["object"] == "all" { 2 } else { 1 };
+        assert_eq!(row["trials"], want, "{row}");
+        let ended: u64 = row["endings"]
+            .as_object()
+            .unwrap()
+            .values()
+            .map(|e| e["trials"].as_u64().unwrap())
+            .sum();
+        assert_eq!(ended, want, "{row}");
+    }
+    let md = std::fs::read_to_string(out.join("breakdown.md")).unwrap();
+    assert!(md.starts_with("| Object | Adjustment | Trials | Score | judged stable, held |"));
+    assert_eq!(md.lines().count(), 2 + 6);
     let table: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("table1.json")).unwrap()).unwrap();
     assert_eq!(table.as_array().unwrap().len(), 2);

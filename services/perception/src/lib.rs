@@ -1,6 +1,7 @@
 //! Perception's logic. As in the paper's experiment, the objects stand at a predefined known
 //! location, and perception reports that nominal pose: it does not know the injected pose
-//! error, which only the hand executor's world applies. A vision system would replace this
+//! error: it is not in the `TrialStart` perception receives, only in the hand executor's
+//! `TrialSetup`. A vision system would replace this
 //! struct behind the same message.
 
 use ipc::{Header, ObjectPoseEstimate, TrialStart};
@@ -40,7 +41,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn reports_the_nominal_pose_whatever_the_error() {
+    fn reports_the_nominal_pose_for_the_trial_and_object() {
         let start = TrialStart {
             header: Header {
                 trial: 5,
@@ -51,8 +52,6 @@ mod tests {
             },
             object: 3,
             adjust: 1,
-            pose_error: [25.0, -12.0, 0.2],
-            _reserved: 0,
         };
         let p = Perception::default().on_trial_start(&start, 9);
         assert_eq!(p.pose, [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]);

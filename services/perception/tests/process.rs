@@ -29,8 +29,6 @@ fn answers_a_trial_start_and_stops_cleanly() {
             header,
             object: 2,
             adjust: 1,
-            pose_error: [30.0, -30.0, 0.3],
-            _reserved: 0,
         })
         .unwrap();
     let deadline = Instant::now() + Duration::from_secs(10);
@@ -45,7 +43,7 @@ fn answers_a_trial_start_and_stops_cleanly() {
     assert_eq!(
         pose.pose,
         [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
-        "the error does not leak"
+        "the nominal pose"
     );
     assert_eq!(process.terminate().unwrap(), Some(0));
     drop((starts, poses, node));

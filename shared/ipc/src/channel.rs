@@ -175,7 +175,7 @@ pub fn open_node(
         what: format!("pipeline {prefix}"),
         why,
     };
-    let names = crate::ServiceNames::new(prefix).map_err(fail)?;
+    let names = crate::ServiceNames::new(prefix).map_err(|e| fail(e.to_string()))?;
     let config = crate::pipeline_config(prefix).map_err(fail)?;
     let node = iceoryx2::prelude::NodeBuilder::new()
         .config(&config)

@@ -35,7 +35,9 @@ pub struct Header {
 }
 
 /// The experiment runner starts a trial: which object (index in the experiment's object
-/// list), whether adjustment is on. The pose error goes only to the hand executor's world.
+/// list), whether adjustment is on. Perception and the grasp planner receive this, and it has
+/// no field that could carry the injected pose error: that travels in [`TrialSetup`], to the
+/// hand executor alone.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[type_name("tgrasp::TrialStart")]
 #[repr(C)]
@@ -44,7 +46,21 @@ pub struct TrialStart {
     pub object: u32,
     /// 1: adjust on unstable grasps; 0: the conventional pipeline, no adjustment.
     pub adjust: u32,
-    /// Injected pose error <x mm, y mm, theta rad>, for the hand executor's world only.
+}
+
+/// What only the hand executor receives when a trial starts: the trial as [`TrialStart`] has
+/// it, plus the simulated world's truth, the injected pose error. No other process subscribes
+/// to its service (`ServiceNames::trial_setup`); a real robot's executor would ignore the
+/// error.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("tgrasp::TrialSetup")]
+#[repr(C)]
+pub struct TrialSetup {
+    pub header: Header,
+    pub object: u32,
+    /// 1: adjust on unstable grasps; 0: no adjustment.
+    pub adjust: u32,
+    /// Injected pose error <x mm, y mm, theta rad> of the object in the table plane.
     pub pose_error: [f32; 3],
     pub _reserved: u32,
 }
@@ -124,7 +140,12 @@ pub struct Adjustment {
     pub header: Header,
     /// A [`Decision`] as u32.
     pub decision: u32,
-    pub nearest_distance: f32,
+    /// Eq. 1 to the nearest stable grasp (`f32::MAX`: infinite).
+    pub nearest_stable_distance: f32,
+    /// Eq. 1 to the nearest experience searched, stable grasp or local entry (what "no
+    /// similar experience" compares with t2; `f32::MAX`: infinite).
+    pub nearest_experience_distance: f32,
+    pub _pad: u32,
     pub position: [f32; 3],
     /// Quaternion `[w, x, y, z]`.
     pub orientation: [f32; 4],
@@ -135,7 +156,195 @@ pub struct Adjustment {
     pub verdict_received_ns: u64,
 }
 
-/// The hand executor's report of a finished trial.
+/// How a trial ended, with the reason for a score below 1 in words. One enum for the whole
+/// pipeline: the executor, the runner and the results file use these numbers and names.
+///
+/// | n | name | meaning |
+/// |---|---|---|
+/// | 0 | (none) | held firmly through lift and shake: score 1 |
+/// | 1 | `approach_blocked` | the first guarded move could not start (hand would start in the object or table) |
+/// | 2 | `adjustment_blocked` | an adjusted guarded move could not start |
+/// | 3 | `hand_error` | the hand could not close or read its pads |
+/// | 4 | `timeout` | no verdict or answer came after every retry |
+/// | 5 | `dropped_on_lift` | the object fell during the lift |
+/// | 6 | `dropped_on_shake` | the object fell during the shake |
+/// | 7 | `not_force_closure` | held through the shake, but not in force closure (quasi-static 0.5) |
+/// | 8 | `moved_in_hand` | held through the shake, but it moved in the hand (dynamic 0.5) |
+/// | 9 | `unknown_object` | the executor has no object of that index |
+/// | 10 | `no_report` | the runner heard nothing of the trial within its timeout |
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+#[repr(u32)]
+pub enum FailReason {
+    None = 0,
+    ApproachBlocked = 1,
+    AdjustmentBlocked = 2,
+    HandError = 3,
+    Timeout = 4,
+    DroppedOnLift = 5,
+    DroppedOnShake = 6,
+    NotForceClosure = 7,
+    MovedInHand = 8,
+    UnknownObject = 9,
+    NoReport = 10,
+}
+
+impl FailReason {
+    pub const ALL: [FailReason; 11] = [
+        FailReason::None,
+        FailReason::ApproachBlocked,
+        FailReason::AdjustmentBlocked,
+        FailReason::HandError,
+        FailReason::Timeout,
+        FailReason::DroppedOnLift,
+        FailReason::DroppedOnShake,
+        FailReason::NotForceClosure,
+        FailReason::MovedInHand,
+        FailReason::UnknownObject,
+        FailReason::NoReport,
+    ];
+
+    pub fn from_u32(n: u32) -> Option<Self> {
+        Self::ALL.get(n as usize).copied()
+    }
+
+    /// The reason in words, as the results file writes it (`none` for a firm hold).
+    pub fn name(self) -> &'static str {
+        match self {
+            FailReason::None => "none",
+            FailReason::ApproachBlocked => "approach_blocked",
+            FailReason::AdjustmentBlocked => "adjustment_blocked",
+            FailReason::HandError => "hand_error",
+            FailReason::Timeout => "timeout",
+            FailReason::DroppedOnLift => "dropped_on_lift",
+            FailReason::DroppedOnShake => "dropped_on_shake",
+            FailReason::NotForceClosure => "not_force_closure",
+            FailReason::MovedInHand => "moved_in_hand",
+            FailReason::UnknownObject => "unknown_object",
+            FailReason::NoReport => "no_report",
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|r| r.name() == name)
+    }
+}
+
+/// What happened to one attempt's frame: the step of the trial loop it led to.
+///
+/// | n | name | meaning |
+/// |---|---|---|
+/// | 0 | `judged_stable` | the stability verdict said stable: lift |
+/// | 1 | `close_enough` | unstable, but closer than t1 to experience: lift |
+/// | 2 | `adjust` | unstable: the adjustment was applied (the next attempt follows) |
+/// | 3 | `no_similar_experience` | unstable, farther than t2 from all experience: lift |
+/// | 4 | `cap_reached` | unstable, but the per-trial cap on adjustments was reached: lift |
+/// | 5 | `adjustment_off` | unstable, but the trial runs without adjustment: lift |
+/// | 6 | `no_answer` | the verdict or the answer never came (the trial timed out) |
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+#[repr(u32)]
+pub enum AttemptDecision {
+    JudgedStable = 0,
+    CloseEnough = 1,
+    Adjust = 2,
+    NoSimilarExperience = 3,
+    CapReached = 4,
+    AdjustmentOff = 5,
+    NoAnswer = 6,
+}
+
+impl AttemptDecision {
+    pub const ALL: [AttemptDecision; 7] = [
+        AttemptDecision::JudgedStable,
+        AttemptDecision::CloseEnough,
+        AttemptDecision::Adjust,
+        AttemptDecision::NoSimilarExperience,
+        AttemptDecision::CapReached,
+        AttemptDecision::AdjustmentOff,
+        AttemptDecision::NoAnswer,
+    ];
+
+    pub fn from_u32(n: u32) -> Option<Self> {
+        Self::ALL.get(n as usize).copied()
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            AttemptDecision::JudgedStable => "judged_stable",
+            AttemptDecision::CloseEnough => "close_enough",
+            AttemptDecision::Adjust => "adjust",
+            AttemptDecision::NoSimilarExperience => "no_similar_experience",
+            AttemptDecision::CapReached => "cap_reached",
+            AttemptDecision::AdjustmentOff => "adjustment_off",
+            AttemptDecision::NoAnswer => "no_answer",
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|d| d.name() == name)
+    }
+}
+
+impl From<Decision> for AttemptDecision {
+    fn from(d: Decision) -> Self {
+        match d {
+            Decision::CloseEnough => AttemptDecision::CloseEnough,
+            Decision::Adjust => AttemptDecision::Adjust,
+            Decision::NoSimilarExperience => AttemptDecision::NoSimilarExperience,
+        }
+    }
+}
+
+/// Attempts a trial report can describe: the first grasp and up to 7 adjustments.
+pub const MAX_ATTEMPTS: usize = 8;
+
+/// One closure of a trial as the report traces it: what the stability process said, what the
+/// experience query decided and how far the nearest experience was, the adjustment applied.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("tgrasp::AttemptTrace")]
+#[repr(C)]
+pub struct AttemptTrace {
+    /// The verdict: 1 stable, 0 unstable, 2 none came.
+    pub stable: u32,
+    /// The verdict's score (analytic estimate: its epsilon); NaN when none came.
+    pub score: f32,
+    /// An [`AttemptDecision`] as u32.
+    pub decision: u32,
+    /// Eq. 1 to the nearest stable grasp; NaN when the query was not asked; `f32::MAX` when
+    /// infinite (no contacts on one side).
+    pub nearest_distance: f32,
+    /// Eq. 1 to the nearest experience searched (stable grasp or local entry); NaN and
+    /// `f32::MAX` as for `nearest_distance`.
+    pub nearest_experience: f32,
+    /// The adjustment applied after this attempt (hand frame, mm), when `adjusted` is 1.
+    pub position: [f32; 3],
+    /// Quaternion `[w, x, y, z]`.
+    pub orientation: [f32; 4],
+    /// Spread change, rad.
+    pub spread: f32,
+    /// 1 when the adjustment fields hold the adjustment applied after this attempt.
+    pub adjusted: u32,
+    /// Active tactile cells of this attempt's frame.
+    pub contacts: u32,
+}
+
+impl AttemptTrace {
+    /// A trace slot before anything is known of the attempt.
+    pub const EMPTY: AttemptTrace = AttemptTrace {
+        stable: 2,
+        score: f32::NAN,
+        decision: AttemptDecision::NoAnswer as u32,
+        nearest_distance: f32::NAN,
+        nearest_experience: f32::NAN,
+        position: [0.0; 3],
+        orientation: [1.0, 0.0, 0.0, 0.0],
+        spread: 0.0,
+        adjusted: 0,
+        contacts: 0,
+    };
+}
+
+/// The hand executor's report of a finished trial: its score, how the final grasp held, and
+/// the trace of every attempt.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[type_name("tgrasp::TrialReport")]
 #[repr(C)]
@@ -146,21 +355,44 @@ pub struct TrialReport {
     /// 1, 0.5 or 0 as in the paper.
     pub score: f32,
     pub adjustments: u32,
-    /// 1 when the object was lifted (held through the lift).
+    /// 1 when the object was held through the lift.
     pub lifted: u32,
-    /// 0 none; otherwise a reason the trial failed (see `FailReason`).
+    /// 1 when it was held to the end of the shake.
+    pub held_through_shake: u32,
+    /// Force closure of the final grasp (the simulated truth): 1 yes, 0 no, 2 unknown (a
+    /// real hand, or no grasp).
+    pub force_closure: u32,
+    /// Ferrari-Canny epsilon of the final grasp (the simulated truth); NaN when unknown.
+    pub epsilon: f32,
+    /// A [`FailReason`] as u32: why the score is below 1 (0 when it is 1).
     pub fail_reason: u32,
+    /// Attempts traced: the first `attempt_count` of `attempts`.
+    pub attempt_count: u32,
+    pub attempts: [AttemptTrace; MAX_ATTEMPTS],
+}
+
+impl TrialReport {
+    /// The attempts traced.
+    pub fn traced_attempts(&self) -> &[AttemptTrace] {
+        &self.attempts[..(self.attempt_count as usize).min(MAX_ATTEMPTS)]
+    }
+
+    pub fn reason(&self) -> Option<FailReason> {
+        FailReason::from_u32(self.fail_reason)
+    }
 }
 
 // Layouts are the wire format between processes built from this crate: pin them.
 const _: () = assert!(size_of::<Header>() == 24);
-const _: () = assert!(size_of::<TrialStart>() == 48);
+const _: () = assert!(size_of::<TrialStart>() == 32);
+const _: () = assert!(size_of::<TrialSetup>() == 48);
 const _: () = assert!(size_of::<ObjectPoseEstimate>() == 64);
 const _: () = assert!(size_of::<GraspCommand>() == 56);
 const _: () = assert!(size_of::<TactileFrame>() == 1720);
 const _: () = assert!(size_of::<StabilityVerdict>() == 48);
-const _: () = assert!(size_of::<Adjustment>() == 80);
-const _: () = assert!(size_of::<TrialReport>() == 48);
+const _: () = assert!(size_of::<Adjustment>() == 88);
+const _: () = assert!(size_of::<AttemptTrace>() == 60);
+const _: () = assert!(size_of::<TrialReport>() == 544);
 
 /// A message that must not go further: what is wrong with it.
 #[derive(Debug, thiserror::Error, PartialEq)]

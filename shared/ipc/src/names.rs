@@ -1,6 +1,13 @@
 //! Service names. Every name carries a configurable prefix, so that several pipelines (and
 //! tests running in parallel) never share a service.
 
+/// A service prefix that cannot name a pipeline's services and files.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("service prefix {prefix:?} must be non-empty letters, digits, '_', '-' or '.'")]
+pub struct PrefixError {
+    pub prefix: String,
+}
+
 /// The services of one pipeline.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ServiceNames {
@@ -9,15 +16,15 @@ pub struct ServiceNames {
 
 impl ServiceNames {
     /// `prefix` must be a plain name: letters, digits, `_`, `-`, `.`.
-    pub fn new(prefix: &str) -> Result<Self, String> {
+    pub fn new(prefix: &str) -> Result<Self, PrefixError> {
         if prefix.is_empty()
             || !prefix
                 .chars()
                 .all(|c| c.is_ascii_alphanumeric() || "_-.".contains(c))
         {
-            return Err(format!(
-                "service prefix {prefix:?} must be non-empty letters, digits, '_', '-' or '.'"
-            ));
+            return Err(PrefixError {
+                prefix: prefix.to_string(),
+            });
         }
         Ok(ServiceNames {
             prefix: prefix.to_string(),
@@ -34,6 +41,10 @@ impl ServiceNames {
 
     pub fn trial_start(&self) -> String {
         self.name("trial_start")
+    }
+    /// The trial's set-up with the simulated world's truth: for the hand executor alone.
+    pub fn trial_setup(&self) -> String {
+        self.name("trial_setup")
     }
     pub fn object_pose(&self) -> String {
         self.name("object_pose")

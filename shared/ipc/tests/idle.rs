@@ -45,8 +45,6 @@ fn start(seq: u32) -> TrialStart {
         },
         object: 0,
         adjust: 1,
-        pose_error: [0.0; 3],
-        _reserved: 0,
     }
 }
 

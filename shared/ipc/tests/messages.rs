@@ -80,7 +80,9 @@ fn good_frames_pass_and_bad_values_are_named() {
     let mut a = Adjustment {
         header: Header::default(),
         decision: 1,
-        nearest_distance: 12.0,
+        nearest_stable_distance: 12.0,
+        nearest_experience_distance: 12.0,
+        _pad: 0,
         position: [1.0, 2.0, 3.0],
         orientation: [1.0, 0.0, 0.0, 0.0],
         spread: 0.0,
@@ -156,4 +158,41 @@ fn a_tactile_frame_crosses_shared_memory_unchanged() {
     );
     ipc::remove_pipeline_files(shm, &prefix).unwrap();
     assert!(ipc::leftover_files(shm, &prefix).is_empty());
+}
+
+#[test]
+fn fail_reasons_and_decisions_keep_their_documented_numbers_and_names() {
+    use ipc::{AttemptDecision, FailReason};
+    // The numbers are on the wire and in old results files: pinned.
+    for (n, name) in [
+        (0, "none"),
+        (1, "approach_blocked"),
+        (2, "adjustment_blocked"),
+        (4, "timeout"),
+        (5, "dropped_on_lift"),
+        (6, "dropped_on_shake"),
+        (7, "not_force_closure"),
+        (10, "no_report"),
+    ] {
+        let r = FailReason::from_u32(n).unwrap();
+        assert_eq!((r as u32, r.name()), (n, name));
+        assert_eq!(FailReason::from_name(name), Some(r));
+    }
+    assert_eq!(FailReason::from_u32(11), None);
+    for (n, name) in [
+        (0, "judged_stable"),
+        (1, "close_enough"),
+        (2, "adjust"),
+        (3, "no_similar_experience"),
+        (4, "cap_reached"),
+    ] {
+        let d = AttemptDecision::from_u32(n).unwrap();
+        assert_eq!((d as u32, d.name()), (n, name));
+        assert_eq!(AttemptDecision::from_name(name), Some(d));
+    }
+    assert_eq!(
+        AttemptDecision::from(ipc::Decision::NoSimilarExperience),
+        AttemptDecision::NoSimilarExperience
+    );
+    assert_eq!(AttemptDecision::from_u32(99), None);
 }

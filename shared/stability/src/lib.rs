@@ -7,12 +7,13 @@
 //! when the Ferrari-Canny epsilon of those wrenches reaches `min_epsilon`. A learned
 //! classifier replaces this later behind the same `judge`.
 
+use grasp_quality::{
+    contact_wrenches, origin_depth, spread_out, ObjectContact, QualitySettings, Wrench,
+};
 use hand::{tactile_cells, HandJoints};
 use ipc::{Header, MessageError, StabilityVerdict, TactileFrame};
 use nalgebra::{Point3, Vector3};
 use serde::{Deserialize, Serialize};
-use world::quality::hull::{origin_depth, Wrench};
-use world::quality::{contact_wrenches, ObjectContact, QualitySettings};
 
 /// Parameters of the estimate.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -66,7 +67,7 @@ impl StabilityEstimate {
         }
         let contacts: Vec<ObjectContact> = per_pad
             .into_iter()
-            .flat_map(|pad| world::sensing::spread_out(pad, self.settings.contacts_per_pad))
+            .flat_map(|pad| spread_out(pad, self.settings.contacts_per_pad))
             .collect();
         if contacts.is_empty() {
             return 0.0;

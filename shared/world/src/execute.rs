@@ -5,9 +5,9 @@
 use crate::closure::{ClosureSettings, FingerStop, HandSimulator, MotionError};
 use crate::grasp::GraspPose;
 use crate::object::{Object, PoseError};
-use crate::quality::{analyse_grasp, GraspAnalysis, ObjectContact, QualitySettings};
 use crate::scene::Scene;
 use crate::sensing::{TactileReading, TactileSettings};
+use grasp_quality::{analyse_grasp, GraspAnalysis, ObjectContact, QualitySettings};
 use hand::HandJoints;
 use nalgebra::{Isometry3, Vector3};
 use serde::{Deserialize, Serialize};
@@ -146,12 +146,30 @@ impl SimWorld {
     }
 
     pub fn analyse_with(&self, outcome: &GraspOutcome, quality: &QualitySettings) -> GraspAnalysis {
-        let world_to_hand = outcome.hand_pose.inverse();
+        self.analyse_hand_with(&outcome.hand_pose, &outcome.joints, quality)
+    }
+
+    /// The quasi-static analysis of the hand at `hand_pose` (world) with `joints`: what a
+    /// tactile frame's hand pose and joints say, judged with the true contacts.
+    pub fn analyse_hand(&self, hand_pose: &Isometry3<f32>, joints: &HandJoints) -> GraspAnalysis {
+        self.analyse_hand_with(hand_pose, joints, &self.settings.quality)
+    }
+
+    fn analyse_hand_with(
+        &self,
+        hand_pose: &Isometry3<f32>,
+        joints: &HandJoints,
+        quality: &QualitySettings,
+    ) -> GraspAnalysis {
+        let world_to_hand = hand_pose.inverse();
         let object = &self.scene.object;
         let com = world_to_hand * (self.scene.object_pose * object.centre_of_mass);
         let gravity = world_to_hand.rotation * Vector3::new(0.0, 0.0, -1.0);
+        let contacts = self
+            .simulator
+            .object_contacts(&self.scene, hand_pose, joints);
         analyse_grasp(
-            &self.object_contacts(outcome),
+            &contacts,
             &com,
             object.max_radius_mm,
             object.mass_kg,

@@ -1,7 +1,7 @@
 //! The simulated world the hand grasps in: objects on a table (`object`, `catalog`), grasps
 //! in the object frame (`grasp`), guarded approach and closure (`closure`), the tactile pads
-//! (`sensing`), and the quasi-static grasp analysis (`quality`). `execute` ties them into one
-//! grasp.
+//! (`sensing`). `execute` ties them into one grasp and scores it with the quasi-static
+//! analysis of `grasp_quality`, given the true contacts.
 //!
 //! Units: mm, radians (degrees only where a name says `_deg`), kg, N.
 
@@ -12,7 +12,6 @@ pub mod execute;
 pub mod geometry;
 pub mod grasp;
 pub mod object;
-pub mod quality;
 pub mod scene;
 pub mod sensing;
 
@@ -20,6 +19,6 @@ pub use catalog::{default_objects_dir, load_object, CatalogObject, SpecError, NO
 pub use closure::{ClosureSettings, FingerStop, HandSimulator, MotionError};
 pub use execute::{GraspOutcome, SimWorld, WorldSettings};
 pub use grasp::{GraspPose, GraspSpec};
+pub use grasp_quality::{GraspAnalysis, QualitySettings};
 pub use object::{Object, PoseError, Primitive};
-pub use quality::{GraspAnalysis, QualitySettings};
 pub use sensing::{TactileReading, TactileSettings};

@@ -3,8 +3,8 @@
 //! every link with the object.
 
 use crate::closure::HandSimulator;
-use crate::quality::ObjectContact;
 use crate::scene::Scene;
+use grasp_quality::{spread_out, ObjectContact};
 use hand::parry_bridge::{from_glam_point, from_vec, to_glam_point, to_pose};
 use hand::{tactile_cells, HandJoints, LinkId, CELL_COUNT};
 use nalgebra::{Isometry3, Point3, Vector3};
@@ -13,40 +13,6 @@ use serde::{Deserialize, Serialize};
 
 /// A gripping-surface sample this close to the object is part of the contact patch, mm.
 const PATCH_DISTANCE_MM: f32 = 1.0;
-
-/// Up to `n` contacts of a patch, greedily farthest apart (first the one farthest from the
-/// patch centre, then each next farthest from those taken).
-pub fn spread_out(patch: Vec<ObjectContact>, n: usize) -> Vec<ObjectContact> {
-    if patch.len() <= n {
-        return patch;
-    }
-    let centre = patch
-        .iter()
-        .fold(Vector3::zeros(), |a, c| a + c.position.coords)
-        / patch.len() as f32;
-    let mut taken: Vec<ObjectContact> = Vec::with_capacity(n);
-    while taken.len() < n {
-        let score = |c: &ObjectContact| {
-            if taken.is_empty() {
-                (c.position.coords - centre).norm()
-            } else {
-                taken
-                    .iter()
-                    .map(|t| (t.position - c.position).norm())
-                    .fold(f32::INFINITY, f32::min)
-            }
-        };
-        let best = patch
-            .iter()
-            .max_by(|a, b| score(a).total_cmp(&score(b)))
-            .copied();
-        match best {
-            Some(b) if taken.is_empty() || score(&b) > 1.0 => taken.push(b),
-            _ => break,
-        }
-    }
-    taken
-}
 
 /// Parameters of the simulated tactile pads.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]

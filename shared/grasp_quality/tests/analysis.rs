@@ -3,12 +3,12 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly by design
 
+use grasp_quality::hull::{origin_depth, origin_depth_brute_force, Wrench};
+use grasp_quality::{analyse_grasp, contact_wrenches, ObjectContact, QualitySettings};
 use hand::{Finger, LinkId};
 use nalgebra::{Point3, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use world::quality::hull::{origin_depth, origin_depth_brute_force, Wrench};
-use world::quality::{analyse_grasp, contact_wrenches, ObjectContact, QualitySettings};
 
 /// The hull joggles its input by up to 1e-5 of the largest coordinate (here about 1), so a
 /// facet distance moves by at most about sqrt(6) * 1e-5.

@@ -3,7 +3,7 @@
 //! `sum_i lambda_i w_i = -w_ext`, `lambda >= 0`, `sum_{i in group g} lambda_i <= limit_g`,
 //! minimising the total normal force. Solved with microlp (pure Rust simplex).
 
-use super::hull::Wrench;
+use crate::hull::Wrench;
 use microlp::{ComparisonOp, OptimizationDirection, Problem, SolveOutcome};
 
 /// What the LP found.

@@ -6,8 +6,8 @@
 //! about the object's centre of mass and divided by its max radius, as GraspIt! does, so
 //! forces and torques share one unit (newtons per newton of normal force).
 
-use super::hull::{origin_depth, Wrench};
-use super::resist::{resist_wrench, ResistOutcome};
+use crate::hull::{origin_depth, Wrench};
+use crate::resist::{resist_wrench, ResistOutcome};
 use hand::LinkId;
 use nalgebra::{Point3, Rotation3, Vector3};
 use serde::{Deserialize, Serialize};

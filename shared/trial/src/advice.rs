@@ -1,0 +1,27 @@
+//! The two questions the trial loop asks about a tactile frame. Over iceoryx2 the stability
+//! and experience-query processes answer them; in-process any closure of the right shape
+//! does (`|frame| estimate.judge(frame, now)`).
+
+use ipc::{Adjustment, StabilityVerdict, TactileFrame};
+
+/// "Is the grasp that produced this frame stable?"
+pub trait Judge {
+    fn judge(&mut self, frame: &TactileFrame) -> StabilityVerdict;
+}
+
+/// "This grasp is unstable: how should the hand move?" (Algorithm 1, or local geometry.)
+pub trait Advisor {
+    fn advise(&mut self, frame: &TactileFrame) -> Adjustment;
+}
+
+impl<F: FnMut(&TactileFrame) -> StabilityVerdict> Judge for F {
+    fn judge(&mut self, frame: &TactileFrame) -> StabilityVerdict {
+        self(frame)
+    }
+}
+
+impl<F: FnMut(&TactileFrame) -> Adjustment> Advisor for F {
+    fn advise(&mut self, frame: &TactileFrame) -> Adjustment {
+        self(frame)
+    }
+}

@@ -1,0 +1,78 @@
+//! The hand (and arm) the trial loop drives. The simulated hand implements it; a real
+//! Barrett driver can replace it without touching the loop.
+
+use ipc::TactileFrame;
+use nalgebra::Isometry3;
+
+/// A motion or reading the hand could not make.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum HandError {
+    /// The guarded move could not start: the hand would start inside the object or the
+    /// table. Choose another goal or a shorter back-off.
+    #[error("guarded move blocked: {why}")]
+    Blocked { why: String },
+    /// Closing, lifting or reading before a guarded move reached the object.
+    #[error("the hand has not closed on anything yet: move it first")]
+    NotClosed,
+}
+
+/// How the object held when the hand lifted and shook it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HoldOutcome {
+    /// Still in the hand at the end of the lift.
+    pub lifted: bool,
+    /// Still in the hand at the end of the shake.
+    pub held_through_shake: bool,
+    /// It moved in the hand (the paper's 0.5). The quasi-static simulation counts a grasp
+    /// without force closure as moving: any disturbance beyond gravity moves it.
+    pub moved_in_hand: bool,
+    /// Force closure of the grasp, when the hand can know it (the simulation's truth).
+    pub force_closure: Option<bool>,
+    /// Ferrari-Canny epsilon of the grasp, when the hand can know it.
+    pub epsilon: Option<f32>,
+}
+
+impl HoldOutcome {
+    /// The paper's score: 0 dropped during the lift or the shake, 0.5 held but moving in the
+    /// hand, 1 stable throughout.
+    pub fn score(&self) -> f32 {
+        if !(self.lifted && self.held_through_shake) {
+            0.0
+        } else if self.moved_in_hand {
+            0.5
+        } else {
+            1.0
+        }
+    }
+
+    /// Why the score is below 1 (`None` when it is 1).
+    pub fn reason(&self) -> ipc::FailReason {
+        use ipc::FailReason as R;
+        match (self.lifted, self.held_through_shake, self.moved_in_hand) {
+            (false, _, _) => R::DroppedOnLift,
+            (true, false, _) => R::DroppedOnShake,
+            (true, true, true) if self.force_closure == Some(false) => R::NotForceClosure,
+            (true, true, true) => R::MovedInHand,
+            (true, true, false) => R::None,
+        }
+    }
+}
+
+/// What the trial loop asks of a hand.
+pub trait Hand {
+    /// Opens the fingers to `spread`, moves to `backoff_mm` behind `goal` (world) with its
+    /// orientation, then approaches it until contact or arrival.
+    fn guarded_move(
+        &mut self,
+        goal: &Isometry3<f32>,
+        spread: f32,
+        backoff_mm: f32,
+    ) -> Result<(), HandError>;
+    /// Closes the fingers until they are blocked and reads the pads: joints, readings,
+    /// contacts and hand pose (the loop stamps the header).
+    fn close(&mut self) -> Result<TactileFrame, HandError>;
+    /// Opens the fingers.
+    fn open(&mut self);
+    /// Lifts the object and shakes it (the last arm joint through +-60 deg).
+    fn lift_and_shake(&mut self) -> Result<HoldOutcome, HandError>;
+}

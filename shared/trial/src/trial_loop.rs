@@ -1,0 +1,335 @@
+//! The trial loop as a state machine: messages in, messages out, so that it runs the same
+//! over iceoryx2 (the hand executor: frames published, verdicts and answers arriving later)
+//! and in-process (`run_in_process`: the judge and the advisor called at once).
+//!
+//! close, frame -> verdict "stable" (or adjustment off, or the cap reached) -> lift, shake,
+//! score; "unstable" -> wait for the advisor's answer; "adjust" -> open, set the spread, move
+//! to the adjustment back-off from the new goal, guarded approach, close, next frame
+//! (attempt + 1); "close enough" or "no similar experience" -> lift, shake, score. Messages of
+//! another trial, attempt or frame are ignored. A verdict or an answer that does not come in
+//! time gets the same frame sent again (same trial, attempt, seq); after `max_retries` the
+//! trial ends as `timeout`.
+
+use crate::hand::{Hand, HandError};
+use crate::record::{AdjustmentTrace, AttemptRecord, TrialRecord};
+use ipc::{
+    Adjustment, AttemptDecision, Decision, FailReason, GraspCommand, Header, StabilityVerdict,
+    TactileFrame, TrialStart, MAX_ATTEMPTS,
+};
+use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
+
+/// The loop's parameters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LoopSettings {
+    /// The per-trial cap on adjustments (at most `MAX_ATTEMPTS - 1`: the report traces every
+    /// attempt).
+    pub max_adjustments: u32,
+    /// The first approach starts this far behind the goal, mm.
+    pub approach_backoff_mm: f32,
+    /// After an adjustment the hand moves to this far from the new goal, mm (the paper: 50).
+    pub adjustment_backoff_mm: f32,
+    /// A verdict or an answer later than this after its frame: the frame is sent again.
+    pub reply_deadline_ms: u64,
+    /// Sends of the same frame after the first before the trial is recorded as failed.
+    pub max_retries: u32,
+}
+
+impl Default for LoopSettings {
+    fn default() -> Self {
+        LoopSettings {
+            max_adjustments: 5,
+            approach_backoff_mm: 120.0,
+            adjustment_backoff_mm: 50.0,
+            reply_deadline_ms: 2000,
+            max_retries: 3,
+        }
+    }
+}
+
+/// Loop settings that cannot run.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SettingsError {
+    #[error("max_adjustments = {value}: at most {max} (a trial report traces {MAX_ATTEMPTS} attempts)", max = MAX_ATTEMPTS - 1)]
+    TooManyAdjustments { value: u32 },
+    #[error("{field} = {value}: must be a finite number >= 0 (mm)")]
+    BadBackoff { field: &'static str, value: f32 },
+}
+
+impl LoopSettings {
+    pub fn validate(&self) -> Result<(), SettingsError> {
+        if self.max_adjustments as usize >= MAX_ATTEMPTS {
+            return Err(SettingsError::TooManyAdjustments {
+                value: self.max_adjustments,
+            });
+        }
+        for (field, value) in [
+            ("approach_backoff_mm", self.approach_backoff_mm),
+            ("adjustment_backoff_mm", self.adjustment_backoff_mm),
+        ] {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(SettingsError::BadBackoff { field, value });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// What the loop wants done after a message. A frame is 1.7 kB and steps are few (one per
+/// message), so the enum stays flat rather than boxing it.
+#[allow(clippy::large_enum_variant)]
+#[derive(Debug, Clone, PartialEq)]
+pub enum Step {
+    /// Nothing to send: waiting for a command, a verdict or an answer (or the message was
+    /// not for this trial's current frame).
+    Wait,
+    /// Publish this frame (a new attempt, or the same one again after a deadline).
+    Frame(TactileFrame),
+    /// The trial is over.
+    Done(TrialRecord),
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Waiting {
+    Command,
+    Verdict,
+    Answer,
+    Finished,
+}
+
+/// One trial in progress on one hand.
+#[derive(Debug)]
+pub struct TrialLoop<H> {
+    start: TrialStart,
+    hand: H,
+    settings: LoopSettings,
+    planned: Isometry3<f32>,
+    spread: f32,
+    adjustments: u32,
+    waiting: Waiting,
+    /// When the current frame was last sent, ns, and how many times it was sent again.
+    sent_at_ns: u64,
+    retries: u32,
+    attempts: Vec<AttemptRecord>,
+}
+
+fn pose_of(p: &[f32; 7]) -> Isometry3<f32> {
+    Isometry3::from_parts(
+        Translation3::new(p[0], p[1], p[2]),
+        UnitQuaternion::from_quaternion(Quaternion::new(p[3], p[4], p[5], p[6])),
+    )
+}
+
+/// The hand motion of an adjustment (hand frame).
+pub fn adjustment_motion(answer: &Adjustment) -> Isometry3<f32> {
+    let [x, y, z] = answer.position;
+    let [w, i, j, k] = answer.orientation;
+    Isometry3::from_parts(
+        Translation3::from(Vector3::new(x, y, z)),
+        UnitQuaternion::from_quaternion(Quaternion::new(w, i, j, k)),
+    )
+}
+
+impl<H: Hand> TrialLoop<H> {
+    /// A trial on `hand`, waiting for its grasp command.
+    pub fn new(start: &TrialStart, hand: H, settings: LoopSettings) -> Self {
+        TrialLoop {
+            start: *start,
+            hand,
+            settings,
+            planned: Isometry3::identity(),
+            spread: 0.0,
+            adjustments: 0,
+            waiting: Waiting::Command,
+            sent_at_ns: 0,
+            retries: 0,
+            attempts: Vec::new(),
+        }
+    }
+
+    pub fn trial(&self) -> u32 {
+        self.start.header.trial
+    }
+
+    pub fn hand(&self) -> &H {
+        &self.hand
+    }
+
+    pub fn settings(&self) -> &LoopSettings {
+        &self.settings
+    }
+
+    fn current_frame(&self) -> Option<&TactileFrame> {
+        self.attempts.last().map(|a| &a.frame)
+    }
+
+    fn is_current(&self, h: &Header, waiting: Waiting) -> bool {
+        self.waiting == waiting
+            && match (self.current_frame(), waiting) {
+                (_, Waiting::Command) => h.trial == self.trial(),
+                (Some(f), _) => {
+                    (h.trial, h.attempt, h.seq) == (f.header.trial, f.header.attempt, f.header.seq)
+                }
+                (None, _) => false,
+            }
+    }
+
+    /// Closes where the hand is and sends the frame, or ends the trial.
+    fn feel(&mut self, moved: Result<(), HandError>, blocked: FailReason, now_ns: u64) -> Step {
+        if moved.is_err() {
+            return self.finish(blocked, false);
+        }
+        let Ok(mut frame) = self.hand.close() else {
+            return self.finish(FailReason::HandError, false);
+        };
+        let attempt = self.attempts.len() as u32;
+        frame.header = Header {
+            trial: self.trial(),
+            attempt,
+            seq: attempt,
+            _reserved: 0,
+            sent_ns: now_ns,
+        };
+        self.attempts.push(AttemptRecord::new(frame));
+        self.waiting = Waiting::Verdict;
+        self.sent_at_ns = now_ns;
+        self.retries = 0;
+        Step::Frame(frame)
+    }
+
+    /// The planner's command: the first guarded move and closure.
+    pub fn on_command(&mut self, command: &GraspCommand, now_ns: u64) -> Step {
+        if !self.is_current(&command.header, Waiting::Command) || command.validate().is_err() {
+            return Step::Wait;
+        }
+        self.planned = pose_of(&command.hand_pose);
+        self.spread = command.spread;
+        let moved = self.hand.guarded_move(
+            &self.planned,
+            self.spread,
+            self.settings.approach_backoff_mm,
+        );
+        self.feel(moved, FailReason::ApproachBlocked, now_ns)
+    }
+
+    /// The stability verdict on the current frame.
+    pub fn on_verdict(&mut self, verdict: &StabilityVerdict) -> Step {
+        if !self.is_current(&verdict.header, Waiting::Verdict) {
+            return Step::Wait;
+        }
+        let stable = verdict.stable != 0;
+        let decision = if stable {
+            Some(AttemptDecision::JudgedStable)
+        } else if self.start.adjust == 0 {
+            Some(AttemptDecision::AdjustmentOff)
+        } else if self.adjustments >= self.settings.max_adjustments {
+            Some(AttemptDecision::CapReached)
+        } else {
+            None
+        };
+        if let Some(a) = self.attempts.last_mut() {
+            a.stable = Some(stable);
+            a.score = Some(verdict.score);
+        }
+        match decision {
+            Some(d) => {
+                if let Some(a) = self.attempts.last_mut() {
+                    a.decision = d;
+                }
+                self.finish(FailReason::None, true)
+            }
+            None => {
+                self.waiting = Waiting::Answer;
+                Step::Wait
+            }
+        }
+    }
+
+    /// The advisor's answer to an unstable verdict on the current frame.
+    pub fn on_adjustment(&mut self, answer: &Adjustment, now_ns: u64) -> Step {
+        if !self.is_current(&answer.header, Waiting::Answer) || answer.validate().is_err() {
+            return Step::Wait;
+        }
+        let Some(decision) = answer.decision() else {
+            return Step::Wait;
+        };
+        if let Some(a) = self.attempts.last_mut() {
+            a.decision = decision.into();
+            a.nearest_distance = Some(answer.nearest_stable_distance);
+            a.nearest_experience = Some(answer.nearest_experience_distance);
+        }
+        if decision != Decision::Adjust {
+            // Close enough to experience, or none similar: lift as it is.
+            return self.finish(FailReason::None, true);
+        }
+        if let Some(a) = self.attempts.last_mut() {
+            a.adjustment = Some(AdjustmentTrace::of(answer));
+        }
+        self.hand.open();
+        self.planned *= adjustment_motion(answer);
+        self.spread = (self.spread + answer.spread).clamp(0.0, std::f32::consts::PI);
+        self.adjustments += 1;
+        let moved = self.hand.guarded_move(
+            &self.planned,
+            self.spread,
+            self.settings.adjustment_backoff_mm,
+        );
+        self.feel(moved, FailReason::AdjustmentBlocked, now_ns)
+    }
+
+    /// Time passed: a frame whose verdict or answer is overdue (a process died or is
+    /// restarting) is sent again with the same (trial, attempt, seq); after `max_retries` the
+    /// trial is recorded as failed.
+    pub fn on_tick(&mut self, now_ns: u64) -> Step {
+        let deadline_ns = self.settings.reply_deadline_ms.saturating_mul(1_000_000);
+        if !matches!(self.waiting, Waiting::Verdict | Waiting::Answer)
+            || now_ns.saturating_sub(self.sent_at_ns) < deadline_ns
+        {
+            return Step::Wait;
+        }
+        if self.retries >= self.settings.max_retries {
+            return self.finish(FailReason::Timeout, false);
+        }
+        self.retries += 1;
+        self.sent_at_ns = now_ns;
+        // Waiting for an answer after an unstable verdict: the verdict is asked again too.
+        self.waiting = Waiting::Verdict;
+        match self.attempts.last_mut() {
+            Some(a) => {
+                a.frame.header.sent_ns = now_ns;
+                Step::Frame(a.frame)
+            }
+            None => Step::Wait,
+        }
+    }
+
+    /// Ends the trial as if every retry had passed without an answer (`timeout`).
+    pub fn give_up(&mut self) -> Step {
+        self.finish(FailReason::Timeout, false)
+    }
+
+    /// Lifts and shakes (when the grasp got that far) and records the trial.
+    fn finish(&mut self, reason: FailReason, grasped: bool) -> Step {
+        self.waiting = Waiting::Finished;
+        let hold = if grasped {
+            match self.hand.lift_and_shake() {
+                Ok(hold) => Some(hold),
+                Err(_) => return self.finish(FailReason::HandError, false),
+            }
+        } else {
+            None
+        };
+        let reason = match (reason, &hold) {
+            (FailReason::None, Some(h)) => h.reason(),
+            (r, _) => r,
+        };
+        Step::Done(TrialRecord {
+            trial: self.trial(),
+            object: self.start.object,
+            adjust: self.start.adjust != 0,
+            adjustments: self.adjustments,
+            reason,
+            hold,
+            attempts: std::mem::take(&mut self.attempts),
+        })
+    }
+}

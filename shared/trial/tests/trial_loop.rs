@@ -1,0 +1,419 @@
+//! The trial loop on a scripted hand: every path through it (judged stable, adjusted,
+//! cap reached, adjustment off, no similar experience, blocked, overdue replies), the
+//! goals it sends the hand, and the trace it leaves.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly by design
+
+use ipc::{
+    Adjustment, AttemptDecision, Decision, FailReason, GraspCommand, Header, StabilityVerdict,
+    TactileFrame, TrialStart,
+};
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use trial::{Hand, HandError, HoldOutcome, LoopSettings, Step, TrialLoop};
+
+/// A hand that records its goals, feels `contacts` cells on every closure and holds as told.
+#[derive(Debug, Default)]
+struct ScriptedHand {
+    goals: Vec<(Isometry3<f32>, f32, f32)>,
+    /// The guarded move with this index is blocked.
+    blocked_move: Option<usize>,
+    contacts: u32,
+    opened: usize,
+    lifted: usize,
+}
+
+const FIRM: HoldOutcome = HoldOutcome {
+    lifted: true,
+    held_through_shake: true,
+    moved_in_hand: false,
+    force_closure: Some(true),
+    epsilon: Some(0.2),
+};
+
+impl Hand for ScriptedHand {
+    fn guarded_move(
+        &mut self,
+        goal: &Isometry3<f32>,
+        spread: f32,
+        backoff_mm: f32,
+    ) -> Result<(), HandError> {
+        self.goals.push((*goal, spread, backoff_mm));
+        if self.blocked_move == Some(self.goals.len() - 1) {
+            return Err(HandError::Blocked {
+                why: "scripted".into(),
+            });
+        }
+        Ok(())
+    }
+
+    fn close(&mut self) -> Result<TactileFrame, HandError> {
+        let mut f = TactileFrame::empty(Header::default());
+        f.contact_count = self.contacts;
+        for k in 0..self.contacts as usize {
+            f.contacts[k] = [k as f32, 0.0, 1.0];
+            f.contact_cells[k] = k as u8;
+        }
+        // Each closure feels one more cell, so attempts can be told apart.
+        self.contacts += 1;
+        Ok(f)
+    }
+
+    fn open(&mut self) {
+        self.opened += 1;
+    }
+
+    fn lift_and_shake(&mut self) -> Result<HoldOutcome, HandError> {
+        self.lifted += 1;
+        Ok(FIRM)
+    }
+}
+
+fn start(adjust: bool) -> TrialStart {
+    TrialStart {
+        header: Header {
+            trial: 4,
+            ..Header::default()
+        },
+        object: 2,
+        adjust: adjust as u32,
+    }
+}
+
+fn command() -> GraspCommand {
+    GraspCommand {
+        header: start(true).header,
+        hand_pose: [0.0, -100.0, 80.0, 1.0, 0.0, 0.0, 0.0],
+        spread: 0.2,
+    }
+}
+
+fn verdict(frame: &TactileFrame, stable: bool) -> StabilityVerdict {
+    StabilityVerdict {
+        header: frame.header,
+        stable: stable as u32,
+        score: if stable { 0.3 } else { 0.01 },
+        frame_sent_ns: 0,
+        frame_received_ns: 0,
+    }
+}
+
+/// An answer moving the hand 10 mm along x, turning it 0.1 rad about z, spread +0.05.
+fn answer(frame: &TactileFrame, decision: Decision) -> Adjustment {
+    let q = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 0.1);
+    Adjustment {
+        header: frame.header,
+        decision: decision as u32,
+        nearest_stable_distance: 17.5,
+        nearest_experience_distance: 12.5,
+        _pad: 0,
+        position: [10.0, 0.0, 0.0],
+        orientation: [q.w, q.i, q.j, q.k],
+        spread: 0.05,
+        frame_sent_ns: 0,
+        verdict_received_ns: 0,
+    }
+}
+
+fn frame_of(step: Step) -> TactileFrame {
+    match step {
+        Step::Frame(f) => f,
+        other => panic!("expected a frame, got {other:?}"),
+    }
+}
+
+fn record_of(step: Step) -> trial::TrialRecord {
+    match step {
+        Step::Done(r) => r,
+        other => panic!("expected the end, got {other:?}"),
+    }
+}
+
+fn settings(max_adjustments: u32) -> LoopSettings {
+    LoopSettings {
+        max_adjustments,
+        ..LoopSettings::default()
+    }
+}
+
+#[test]
+fn a_grasp_judged_stable_is_lifted_at_once() {
+    let mut t = TrialLoop::new(&start(true), ScriptedHand::default(), settings(3));
+    let f = frame_of(t.on_command(&command(), 5));
+    assert_eq!(
+        (
+            f.header.trial,
+            f.header.attempt,
+            f.header.seq,
+            f.header.sent_ns
+        ),
+        (4, 0, 0, 5)
+    );
+    let r = record_of(t.on_verdict(&verdict(&f, true)));
+    assert_eq!(
+        (r.trial, r.object, r.adjust, r.adjustments),
+        (4, 2, true, 0)
+    );
+    assert_eq!((r.score(), r.reason), (1.0, FailReason::None));
+    assert_eq!(r.attempts.len(), 1);
+    let a = &r.attempts[0];
+    assert_eq!(
+        (a.stable, a.score, a.decision, a.nearest_distance),
+        (Some(true), Some(0.3), AttemptDecision::JudgedStable, None)
+    );
+}
+
+#[test]
+fn an_unstable_grasp_is_adjusted_by_the_answer_then_lifted() {
+    let mut t = TrialLoop::new(&start(true), ScriptedHand::default(), settings(3));
+    let f0 = frame_of(t.on_command(&command(), 0));
+    assert_eq!(t.on_verdict(&verdict(&f0, false)), Step::Wait);
+    let f1 = frame_of(t.on_adjustment(&answer(&f0, Decision::Adjust), 0));
+    assert_eq!((f1.header.attempt, f1.header.seq), (1, 1));
+    let r = record_of(t.on_verdict(&verdict(&f1, true)));
+    assert_eq!((r.adjustments, r.score()), (1, 1.0));
+    let decisions: Vec<_> = r.attempts.iter().map(|a| a.decision).collect();
+    assert_eq!(
+        decisions,
+        [AttemptDecision::Adjust, AttemptDecision::JudgedStable]
+    );
+    assert_eq!(r.attempts[0].nearest_distance, Some(17.5));
+    assert_eq!(r.attempts[0].nearest_experience, Some(12.5));
+    assert_eq!(
+        r.attempts[0].adjustment.unwrap().position_mm,
+        [10.0, 0.0, 0.0]
+    );
+    assert_eq!((r.attempts[0].contacts(), r.attempts[1].contacts()), (0, 1));
+}
+
+#[test]
+fn the_adjusted_goal_is_the_planned_pose_moved_in_the_hand_frame() {
+    // The loop's hand is moved into it; a second loop with the same script shows the goals.
+    let mut t = TrialLoop::new(&start(true), ScriptedHand::default(), settings(3));
+    let f0 = frame_of(t.on_command(&command(), 0));
+    t.on_verdict(&verdict(&f0, false));
+    t.on_adjustment(&answer(&f0, Decision::Adjust), 0);
+    let goals = &t.hand().goals;
+    assert_eq!(goals.len(), 2);
+    let planned = Isometry3::from_parts(
+        Translation3::new(0.0, -100.0, 80.0),
+        UnitQuaternion::identity(),
+    );
+    let motion = Isometry3::from_parts(
+        Translation3::new(10.0, 0.0, 0.0),
+        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 0.1),
+    );
+    let want = planned * motion;
+    assert!((goals[1].0.translation.vector - want.translation.vector).norm() < 1e-4);
+    assert!(goals[1].0.rotation.angle_to(&want.rotation) < 1e-5);
+    // Spread 0.2 + 0.05; approach back-offs: 120 mm first, then the paper's 50 mm.
+    assert!((goals[1].1 - 0.25).abs() < 1e-6);
+    assert_eq!((goals[0].2, goals[1].2), (120.0, 50.0));
+    assert_eq!(t.hand().opened, 1);
+}
+
+#[test]
+fn the_cap_ends_the_adjustments() {
+    let mut t = TrialLoop::new(&start(true), ScriptedHand::default(), settings(2));
+    let mut f = frame_of(t.on_command(&command(), 0));
+    let mut step = Step::Wait;
+    for _ in 0..10 {
+        step = t.on_verdict(&verdict(&f, false));
+        if matches!(step, Step::Done(_)) {
+            break;
+        }
+        f = frame_of(t.on_adjustment(&answer(&f, Decision::Adjust), 0));
+    }
+    let r = record_of(step);
+    assert_eq!((r.adjustments, r.attempts.len()), (2, 3));
+    assert_eq!(r.attempts[2].decision, AttemptDecision::CapReached);
+    assert_eq!(r.attempts[2].nearest_distance, None, "not queried");
+    assert_eq!(r.score(), 1.0, "lifted as it was; the hand held");
+}
+
+#[test]
+fn without_adjustment_an_unstable_grasp_is_lifted_unasked() {
+    let mut t = TrialLoop::new(&start(false), ScriptedHand::default(), settings(3));
+    let f = frame_of(t.on_command(&command(), 0));
+    let r = record_of(t.on_verdict(&verdict(&f, false)));
+    assert_eq!(r.attempts[0].decision, AttemptDecision::AdjustmentOff);
+    assert_eq!((r.adjustments, r.adjust), (0, false));
+}
+
+#[test]
+fn close_enough_and_no_similar_experience_lift_as_it_is() {
+    for decision in [Decision::CloseEnough, Decision::NoSimilarExperience] {
+        let mut t = TrialLoop::new(&start(true), ScriptedHand::default(), settings(3));
+        let f = frame_of(t.on_command(&command(), 0));
+        t.on_verdict(&verdict(&f, false));
+        let r = record_of(t.on_adjustment(&answer(&f, decision), 0));
+        assert_eq!(r.attempts[0].decision, AttemptDecision::from(decision));
+        assert_eq!(r.attempts[0].adjustment, None);
+        assert_eq!((r.adjustments, r.score()), (0, 1.0));
+    }
+}
+
+#[test]
+fn a_blocked_approach_ends_the_trial_unlifted() {
+    let hand = ScriptedHand {
+        blocked_move: Some(0),
+        ..ScriptedHand::default()
+    };
+    let mut t = TrialLoop::new(&start(true), hand, settings(3));
+    let r = record_of(t.on_command(&command(), 0));
+    assert_eq!(
+        (r.reason, r.score(), r.attempts.len(), r.hold),
+        (FailReason::ApproachBlocked, 0.0, 0, None)
+    );
+    let hand = ScriptedHand {
+        blocked_move: Some(1),
+        ..ScriptedHand::default()
+    };
+    let mut t = TrialLoop::new(&start(true), hand, settings(3));
+    let f = frame_of(t.on_command(&command(), 0));
+    t.on_verdict(&verdict(&f, false));
+    let r = record_of(t.on_adjustment(&answer(&f, Decision::Adjust), 0));
+    assert_eq!(
+        (r.reason, r.adjustments),
+        (FailReason::AdjustmentBlocked, 1)
+    );
+    assert_eq!(t.hand().lifted, 0);
+}
+
+#[test]
+fn messages_for_another_trial_attempt_or_state_are_ignored() {
+    let mut t = TrialLoop::new(&start(true), ScriptedHand::default(), settings(3));
+    let mut stray = command();
+    stray.header.trial = 99;
+    assert_eq!(t.on_command(&stray, 0), Step::Wait);
+    let f = frame_of(t.on_command(&command(), 0));
+    // A second command for the same trial is not a new grasp.
+    assert_eq!(t.on_command(&command(), 0), Step::Wait);
+    // An answer before the verdict, and a verdict for another attempt.
+    assert_eq!(
+        t.on_adjustment(&answer(&f, Decision::Adjust), 0),
+        Step::Wait
+    );
+    let mut other = verdict(&f, true);
+    other.header.attempt = 1;
+    assert_eq!(t.on_verdict(&other), Step::Wait);
+    // A non-unit quaternion is not applied.
+    t.on_verdict(&verdict(&f, false));
+    let mut bad = answer(&f, Decision::Adjust);
+    bad.orientation = [2.0, 0.0, 0.0, 0.0];
+    assert_eq!(t.on_adjustment(&bad, 0), Step::Wait);
+    assert_eq!(t.hand().goals.len(), 1);
+}
+
+#[test]
+fn an_overdue_reply_gets_the_same_frame_again_then_the_trial_times_out() {
+    let s = settings(3);
+    let mut t = TrialLoop::new(&start(true), ScriptedHand::default(), s);
+    let first = frame_of(t.on_command(&command(), 1_000));
+    let deadline = s.reply_deadline_ms * 1_000_000;
+    assert_eq!(t.on_tick(1_000 + deadline - 1), Step::Wait);
+    let mut now = 1_000;
+    for retry in 1..=s.max_retries as u64 {
+        now += deadline;
+        let again = frame_of(t.on_tick(now));
+        assert_eq!(
+            (again.header.attempt, again.header.seq, again.header.sent_ns),
+            (0, 0, 1_000 + retry * deadline)
+        );
+        assert_eq!(again.contact_count, first.contact_count);
+    }
+    let r = record_of(t.on_tick(now + deadline));
+    assert_eq!((r.reason, r.score()), (FailReason::Timeout, 0.0));
+    assert_eq!(r.attempts[0].decision, AttemptDecision::NoAnswer);
+}
+
+#[test]
+fn the_report_carries_the_trace_and_reads_back_as_json() {
+    let mut t = TrialLoop::new(&start(true), ScriptedHand::default(), settings(3));
+    let f0 = frame_of(t.on_command(&command(), 0));
+    t.on_verdict(&verdict(&f0, false));
+    let f1 = frame_of(t.on_adjustment(&answer(&f0, Decision::Adjust), 0));
+    let r = record_of(t.on_verdict(&verdict(&f1, true)));
+    let report = r.to_report(77);
+    assert_eq!(
+        (
+            report.header.trial,
+            report.header.sent_ns,
+            report.attempt_count
+        ),
+        (4, 77, 2)
+    );
+    assert_eq!((report.force_closure, report.epsilon), (1, 0.2));
+    let trace = trial::TrialTrace::of_report(&report);
+    assert_eq!(trace, r.trace());
+    let json = serde_json::to_value(&trace).unwrap();
+    assert_eq!(json["attempts"][0]["decision"], "adjust");
+    assert_eq!(json["attempts"][0]["stable"], false);
+    assert_eq!(json["attempts"][0]["adjustment"]["position_mm"][0], 10.0);
+    assert_eq!(json["attempts"][1]["decision"], "judged_stable");
+    assert!(json["attempts"][1]["nearest_distance"].is_null());
+    assert_eq!(json["attempts"][0]["nearest_experience"], 12.5);
+    assert!(json["attempts"][1]["adjustment"].is_null());
+    assert_eq!(json["attempts"][1]["contacts"], 1);
+    assert_eq!(json["outcome"]["epsilon"], 0.2f32 as f64);
+    assert!(json["outcome"]["reason"].is_null());
+    let back: trial::TrialTrace = serde_json::from_value(json).unwrap();
+    assert_eq!(back, trace);
+}
+
+#[test]
+fn scores_and_reasons_follow_how_the_object_held() {
+    let cases = [
+        // lifted, held, moved, force closure -> score, reason
+        (
+            false,
+            false,
+            false,
+            Some(true),
+            0.0,
+            FailReason::DroppedOnLift,
+        ),
+        (
+            true,
+            false,
+            false,
+            Some(true),
+            0.0,
+            FailReason::DroppedOnShake,
+        ),
+        (
+            true,
+            true,
+            true,
+            Some(false),
+            0.5,
+            FailReason::NotForceClosure,
+        ),
+        (true, true, true, None, 0.5, FailReason::MovedInHand),
+        (true, true, false, Some(true), 1.0, FailReason::None),
+    ];
+    for (lifted, held, moved, fc, score, reason) in cases {
+        let h = HoldOutcome {
+            lifted,
+            held_through_shake: held,
+            moved_in_hand: moved,
+            force_closure: fc,
+            epsilon: None,
+        };
+        assert_eq!((h.score(), h.reason()), (score, reason), "{h:?}");
+    }
+}
+
+#[test]
+fn settings_out_of_range_are_refused() {
+    assert!(settings(7).validate().is_ok());
+    let e = settings(8).validate().unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "max_adjustments = 8: at most 7 (a trial report traces 8 attempts)"
+    );
+    let bad = LoopSettings {
+        adjustment_backoff_mm: f32::NAN,
+        ..LoopSettings::default()
+    };
+    assert!(bad.validate().is_err());
+}

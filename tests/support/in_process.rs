@@ -1,0 +1,62 @@
+//! The pipeline's trial with every process's logic called in-process: the simulated hand,
+//! the stability estimate and the experience query service, on the shared trial loop. Tests
+//! of the real processes compare what came over iceoryx2 with this.
+//!
+//! Included by path (`#[path = ...] mod in_process;`) from the tests that need it.
+
+use std::path::Path;
+use std::sync::Arc;
+
+/// What the experiment's processes would report for one trial: `spec` with the pose error
+/// `[x mm, y mm, theta rad]` (as on the wire), the database at `db`, default settings.
+pub fn expected_trial(
+    db: &Path,
+    spec: &str,
+    pose_error: [f32; 3],
+    adjust: bool,
+    max_adjustments: u32,
+    trial: u32,
+) -> trial::TrialRecord {
+    let item = world::load_object(spec, &world::default_objects_dir()).expect("object");
+    let setup = ipc::TrialSetup {
+        header: ipc::Header {
+            trial,
+            ..ipc::Header::default()
+        },
+        object: 0,
+        adjust: adjust as u32,
+        pose_error,
+        _reserved: 0,
+    };
+    let hand = hand_executor::SimHand::new(
+        Arc::clone(&item.object),
+        hand_executor::pose_error_of(&setup),
+        item.on_table,
+        world::WorldSettings::default(),
+    );
+    let grasp = item.grasp(None).expect("grasp").to_pose().expect("pose");
+    let (t, r) = (
+        grasp.hand_in_object.translation.vector,
+        grasp.hand_in_object.rotation.quaternion(),
+    );
+    let command = ipc::GraspCommand {
+        header: setup.header,
+        hand_pose: [t.x, t.y, t.z, r.w, r.i, r.j, r.k],
+        spread: grasp.spread,
+    };
+    let settings = trial::LoopSettings {
+        max_adjustments,
+        ..trial::LoopSettings::default()
+    };
+    let service = experience_query::ExperienceQueryService::new(
+        experience::ExperienceDb::open(db).expect("database"),
+        experience::query::QuerySettings::default(),
+    );
+    let estimate = stability::StabilityEstimate::default();
+    trial::run_in_process(
+        trial::TrialLoop::new(&hand_executor::trial_start(&setup), hand, settings),
+        &command,
+        &mut |f: &ipc::TactileFrame| estimate.judge(f, 0).expect("a valid frame"),
+        &mut |f: &ipc::TactileFrame| service.adjustment_for(f, 0),
+    )
+}
