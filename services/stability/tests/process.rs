@@ -1,4 +1,6 @@
-//! The real stability process: frames in, verdicts out, a bad frame dropped, SIGTERM clean.
+//! The real stability process: frames in, verdicts out, a bad frame dropped, SIGTERM clean,
+//! under each idle strategy. (What each strategy costs in CPU is measured by the benchmarks,
+//! `bench -- pipeline`, not asserted here.)
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly by design
 
@@ -19,13 +21,6 @@ fn judges_frames_across_processes_and_stops_cleanly_when_spinning_then_blocking(
 #[test]
 fn judges_frames_across_processes_and_stops_cleanly_when_busy_polling() {
     judges_frames_and_stops_cleanly("busy-poll");
-}
-
-/// CPU time of `process` over `window`.
-fn cpu_over(process: &ipc::testing::ServiceProcess, window: Duration) -> Duration {
-    let before = ipc::process::cpu_time(process.pid()).unwrap();
-    std::thread::sleep(window);
-    ipc::process::cpu_time(process.pid()).unwrap() - before
 }
 
 fn judges_frames_and_stops_cleanly(idle: &str) {
@@ -69,32 +64,25 @@ fn judges_frames_and_stops_cleanly(idle: &str) {
     bad.contact_count = 500;
     let mut empty = TactileFrame::empty(good.header);
     empty.header.seq = 3;
-    for f in [good, bad, empty] {
+    // Frames are judged in order: once the last one's verdict is in, the bad one was seen.
+    let mut last = good;
+    last.header.seq = 4;
+    for f in [good, bad, empty, last] {
         frames.send(f).unwrap();
     }
     let deadline = Instant::now() + Duration::from_secs(10);
     let mut got = Vec::new();
-    while got.len() < 2 {
+    while !got.iter().any(|v: &StabilityVerdict| v.header.seq == 4) {
         got.extend(verdicts.drain().unwrap());
-        assert!(Instant::now() < deadline, "verdicts: {got:?}");
+        assert!(Instant::now() < deadline, "{idle}: verdicts: {got:?}");
         std::thread::sleep(Duration::from_millis(5));
     }
-    std::thread::sleep(Duration::from_millis(50));
-    got.extend(verdicts.drain().unwrap());
     let seqs: Vec<u32> = got.iter().map(|v| v.header.seq).collect();
-    assert_eq!(seqs, [1, 3], "the bad frame is dropped");
+    assert_eq!(seqs, [1, 3, 4], "{idle}: the bad frame is dropped");
     assert_eq!((got[0].stable, got[1].stable), (1, 0));
     assert_eq!(got[0].frame_sent_ns, 3);
-
-    // Once frames stop, a blocking (or spin-then-blocking) process sleeps; a busy-polling one
-    // keeps a core busy. Wide margins: the figures are in bench/results/idle_cpu.md.
-    let window = Duration::from_millis(500);
-    let cpu = cpu_over(&process, window);
-    if idle == "busy-poll" {
-        assert!(cpu > window / 5, "{idle}: {cpu:?} of CPU in {window:?}");
-    } else {
-        assert!(cpu < window / 50, "{idle}: {cpu:?} of CPU in {window:?}");
-    }
+    // The same frame gets the same verdict.
+    assert_eq!((got[2].stable, got[2].score), (got[0].stable, got[0].score));
 
     assert_eq!(
         process.terminate().unwrap(),

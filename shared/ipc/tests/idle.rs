@@ -55,6 +55,7 @@ fn every_message_arrives(idle: IdleStrategy, tag: &str) {
     let prefix = ipc::testing::unique_prefix(tag);
     let sender_prefix = prefix.clone();
     let (ready_tx, ready_rx) = std::sync::mpsc::channel();
+    let (done_tx, done_rx) = std::sync::mpsc::channel::<()>();
     let sender = std::thread::spawn(move || {
         let (node, names) = ipc::open_node(&sender_prefix).unwrap();
         let tx: Sender<TrialStart> = Sender::open(&node, &names.trial_start()).unwrap();
@@ -66,7 +67,7 @@ fn every_message_arrives(idle: IdleStrategy, tag: &str) {
             }
         }
         // Keep the publisher alive until the receiver is done with its samples.
-        std::thread::sleep(Duration::from_millis(500));
+        let _ = done_rx.recv();
     });
     let (node, names) = ipc::open_node(&prefix).unwrap();
     let rx: Receiver<TrialStart> = Receiver::open(&node, &names.trial_start()).unwrap();
@@ -82,6 +83,7 @@ fn every_message_arrives(idle: IdleStrategy, tag: &str) {
         Ok(seen.len() < 200 && std::time::Instant::now() < give_up)
     })
     .unwrap();
+    done_tx.send(()).unwrap();
     sender.join().unwrap();
     assert_eq!(seen, (0..200).collect::<Vec<_>>(), "{idle}");
     drop((rx, node));
