@@ -1,0 +1,305 @@
+//! The paper's query: the grasp distance of Eq. 1, Algorithm 1 over the memory-mapped
+//! database, and the decisions of Fig. 2.
+//!
+//! Eq. 1: `D = alpha |s1 - s2| + 1/2 sum_m min_n |c1_m - c2_n| + 1/2 sum_n min_m |c2_n - c1_m|`
+//! over contact positions, with the spread as the selected DOF. When exactly one side has no
+//! contacts, D is infinite: no contact set is similar to none. An actual grasp without
+//! contacts has no similar experience at all, whatever the database holds.
+//!
+//! Local entries farther than t2 are not similar experience: a neighbourhood's reference
+//! distance sums its best (up to `best_entries`) entries within t2, and one with fewer such
+//! entries ranks after every full one. This is also what lets the search prune hard.
+//!
+//! Two implementations share the same arithmetic for every distance they finish, so they
+//! agree bit for bit: `reference` computes every distance and sorts; `fast` skips records
+//! (neighbourhoods, groups, blocks, entries) whose lower bound (exact spread term + gaps
+//! between contacts and pad boxes) cannot beat the current best, and abandons a distance as
+//! soon as its partial sum does. D is not a metric: no bound here uses the triangle
+//! inequality, only that the distance between two points is at least the gap between boxes
+//! that contain them.
+//!
+//! The files: `distance` (Eq. 1, the chamfer terms, the actual grasp's contacts as structure
+//! of arrays), `bounds` (lower bounds against pad boxes), `average` (the adjustment from the
+//! best entries), `reference` (every distance, sorted) and `search` (the pruned search).
+//! This one holds the settings, the results, and Algorithm 1 around either path.
+
+mod average;
+mod bounds;
+mod distance;
+mod reference;
+mod search;
+
+pub use average::{entry_weight, weighted_average};
+pub use distance::grasp_distance;
+pub use search::QueryStats;
+
+use crate::schema::ArchivedExperienceData;
+use distance::SoaContacts;
+use nalgebra::{UnitQuaternion, Vector3};
+use serde::{Deserialize, Serialize};
+
+/// Parameters of the query (the paper's defaults).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct QuerySettings {
+    /// Weight of the spread term, per radian (alpha = 100: 0.01 rad counts as 1 mm).
+    pub alpha: f32,
+    /// Nearest stable grasps whose local experience is searched (more than there are: all).
+    pub k: usize,
+    /// Best local entries that make the reference distance and the adjustment.
+    pub best_entries: usize,
+    /// Below this distance to a stable grasp, the grasp is close enough to experience.
+    pub t1: f32,
+    /// Above this distance to all experience, there is no similar experience.
+    pub t2: f32,
+}
+
+impl Default for QuerySettings {
+    fn default() -> Self {
+        QuerySettings {
+            alpha: 100.0,
+            // Every stable grasp of the default database (56). The k nearest by Eq. 1 to the
+            // stable grasps alone miss the right neighbourhood when the pose error is large
+            // (the distance to a stable grasp grows with the error): with k = 10, half the
+            // primitive trials of `eval-adjust` found no similar experience; with all 56,
+            // 9%. It costs query time: see bench/README.md.
+            k: 56,
+            best_entries: 5,
+            t1: 10.0,
+            t2: 30.0,
+        }
+    }
+}
+
+/// What the query decides (the paper's Fig. 2).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Decision {
+    /// Closer than t1 to a stable grasp: treat as stable.
+    CloseEnough,
+    /// Adjust the hand by the synthesised adjustment.
+    Adjust,
+    /// Farther than t2 from all experience: explore the local geometry.
+    NoSimilarExperience,
+}
+
+/// The grasp as the hand felt it: spread (the selected DOF), tactile contact positions in
+/// the hand frame (mm), and the tactile cell of each contact (which tells its pad).
+#[derive(Clone, Copy, Debug)]
+pub struct ActualGrasp<'a> {
+    pub spread: f32,
+    pub contacts: &'a [[f32; 3]],
+    pub cells: &'a [u8],
+}
+
+/// A hand adjustment <p, o, s> in the hand frame.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Adjustment {
+    pub position_mm: Vector3<f32>,
+    pub orientation: UnitQuaternion<f32>,
+    pub spread_rad: f32,
+}
+
+impl Adjustment {
+    pub fn identity() -> Self {
+        Adjustment {
+            position_mm: Vector3::zeros(),
+            orientation: UnitQuaternion::identity(),
+            spread_rad: 0.0,
+        }
+    }
+}
+
+/// The answer to one query.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct QueryResult {
+    pub decision: Decision,
+    /// Distance to the nearest stable grasp.
+    pub nearest_stable_distance: f32,
+    /// The nearest distance to any experience searched (stable grasps and local entries).
+    pub nearest_distance: f32,
+    /// The k nearest stable grasps, (index, distance), nearest first.
+    pub neighbours: Vec<(usize, f32)>,
+    /// The stable grasp in whose neighbourhood the grasp is best located.
+    pub chosen_stable: Option<usize>,
+    /// Sum of the best entries' distances in that neighbourhood.
+    pub reference_distance: f32,
+    /// Its best local entries, (entry index, distance), nearest first.
+    pub best_entries: Vec<(usize, f32)>,
+    /// The synthesised adjustment (identity unless the decision is `Adjust`).
+    pub adjustment: Adjustment,
+}
+
+/// (distance, index) pairs, nearest first.
+type Ranked = Vec<(f32, usize)>;
+
+fn sorted_n_values(mut all: Vec<f32>, n: usize) -> Vec<f32> {
+    all.retain(|d| d.is_finite());
+    all.sort_by(f32::total_cmp);
+    all.truncate(n);
+    all
+}
+
+fn sorted_n(mut all: Vec<(f32, usize)>, n: usize) -> Vec<(f32, usize)> {
+    all.retain(|(d, _)| d.is_finite());
+    all.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    all.truncate(n);
+    all
+}
+
+/// Algorithm 1 over an open database.
+#[derive(Clone, Copy)]
+pub struct ExperienceQuery<'db> {
+    pub data: &'db ArchivedExperienceData,
+    pub settings: QuerySettings,
+}
+
+impl std::fmt::Debug for ExperienceQuery<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ExperienceQuery")
+            .field("stable_grasps", &self.data.stable.len())
+            .field("settings", &self.settings)
+            .finish()
+    }
+}
+
+impl<'db> ExperienceQuery<'db> {
+    pub fn new(data: &'db ArchivedExperienceData, settings: QuerySettings) -> Self {
+        ExperienceQuery { data, settings }
+    }
+
+    fn stable_spread(&self, i: usize) -> f32 {
+        self.data.stable[i].joints[0].to_native()
+    }
+
+    fn entry_spread(&self, j: usize) -> f32 {
+        self.data.local_joints[j * crate::schema::JOINTS].to_native()
+    }
+
+    /// The k nearest stable grasps, shared by both paths (56 distances, no pruning). The
+    /// structure-of-arrays distance gives the reference arithmetic's result bit for bit
+    /// (tested), faster.
+    fn neighbours(&self, actual: &ActualGrasp, soa: &mut SoaContacts) -> Vec<(f32, usize)> {
+        let alpha = self.settings.alpha;
+        let all = (0..self.data.stable.len())
+            .map(|i| {
+                let contacts = self.data.stable_contacts_of(i);
+                let d = if contacts.is_empty() {
+                    grasp_distance(alpha, actual, self.stable_spread(i), contacts)
+                } else {
+                    let base = alpha * (actual.spread - self.stable_spread(i)).abs();
+                    soa.distance_within(base, contacts, f32::INFINITY, 0.0)
+                        .unwrap_or(f32::INFINITY)
+                };
+                (d, i)
+            })
+            .collect();
+        sorted_n(all, self.settings.k)
+    }
+
+    /// The k nearest stable grasps by the reference arithmetic and by the fast one, for
+    /// tests.
+    pub fn neighbours_both_ways(&self, actual: &ActualGrasp) -> (Vec<f32>, Vec<f32>) {
+        let mut soa = SoaContacts::new(actual);
+        let fast = self
+            .neighbours(actual, &mut soa)
+            .iter()
+            .map(|n| n.0)
+            .collect();
+        let reference = (0..self.data.stable.len())
+            .map(|i| {
+                grasp_distance(
+                    self.settings.alpha,
+                    actual,
+                    self.stable_spread(i),
+                    self.data.stable_contacts_of(i),
+                )
+            })
+            .collect();
+        (sorted_n_values(reference, self.settings.k), fast)
+    }
+
+    fn local_range(&self, i: usize) -> std::ops::Range<usize> {
+        let s = &self.data.stable[i];
+        let start = s.local_start.to_native() as usize;
+        start..start + s.local_count.to_native() as usize
+    }
+
+    /// The query around the per-neighbourhood search `best_in`: given the k nearest stable
+    /// grasps, it returns for each (in that order) its best entries, or none when it cannot
+    /// be chosen. The choice does not depend on the order of the search.
+    fn run(
+        &self,
+        actual: &ActualGrasp,
+        best_in: impl FnOnce(&[(f32, usize)], &mut SoaContacts) -> Vec<Ranked>,
+    ) -> QueryResult {
+        let s = self.settings;
+        let no_experience = |nearest_stable: f32, neighbours: Vec<(usize, f32)>| QueryResult {
+            decision: Decision::NoSimilarExperience,
+            nearest_stable_distance: nearest_stable,
+            nearest_distance: nearest_stable,
+            neighbours,
+            chosen_stable: None,
+            reference_distance: f32::INFINITY,
+            best_entries: Vec::new(),
+            adjustment: Adjustment::identity(),
+        };
+        if actual.contacts.is_empty() {
+            return no_experience(f32::INFINITY, Vec::new());
+        }
+        let mut soa = SoaContacts::new(actual);
+        let neighbours = self.neighbours(actual, &mut soa);
+        let listed: Vec<(usize, f32)> = neighbours.iter().map(|&(d, i)| (i, d)).collect();
+        let nearest_stable = neighbours.first().map_or(f32::INFINITY, |n| n.0);
+        // (reference distance, stable grasp, its best entries)
+        let mut chosen: Option<(f32, usize, Ranked)> = None;
+        for (&(_, i), entries) in neighbours.iter().zip(best_in(&neighbours, &mut soa)) {
+            if entries.is_empty() {
+                continue;
+            }
+            let reference: f32 = entries.iter().map(|e| e.0).sum();
+            // A neighbourhood with fewer usable entries (the rest have no contacts) ranks
+            // after every full one; among equals, the smaller sum wins, then the nearer.
+            let missing = s.best_entries - entries.len();
+            let better = chosen
+                .as_ref()
+                .is_none_or(|(r, _, e)| (missing, reference) < (s.best_entries - e.len(), *r));
+            if better {
+                chosen = Some((reference, i, entries));
+            }
+        }
+        // The nearest experience: the nearest stable grasp or the chosen neighbourhood's
+        // nearest entry (an abandoned neighbourhood's entries are not all known).
+        let nearest_entry = chosen.as_ref().map_or(f32::INFINITY, |c| c.2[0].0);
+        let nearest = nearest_stable.min(nearest_entry);
+        let Some((reference, stable, entries)) = chosen else {
+            return no_experience(nearest_stable, listed);
+        };
+        let decision = if nearest_stable < s.t1 {
+            Decision::CloseEnough
+        } else if nearest > s.t2 {
+            Decision::NoSimilarExperience
+        } else {
+            Decision::Adjust
+        };
+        let adjustment = match decision {
+            Decision::Adjust => weighted_average(
+                &entries
+                    .iter()
+                    .map(|&(d, j)| (entry_weight(d), self.data.entry_adjustment(j)))
+                    .collect::<Vec<_>>(),
+            ),
+            _ => Adjustment::identity(),
+        };
+        QueryResult {
+            decision,
+            nearest_stable_distance: nearest_stable,
+            nearest_distance: nearest,
+            neighbours: listed,
+            chosen_stable: Some(stable),
+            reference_distance: reference,
+            best_entries: entries.iter().map(|&(d, j)| (j, d)).collect(),
+            adjustment,
+        }
+    }
+}

@@ -1,0 +1,189 @@
+//! The fast path of Algorithm 1: neighbourhoods, groups, blocks and entries skipped by their
+//! lower bounds, distances abandoned once they cannot beat the best so far; the same best
+//! entries as the reference.
+
+use super::bounds::with_slack;
+use super::{ActualGrasp, ExperienceQuery, QueryResult, Ranked};
+use crate::schema::{BLOCK_ENTRIES, GROUP_BLOCKS};
+use serde::Serialize;
+
+/// What the fast path did in one query: blocks it bounded and pruned, entries it bounded,
+/// entries whose exact distance it started.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+pub struct QueryStats {
+    /// Neighbourhoods skipped whole by their bound.
+    pub neighbourhoods_pruned: u64,
+    pub groups: u64,
+    pub groups_pruned: u64,
+    pub blocks: u64,
+    pub blocks_pruned: u64,
+    /// Neighbourhoods given up once they could no longer be chosen.
+    pub abandoned: u64,
+    pub entries: u64,
+    pub exact: u64,
+}
+
+/// The `n` smallest (distance, index) pairs seen, in order; ties go to the smaller index.
+struct Best {
+    n: usize,
+    items: Vec<(f32, usize)>,
+}
+
+impl Best {
+    fn new(n: usize) -> Self {
+        Best {
+            n,
+            items: Vec::with_capacity(n + 1),
+        }
+    }
+
+    /// Distances above this cannot enter (with slack for the bounds' rounding).
+    fn bar(&self) -> f32 {
+        match self.items.len() < self.n {
+            true => f32::INFINITY,
+            false => with_slack(self.items[self.n - 1].0),
+        }
+    }
+
+    fn offer(&mut self, d: f32, i: usize) {
+        if !d.is_finite() {
+            return;
+        }
+        let at = self.items.partition_point(|&(e, j)| (e, j) < (d, i));
+        if at < self.n {
+            self.items.insert(at, (d, i));
+            self.items.truncate(self.n);
+        }
+    }
+}
+
+impl ExperienceQuery<'_> {
+    /// Pruned and early-abandoned: same neighbours and adjustment as the reference.
+    /// Neighbourhoods are searched most promising first (by their best group bound), and
+    /// once one has its full best entries, a neighbourhood whose best-entries sum provably
+    /// exceeds that one's is abandoned: it cannot be chosen.
+    pub fn query(&self, actual: &ActualGrasp) -> QueryResult {
+        self.query_with_stats(actual, &mut QueryStats::default())
+    }
+
+    /// `query`, counting how much the bounds pruned (for benchmarks).
+    pub fn query_with_stats(&self, actual: &ActualGrasp, stats: &mut QueryStats) -> QueryResult {
+        let n = self.settings.best_entries;
+        let alpha = self.settings.alpha;
+        let t2 = with_slack(self.settings.t2);
+        self.run(actual, |neighbours, soa| {
+            // Every neighbourhood's groups with their lower bounds, best first.
+            let mut plans: Vec<(usize, Vec<(f32, usize)>)> = neighbours
+                .iter()
+                .enumerate()
+                .map(|(rank, &(_, i))| {
+                    let range = self.local_range(i);
+                    let whole = self.data.neighbourhood_bounds(i);
+                    if range.is_empty() || soa.record_bound(&whole, alpha, t2) > t2 {
+                        stats.neighbourhoods_pruned += 1;
+                        return (rank, Vec::new());
+                    }
+                    let (first, last) = (
+                        range.start / BLOCK_ENTRIES / GROUP_BLOCKS,
+                        (range.end - 1) / BLOCK_ENTRIES / GROUP_BLOCKS,
+                    );
+                    let mut groups: Vec<(f32, usize)> = (first..=last)
+                        .map(|g| (soa.record_bound(&self.data.group_bounds(g), alpha, t2), g))
+                        .filter(|&(bound, _)| bound <= t2)
+                        .collect();
+                    stats.groups += (last - first + 1) as u64;
+                    stats.groups_pruned += (last - first + 1 - groups.len()) as u64;
+                    groups.sort_by(|a, b| a.0.total_cmp(&b.0));
+                    (rank, groups)
+                })
+                .collect();
+            let lowest = |groups: &[(f32, usize)]| groups.first().map_or(f32::INFINITY, |g| g.0);
+            plans.sort_by(|a, b| lowest(&a.1).total_cmp(&lowest(&b.1)).then(a.0.cmp(&b.0)));
+            let mut found: Vec<Ranked> = vec![Vec::new(); neighbours.len()];
+            // The smallest sum of full best entries so far.
+            let mut best_reference = f32::INFINITY;
+            for (rank, groups) in plans {
+                let range = self.local_range(neighbours[rank].1);
+                let mut best = Best::new(n);
+                let bar_now = |best: &Best| best.bar().min(with_slack(best_reference)).min(t2);
+                // Every entry still to come is at least `floor` away, so the final best
+                // entries are at least the best so far capped at `floor`, padded with
+                // `floor`: if even that sum exceeds the best so far, this neighbourhood loses.
+                let loses = |best: &Best, floor: f32| {
+                    let have: f32 = best.items.iter().map(|e| e.0.min(floor)).sum();
+                    let to_come = n.saturating_sub(best.items.len()) as f32 * floor;
+                    have + to_come > with_slack(best_reference)
+                };
+                let mut abandoned = false;
+                let mut blocks: Vec<(f32, usize)> = Vec::with_capacity(GROUP_BLOCKS);
+                for &(bound, group) in &groups {
+                    if loses(&best, bound) {
+                        abandoned = true;
+                        break;
+                    }
+                    if bound > bar_now(&best) {
+                        stats.groups_pruned += 1;
+                        continue;
+                    }
+                    blocks.clear();
+                    blocks.extend(
+                        ((group * GROUP_BLOCKS).max(range.start / BLOCK_ENTRIES)
+                            ..((group + 1) * GROUP_BLOCKS).min(range.end.div_ceil(BLOCK_ENTRIES)))
+                            .map(|b| {
+                                let bound = soa.record_bound(
+                                    &self.data.block_bounds(b),
+                                    alpha,
+                                    bar_now(&best),
+                                );
+                                (bound, b)
+                            }),
+                    );
+                    stats.blocks += blocks.len() as u64;
+                    blocks.sort_by(|a, b| a.0.total_cmp(&b.0));
+                    for &(bound, block) in &blocks {
+                        if bound > bar_now(&best) {
+                            stats.blocks_pruned += 1;
+                            continue;
+                        }
+                        let first = (block * BLOCK_ENTRIES).max(range.start);
+                        let last = ((block + 1) * BLOCK_ENTRIES).min(range.end);
+                        for j in first..last {
+                            let contacts = self.data.entry_contacts(j);
+                            if contacts.is_empty() {
+                                continue; // infinitely far from a grasp with contacts
+                            }
+                            let bar = bar_now(&best);
+                            let base = alpha * (actual.spread - self.entry_spread(j)).abs();
+                            if base > bar {
+                                continue;
+                            }
+                            stats.entries += 1;
+                            let (boxes, counts) = self.data.entry_pad_bounds(j);
+                            let (bound, term_a_floor) =
+                                soa.chamfer_bound(&boxes, &counts, bar - base);
+                            if base + bound > bar {
+                                continue;
+                            }
+                            stats.exact += 1;
+                            if let Some(d) = soa.distance_within(base, contacts, bar, term_a_floor)
+                            {
+                                if d <= self.settings.t2 {
+                                    best.offer(d, j);
+                                }
+                            }
+                        }
+                    }
+                }
+                if abandoned {
+                    stats.abandoned += 1;
+                    continue;
+                }
+                if best.items.len() == n {
+                    best_reference = best_reference.min(best.items.iter().map(|e| e.0).sum());
+                }
+                found[rank] = best.items;
+            }
+            found
+        })
+    }
+}
