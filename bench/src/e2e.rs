@@ -97,7 +97,7 @@ fn run_strategy(
     let idle_arg = idle.to_string();
     let db_arg = db.display().to_string();
     let start = |binary: &str, extra: &[&str]| -> Result<ipc::testing::ServiceProcess> {
-        let exe = ipc::process::sibling_binary(binary).map_err(anyhow::Error::msg)?;
+        let exe = ipc::process::sibling_binary(binary)?;
         let mut args = vec!["--prefix", prefix.as_str(), "--idle", idle_arg.as_str()];
         args.extend_from_slice(extra);
         ipc::testing::ServiceProcess::start(&exe.display().to_string(), &args, &prefix)
@@ -207,7 +207,7 @@ pub fn require_database(db: &Path) -> Result<()> {
 
 pub fn run(db: &Path, out: &Path, n: usize) -> Result<()> {
     require_database(db)?;
-    ipc::process::build_sibling_binaries().map_err(anyhow::Error::msg)?;
+    ipc::process::build_sibling_binaries()?;
     let frames = unstable_frames(40)?;
     let gap = crate::hop::PACED_GAP;
     let mut results = Vec::new();

@@ -160,7 +160,7 @@ fn main() -> anyhow::Result<()> {
         Part::All { .. } | Part::E2e { .. } | Part::Pipeline { .. }
     ) {
         // These start the pipeline's processes: under `cargo run`, bring them up to date.
-        ipc::process::build_sibling_binaries().map_err(anyhow::Error::msg)?;
+        ipc::process::build_sibling_binaries()?;
     }
     match cli.part {
         Part::All { common } => all(&common),

@@ -38,7 +38,7 @@ fn pipeline_with(base: &Path, idle: Idle, scratch: &Path) -> Result<(PathBuf, St
 
 /// The launcher binary beside this one.
 fn launcher() -> Result<PathBuf> {
-    ipc::process::sibling_binary("tgrasp").map_err(anyhow::Error::msg)
+    Ok(ipc::process::sibling_binary("tgrasp")?)
 }
 
 /// Child process ids of `pid` (the launcher's pipeline processes).

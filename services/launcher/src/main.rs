@@ -52,13 +52,14 @@ enum Cmd {
 
 /// Where a process's binary is: a path as given, or a name beside this launcher.
 fn find_binary(binary: &str) -> Result<PathBuf> {
-    ipc::process::sibling_binary(binary).map_err(anyhow::Error::msg)
+    Ok(ipc::process::sibling_binary(binary)?)
 }
 
 /// Builds the pipeline's binaries that are missing (under `cargo run` only).
 fn build_missing_binaries(config: &PipelineConfig) -> Result<()> {
-    ipc::process::build_missing_binaries(config.processes.values().map(|p| p.binary.as_str()))
-        .map_err(anyhow::Error::msg)
+    Ok(ipc::process::build_missing_binaries(
+        config.processes.values().map(|p| p.binary.as_str()),
+    )?)
 }
 
 struct Running {

@@ -176,7 +176,7 @@ pub fn open_node(
         why,
     };
     let names = crate::ServiceNames::new(prefix).map_err(fail)?;
-    let config = crate::pipeline_config(prefix).map_err(fail)?;
+    let config = crate::pipeline_config(prefix).map_err(|e| fail(e.to_string()))?;
     let node = iceoryx2::prelude::NodeBuilder::new()
         .config(&config)
         .create::<Transport>()

@@ -12,5 +12,7 @@ pub mod testing;
 pub use channel::{open_node, Receiver, Sender, TransportError};
 pub use messages::*;
 pub use names::ServiceNames;
-pub use node::{leftover_files, pipeline_config, remove_pipeline_files, Transport};
+pub use node::{
+    leftover_files, pipeline_config, remove_pipeline_files, PipelineConfigError, Transport,
+};
 pub use serve::{serve, serve_until, IdleStrategy, Inbox, ServeOptions, ServiceArgs};

@@ -6,12 +6,24 @@ use iceoryx2::prelude::{Config, FileName, SemanticString};
 /// The iceoryx2 transport the pipeline uses: inter-process shared memory.
 pub type Transport = iceoryx2::service::ipc::Service;
 
+/// A pipeline prefix that iceoryx2 cannot use for its files.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum PipelineConfigError {
+    /// `iox2_<prefix>_` is not a valid file name: use a shorter prefix of letters, digits,
+    /// '_', '-' or '.'.
+    #[error("iceoryx2 file prefix {name:?}: {why}; use a short prefix of letters, digits, '_', '-' or '.'")]
+    FilePrefix { name: String, why: String },
+}
+
 /// An iceoryx2 config whose files in /dev/shm all start with `iox2_<prefix>_`.
-pub fn pipeline_config(prefix: &str) -> Result<Config, String> {
+pub fn pipeline_config(prefix: &str) -> Result<Config, PipelineConfigError> {
     let mut config = Config::default();
     let name = format!("iox2_{prefix}_");
-    config.global.prefix = FileName::new(name.as_bytes())
-        .map_err(|e| format!("iceoryx2 file prefix {name:?}: {e:?}"))?;
+    config.global.prefix =
+        FileName::new(name.as_bytes()).map_err(|e| PipelineConfigError::FilePrefix {
+            why: format!("{e:?}"),
+            name,
+        })?;
     Ok(config)
 }
 

@@ -1,6 +1,8 @@
 //! What every pipeline process's `main` does: log to stderr (level from `RUST_LOG`, default
 //! info), run, and turn an error into one line and exit code 1.
 
+use std::path::PathBuf;
+
 /// Runs a process body under the common logging and exit-code rules.
 pub fn main<E: std::fmt::Display>(
     name: &str,
@@ -29,20 +31,39 @@ pub fn cpu_time(pid: u32) -> Option<std::time::Duration> {
     Some(std::time::Duration::from_nanos(ns))
 }
 
+/// Why a pipeline binary cannot be found or built.
+#[derive(Debug, thiserror::Error)]
+pub enum ProcessError {
+    /// The running executable's own path is unknown, so no binary beside it can be found.
+    #[error("finding the running executable: {error}")]
+    CurrentExe { error: std::io::Error },
+    /// No file where the binary should be: build the workspace, or fix the path.
+    #[error("binary {binary:?} not found (looked for {}); build the workspace first", .path.display())]
+    NotFound { binary: String, path: PathBuf },
+    /// cargo itself could not be started.
+    #[error("running cargo build: {error}")]
+    CargoNotRun { error: std::io::Error },
+    /// `cargo build` ran and failed: its own output above says why.
+    #[error("building the pipeline's processes failed ({status})")]
+    BuildFailed { status: std::process::ExitStatus },
+}
+
+fn current_exe() -> Result<PathBuf, ProcessError> {
+    std::env::current_exe().map_err(|error| ProcessError::CurrentExe { error })
+}
+
 /// Where a pipeline binary is: a path as given, or a name beside the running executable.
-pub fn sibling_binary(binary: &str) -> Result<std::path::PathBuf, String> {
+pub fn sibling_binary(binary: &str) -> Result<PathBuf, ProcessError> {
     let path = if binary.contains('/') {
-        std::path::PathBuf::from(binary)
+        PathBuf::from(binary)
     } else {
-        std::env::current_exe()
-            .map_err(|e| format!("finding the running executable: {e}"))?
-            .with_file_name(binary)
+        current_exe()?.with_file_name(binary)
     };
     if !path.is_file() {
-        return Err(format!(
-            "binary {binary:?} not found (looked for {}); build the workspace first",
-            path.display()
-        ));
+        return Err(ProcessError::NotFound {
+            binary: binary.to_string(),
+            path,
+        });
     }
     Ok(path)
 }
@@ -52,7 +73,7 @@ pub fn sibling_binary(binary: &str) -> Result<std::path::PathBuf, String> {
 /// --release -p launcher` then works on a fresh clone.
 pub fn build_missing_binaries<'a>(
     binaries: impl IntoIterator<Item = &'a str>,
-) -> Result<(), String> {
+) -> Result<(), ProcessError> {
     if binaries.into_iter().all(|b| sibling_binary(b).is_ok()) {
         return Ok(());
     }
@@ -61,11 +82,11 @@ pub fn build_missing_binaries<'a>(
 
 /// Under `cargo run` (CARGO is set), brings the workspace's binaries beside the running
 /// executable up to date (a no-op when they are). Without cargo, does nothing.
-pub fn build_sibling_binaries() -> Result<(), String> {
+pub fn build_sibling_binaries() -> Result<(), ProcessError> {
     let Some(cargo) = std::env::var_os("CARGO") else {
         return Ok(());
     };
-    let exe = std::env::current_exe().map_err(|e| e.to_string())?;
+    let exe = current_exe()?;
     let profile = match exe
         .parent()
         .and_then(|d| d.file_name())
@@ -81,11 +102,9 @@ pub fn build_sibling_binaries() -> Result<(), String> {
     let status = std::process::Command::new(cargo)
         .args(["build", "--profile", &profile, "--workspace", "--bins"])
         .status()
-        .map_err(|e| format!("running cargo build: {e}"))?;
+        .map_err(|error| ProcessError::CargoNotRun { error })?;
     if !status.success() {
-        return Err(format!(
-            "building the pipeline's processes failed ({status})"
-        ));
+        return Err(ProcessError::BuildFailed { status });
     }
     Ok(())
 }
