@@ -236,9 +236,7 @@ fn run(config_path: &Path) -> Result<()> {
 /// says it is done or a signal comes, then stops everything.
 fn run_with(config_path: &Path, job: &mut dyn FnMut(&str) -> Result<bool>) -> Result<()> {
     let config = PipelineConfig::load(config_path)?;
-    let order = config
-        .start_order()
-        .map_err(|c| anyhow::anyhow!("dependency cycle {}", c.join(" -> ")))?;
+    let order = config.start_order()?;
     // Every binary is checked before anything starts.
     build_missing_binaries(&config)?;
     let binaries: Vec<(String, PathBuf)> = order

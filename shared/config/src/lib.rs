@@ -7,7 +7,7 @@ pub mod pipeline;
 
 pub use db::{DbConfig, GridConfig, PrimitiveSet, Range, StableGraspConfig};
 pub use experiment::{ExperimentArgs, ExperimentConfig, PoseErrorRange};
-pub use pipeline::{Idle, PipelineConfig, ProcessConfig, Restart};
+pub use pipeline::{DependencyCycle, Idle, PipelineConfig, ProcessConfig, Restart};
 
 use serde::de::DeserializeOwned;
 use std::path::{Path, PathBuf};

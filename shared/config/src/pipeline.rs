@@ -61,6 +61,14 @@ impl Idle {
     }
 }
 
+/// Processes whose `depends_on` lead back to themselves, so that none of them can start
+/// first: the cycle from a process back to it, e.g. `a -> b -> a`.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("dependency cycle {}: remove one of these depends_on entries", .cycle.join(" -> "))]
+pub struct DependencyCycle {
+    pub cycle: Vec<String>,
+}
+
 /// The whole of `configs/pipeline.toml`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -152,10 +160,10 @@ impl PipelineConfig {
                 ));
             }
         }
-        self.start_order().map(|_| ()).map_err(|cycle| {
+        self.start_order().map(|_| ()).map_err(|e| {
             invalid(
                 "processes.*.depends_on".into(),
-                cycle.join(" -> "),
+                e.cycle.join(" -> "),
                 "dependency cycle",
             )
         })
@@ -163,7 +171,7 @@ impl PipelineConfig {
 
     /// The processes in an order where each comes after what it depends on; Err holds a
     /// cycle when there is one.
-    pub fn start_order(&self) -> Result<Vec<String>, Vec<String>> {
+    pub fn start_order(&self) -> Result<Vec<String>, DependencyCycle> {
         let mut order: Vec<String> = Vec::new();
         let mut state: BTreeMap<&str, u8> = BTreeMap::new(); // 1 visiting, 2 done
         fn visit<'a>(
@@ -172,14 +180,14 @@ impl PipelineConfig {
             state: &mut BTreeMap<&'a str, u8>,
             order: &mut Vec<String>,
             path: &mut Vec<String>,
-        ) -> Result<(), Vec<String>> {
+        ) -> Result<(), DependencyCycle> {
             match state.get(name) {
                 Some(2) => return Ok(()),
                 Some(_) => {
                     let start = path.iter().position(|p| p == name).unwrap_or(0);
                     let mut cycle = path[start..].to_vec();
                     cycle.push(name.to_string());
-                    return Err(cycle);
+                    return Err(DependencyCycle { cycle });
                 }
                 None => {}
             }

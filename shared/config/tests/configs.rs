@@ -52,6 +52,24 @@ fn pipeline_config_loads_and_orders_processes_by_dependency() {
 }
 
 #[test]
+fn a_dependency_cycle_is_a_typed_error_naming_the_cycle() {
+    // Built in code, past `load`'s validation: start_order finds the cycle itself.
+    let mut p = config::PipelineConfig::load(&shipped("pipeline.toml")).unwrap();
+    p.processes
+        .get_mut("stability")
+        .unwrap()
+        .depends_on
+        .push("hand_executor".into());
+    let e = p.start_order().unwrap_err();
+    assert_eq!(e.cycle, ["hand_executor", "stability", "hand_executor"]);
+    let text = e.to_string();
+    assert!(
+        text.contains("dependency cycle hand_executor -> stability -> hand_executor"),
+        "{text}"
+    );
+}
+
+#[test]
 fn bad_pipeline_configs_give_one_clear_error_each() {
     let good = std::fs::read_to_string(shipped("pipeline.toml")).unwrap();
     let p = Path::new("pipeline.toml");
