@@ -66,6 +66,12 @@ pub enum DbError {
     BadHeader { path: PathBuf, why: String },
     #[error("{path}: damaged archive: {why}")]
     Corrupt { path: PathBuf, why: String },
+    /// The archive is well-formed but its arrays disagree with one another.
+    #[error("{path}: damaged archive: {problem}; rebuild the database")]
+    Inconsistent {
+        path: PathBuf,
+        problem: crate::reader::ShapeError,
+    },
     #[error("{path}: checksum mismatch (stored {stored:#010x}, computed {computed:#010x}): the file is damaged")]
     ChecksumMismatch {
         path: PathBuf,
@@ -309,9 +315,9 @@ impl ExperienceDb {
                 ),
             });
         }
-        crate::reader::check_shape(d).map_err(|why| DbError::Corrupt {
+        crate::reader::check_shape(d).map_err(|problem| DbError::Inconsistent {
             path: self.path.clone(),
-            why,
+            problem,
         })
     }
 
@@ -347,9 +353,9 @@ impl ExperienceDb {
 
     /// Full check: every contact offset, and the checksum over every payload byte.
     pub fn verify(&self) -> Result<(), DbError> {
-        crate::reader::check_offsets(self.data()).map_err(|why| DbError::Corrupt {
+        crate::reader::check_offsets(self.data()).map_err(|problem| DbError::Inconsistent {
             path: self.path.clone(),
-            why,
+            problem,
         })?;
         let computed = crc32fast::hash(&self.map[HEADER_LEN..]);
         if computed != self.header.checksum {

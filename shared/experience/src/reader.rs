@@ -9,25 +9,78 @@ use rkyv::Archived;
 /// An archived f32 (little-endian; free to read on little-endian machines).
 pub type F32 = Archived<f32>;
 
-fn offsets_ok(offsets: &[Archived<u32>], records: usize, contacts: usize) -> Result<(), String> {
+/// An archive whose arrays disagree with one another: which array, and how. Any of these
+/// means a damaged or hand-edited file: rebuild the database.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum ShapeError {
+    /// An array's length is not what the counts of the others imply.
+    #[error("{array} has {len} values, expected {expected}")]
+    Length {
+        array: &'static str,
+        len: usize,
+        expected: usize,
+    },
+    /// A contact array's length is not a multiple of three.
+    #[error("{array} has {len} values, not x, y, z triples")]
+    NotTriples { array: &'static str, len: usize },
+    /// An offset array has not one offset more than there are records.
+    #[error("{array}: {len} contact offsets for {records} records")]
+    OffsetCount {
+        array: &'static str,
+        len: usize,
+        records: usize,
+    },
+    /// Offset `index` is smaller than the one before it.
+    #[error("{array} go backwards at offset {index}")]
+    OffsetsBackwards { array: &'static str, index: usize },
+    /// The offsets do not run from 0 to the number of contacts.
+    #[error("{array} run from {first} to {last}, there are {contacts} contacts")]
+    OffsetsSpan {
+        array: &'static str,
+        first: u32,
+        last: u32,
+        contacts: usize,
+    },
+    /// A stable grasp's local entries do not follow the previous grasp's, or run past the end.
+    #[error("stable grasp {stable}: local entries {start}..{end} do not follow on")]
+    LocalEntries { stable: usize, start: u64, end: u64 },
+    /// A stable grasp names a model the archive does not have.
+    #[error("stable grasp {stable}: model {model} does not exist")]
+    MissingModel { stable: usize, model: u32 },
+    /// The stable grasps' local entries do not cover all of them.
+    #[error("stable grasps cover {covered} of {entries} local entries")]
+    Uncovered { covered: u64, entries: usize },
+}
+
+fn offsets_ok(
+    array: &'static str,
+    offsets: &[Archived<u32>],
+    records: usize,
+    contacts: usize,
+) -> Result<(), ShapeError> {
     if offsets.len() != records + 1 {
-        return Err(format!(
-            "{} contact offsets for {records} records",
-            offsets.len()
-        ));
+        return Err(ShapeError::OffsetCount {
+            array,
+            len: offsets.len(),
+            records,
+        });
     }
     let mut last = 0u32;
-    for o in offsets {
+    for (index, o) in offsets.iter().enumerate() {
         let o = o.to_native();
         if o < last {
-            return Err("contact offsets go backwards".to_string());
+            return Err(ShapeError::OffsetsBackwards { array, index });
         }
         last = o;
     }
-    if offsets[0].to_native() != 0 || last as usize != contacts {
-        return Err(format!(
-            "contact offsets end at {last}, there are {contacts} contacts"
-        ));
+    let first = offsets[0].to_native();
+    if first != 0 || last as usize != contacts {
+        return Err(ShapeError::OffsetsSpan {
+            array,
+            first,
+            last,
+            contacts,
+        });
     }
     Ok(())
 }
@@ -35,15 +88,17 @@ fn offsets_ok(offsets: &[Archived<u32>], records: usize, contacts: usize) -> Res
 /// Walks every contact offset: each record's contacts follow the previous one's and the last
 /// ends at the end of the contact array. O(entries): `verify` runs it, `open` does not need
 /// to, since the accessors slice with checked ranges.
-pub fn check_offsets(d: &ArchivedExperienceData) -> Result<(), String> {
+pub fn check_offsets(d: &ArchivedExperienceData) -> Result<(), ShapeError> {
     let entries = d.local_joints.len() / JOINTS;
     let stable = d.stable.len();
     offsets_ok(
+        "stable_contact_offsets",
         &d.stable_contact_offsets,
         stable,
         d.stable_contacts.len() / 3,
     )?;
     offsets_ok(
+        "local_contact_offsets",
         &d.local_contact_offsets,
         entries,
         d.local_contacts.len() / 3,
@@ -53,14 +108,18 @@ pub fn check_offsets(d: &ArchivedExperienceData) -> Result<(), String> {
 
 /// Checks, in time independent of the number of entries, that every array has the length
 /// the others imply, so that no accessor can index out of bounds.
-pub fn check_shape(d: &ArchivedExperienceData) -> Result<(), String> {
+pub fn check_shape(d: &ArchivedExperienceData) -> Result<(), ShapeError> {
     let stable = d.stable.len();
     let entries = d.local_joints.len() / JOINTS;
-    let expect = |name: &str, len: usize, want: usize| {
-        if len == want {
+    let expect = |array: &'static str, len: usize, expected: usize| {
+        if len == expected {
             Ok(())
         } else {
-            Err(format!("{name} has {len} values, expected {want}"))
+            Err(ShapeError::Length {
+                array,
+                len,
+                expected,
+            })
         }
     };
     expect("local_joints", d.local_joints.len(), entries * JOINTS)?;
@@ -80,8 +139,13 @@ pub fn check_shape(d: &ArchivedExperienceData) -> Result<(), String> {
         d.local_perturbations.len(),
         entries * PERTURBATION_LEN,
     )?;
-    if !d.stable_contacts.len().is_multiple_of(3) || !d.local_contacts.len().is_multiple_of(3) {
-        return Err("contact arrays are not x, y, z triples".to_string());
+    for (array, len) in [
+        ("stable_contacts", d.stable_contacts.len()),
+        ("local_contacts", d.local_contacts.len()),
+    ] {
+        if !len.is_multiple_of(3) {
+            return Err(ShapeError::NotTriples { array, len });
+        }
     }
     expect(
         "stable_normals",
@@ -147,23 +211,25 @@ pub fn check_shape(d: &ArchivedExperienceData) -> Result<(), String> {
             s.local_count.to_native() as u64,
         );
         if start != next || start + count > entries as u64 {
-            return Err(format!(
-                "stable grasp {i}: local entries {start}..{} do not follow on",
-                start + count
-            ));
+            return Err(ShapeError::LocalEntries {
+                stable: i,
+                start,
+                end: start + count,
+            });
         }
         if s.model.to_native() as usize >= d.models.len() {
-            return Err(format!(
-                "stable grasp {i}: model {} does not exist",
-                s.model
-            ));
+            return Err(ShapeError::MissingModel {
+                stable: i,
+                model: s.model.to_native(),
+            });
         }
         next = start + count;
     }
     if next != entries as u64 {
-        return Err(format!(
-            "stable grasps cover {next} of {entries} local entries"
-        ));
+        return Err(ShapeError::Uncovered {
+            covered: next,
+            entries,
+        });
     }
     Ok(())
 }

@@ -121,6 +121,55 @@ fn bit_flips_inside_the_archive_are_caught() {
     assert!(caught > 50);
 }
 
+/// Writes `data` and opens it (and if that works, verifies it).
+fn open_data(tag: &str, data: &experience::ExperienceData) -> Result<ExperienceDb, DbError> {
+    let path = scratch(tag);
+    experience::write_database(data, &path).unwrap();
+    let result = ExperienceDb::open(&path).and_then(|db| db.verify().map(|()| db));
+    std::fs::remove_file(&path).unwrap();
+    result
+}
+
+#[test]
+fn inconsistent_arrays_say_which_array_and_how() {
+    use experience::ShapeError;
+    let good = common::build_data(common::TINY_CONFIG, 2);
+    // A readings array one value short: open refuses it, naming the array and the lengths.
+    let mut d = good.clone();
+    d.local_readings.pop();
+    let expected = good.local_readings.len();
+    match open_data("short-readings", &d) {
+        Err(DbError::Inconsistent { problem, .. }) => assert_eq!(
+            problem,
+            ShapeError::Length {
+                array: "local_readings",
+                len: expected - 1,
+                expected,
+            }
+        ),
+        other => panic!("{:?}", other.map(|_| ())),
+    }
+    // Contact offsets out of order: verify refuses them, naming the array and where.
+    let mut d = good.clone();
+    d.local_contact_offsets[1] = d.local_contact_offsets[2] + 1;
+    let e = open_data("backwards-offsets", &d).unwrap_err();
+    let text = e.to_string();
+    assert!(
+        text.contains("damaged archive: local_contact_offsets go backwards at offset 2"),
+        "{text}"
+    );
+    assert!(matches!(
+        e,
+        DbError::Inconsistent {
+            problem: ShapeError::OffsetsBackwards {
+                array: "local_contact_offsets",
+                index: 2
+            },
+            ..
+        }
+    ));
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(200))]
     #[test]
