@@ -7,6 +7,7 @@ pub mod names;
 pub mod node;
 pub mod process;
 pub mod serve;
+#[cfg(feature = "testing")]
 pub mod testing;
 
 pub use channel::{open_node, Receiver, Sender, TransportError};
