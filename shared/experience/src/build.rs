@@ -8,7 +8,7 @@ use crate::schema::{
     quantise_normal, quantise_reading, ExperienceData, ModelRecord, StableGraspRecord, READINGS,
 };
 use config::DbConfig;
-use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::Isometry3;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Arc;
 use world::grasp::primitive_grasp;
@@ -433,14 +433,4 @@ pub fn add_blocks(data: &mut ExperienceData) {
             &mut data.group_spreads,
         );
     }
-}
-
-/// The hand pose (object frame) a stored adjustment leads to from a planned pose.
-pub fn apply_adjustment(planned: &Isometry3<f32>, adjustment: &[f32; 8]) -> Isometry3<f32> {
-    let [x, y, z, w, i, j, k, _] = *adjustment;
-    let adj = Isometry3::from_parts(
-        Translation3::from(Vector3::new(x, y, z)),
-        UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, i, j, k)),
-    );
-    planned * adj
 }

@@ -3,6 +3,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly by design
 
 use experience::ExperienceDb;
+use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
 
 mod common;
 use common::{temp_dir, SMALL_CONFIG};
@@ -74,8 +75,7 @@ fn small_database_holds_every_model_stable_grasp_and_entry() {
 
 #[test]
 fn adjustment_returns_the_hand_to_the_stable_pose_relative_to_the_moved_object() {
-    use experience::build::{apply_adjustment, undoing_adjustment};
-    use nalgebra::{Isometry3, Vector3};
+    use experience::build::undoing_adjustment;
     let hand = Isometry3::new(Vector3::new(0.0, -30.0, 75.0), Vector3::new(1.2, 0.3, -0.4));
     let error = world::PoseError {
         x_mm: 25.0,
@@ -91,4 +91,14 @@ fn adjustment_returns_the_hand_to_the_stable_pose_relative_to_the_moved_object()
     let relative = object.inverse() * adjusted;
     assert!((relative.translation.vector - hand.translation.vector).norm() < 1e-3);
     assert!(relative.rotation.angle_to(&hand.rotation) < 1e-5);
+}
+
+/// The hand pose (object frame) a stored adjustment leads to from a planned pose.
+fn apply_adjustment(planned: &Isometry3<f32>, adjustment: &[f32; 8]) -> Isometry3<f32> {
+    let [x, y, z, w, i, j, k, _] = *adjustment;
+    let adj = Isometry3::from_parts(
+        Translation3::from(Vector3::new(x, y, z)),
+        UnitQuaternion::from_quaternion(Quaternion::new(w, i, j, k)),
+    );
+    planned * adj
 }

@@ -2,9 +2,8 @@
 //! pad and spread range (a neighbourhood, a group, a block of entries, or one entry): the
 //! exact spread term plus the gaps between contacts and boxes, never the triangle inequality.
 
-use super::distance::{grasp_distance, max_no_nan, min_no_nan, SoaContacts};
-use super::{ActualGrasp, ExperienceQuery};
-use crate::schema::{BLOCK_ENTRIES, GROUP_BLOCKS, PADS, PAD_BOUNDS_LEN};
+use super::distance::{max_no_nan, min_no_nan, SoaContacts};
+use crate::schema::{PADS, PAD_BOUNDS_LEN};
 
 /// A block's or group's bounds: union pad boxes, fewest contacts per pad, spread range.
 type RecordBounds = ([f32; PAD_BOUNDS_LEN], [u8; PADS], [f32; 2]);
@@ -124,32 +123,5 @@ impl SoaContacts {
         }
         let term_b = term_b.max(by_contacts);
         (cheap.max(0.5 * term_a + 0.5 * term_b), term_a)
-    }
-}
-
-impl ExperienceQuery<'_> {
-    /// The lower bounds the fast path has for entry `j` (its group's, its block's, its
-    /// own) and its exact distance, for tests: each bound must be at most the distance.
-    pub fn bounds_of(&self, actual: &ActualGrasp, j: usize) -> [f32; 4] {
-        let soa = SoaContacts::new(actual);
-        let alpha = self.settings.alpha;
-        let block = j / BLOCK_ENTRIES;
-        let (boxes, counts) = self.data.entry_pad_bounds(j);
-        let base = alpha * (actual.spread - self.entry_spread(j)).abs();
-        [
-            soa.record_bound(
-                &self.data.group_bounds(block / GROUP_BLOCKS),
-                alpha,
-                f32::INFINITY,
-            ),
-            soa.record_bound(&self.data.block_bounds(block), alpha, f32::INFINITY),
-            base + soa.chamfer_bound(&boxes, &counts, f32::INFINITY).0,
-            grasp_distance(
-                alpha,
-                actual,
-                self.entry_spread(j),
-                self.data.entry_contacts(j),
-            ),
-        ]
     }
 }

@@ -28,6 +28,8 @@ mod bounds;
 mod distance;
 mod reference;
 mod search;
+#[cfg(test)]
+mod tests;
 
 pub use average::{entry_weight, weighted_average};
 pub use distance::grasp_distance;
@@ -133,13 +135,6 @@ pub struct QueryResult {
 /// (distance, index) pairs, nearest first.
 type Ranked = Vec<(f32, usize)>;
 
-fn sorted_n_values(mut all: Vec<f32>, n: usize) -> Vec<f32> {
-    all.retain(|d| d.is_finite());
-    all.sort_by(f32::total_cmp);
-    all.truncate(n);
-    all
-}
-
 fn sorted_n(mut all: Vec<(f32, usize)>, n: usize) -> Vec<(f32, usize)> {
     all.retain(|(d, _)| d.is_finite());
     all.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
@@ -195,28 +190,6 @@ impl<'db> ExperienceQuery<'db> {
             })
             .collect();
         sorted_n(all, self.settings.k)
-    }
-
-    /// The k nearest stable grasps by the reference arithmetic and by the fast one, for
-    /// tests.
-    pub fn neighbours_both_ways(&self, actual: &ActualGrasp) -> (Vec<f32>, Vec<f32>) {
-        let mut soa = SoaContacts::new(actual);
-        let fast = self
-            .neighbours(actual, &mut soa)
-            .iter()
-            .map(|n| n.0)
-            .collect();
-        let reference = (0..self.data.stable.len())
-            .map(|i| {
-                grasp_distance(
-                    self.settings.alpha,
-                    actual,
-                    self.stable_spread(i),
-                    self.data.stable_contacts_of(i),
-                )
-            })
-            .collect();
-        (sorted_n_values(reference, self.settings.k), fast)
     }
 
     fn local_range(&self, i: usize) -> std::ops::Range<usize> {

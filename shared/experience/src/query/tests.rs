@@ -1,0 +1,157 @@
+//! Checks of the fast path's internals that need its private parts: the structure-of-arrays
+//! neighbour distances against the reference arithmetic, and every lower bound of an entry
+//! against its exact distance, on the wide test database.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly by design
+
+use super::distance::{grasp_distance, SoaContacts};
+use super::{ActualGrasp, ExperienceQuery, QuerySettings};
+use crate::schema::{BLOCK_ENTRIES, GROUP_BLOCKS};
+use crate::ExperienceDb;
+use rand::{Rng, SeedableRng};
+use std::path::Path;
+use world::{load_object, PoseError, SimWorld, WorldSettings};
+
+impl ExperienceQuery<'_> {
+    /// The k nearest stable grasps by the reference arithmetic and by the fast one, for
+    /// tests.
+    fn neighbours_both_ways(&self, actual: &ActualGrasp) -> (Vec<f32>, Vec<f32>) {
+        let mut soa = SoaContacts::new(actual);
+        let fast = self
+            .neighbours(actual, &mut soa)
+            .iter()
+            .map(|n| n.0)
+            .collect();
+        let reference = (0..self.data.stable.len())
+            .map(|i| {
+                grasp_distance(
+                    self.settings.alpha,
+                    actual,
+                    self.stable_spread(i),
+                    self.data.stable_contacts_of(i),
+                )
+            })
+            .collect();
+        (sorted_n_values(reference, self.settings.k), fast)
+    }
+
+    /// The lower bounds the fast path has for entry `j` (its group's, its block's, its
+    /// own) and its exact distance, for tests: each bound must be at most the distance.
+    fn bounds_of(&self, actual: &ActualGrasp, j: usize) -> [f32; 4] {
+        let soa = SoaContacts::new(actual);
+        let alpha = self.settings.alpha;
+        let block = j / BLOCK_ENTRIES;
+        let (boxes, counts) = self.data.entry_pad_bounds(j);
+        let base = alpha * (actual.spread - self.entry_spread(j)).abs();
+        [
+            soa.record_bound(
+                &self.data.group_bounds(block / GROUP_BLOCKS),
+                alpha,
+                f32::INFINITY,
+            ),
+            soa.record_bound(&self.data.block_bounds(block), alpha, f32::INFINITY),
+            base + soa.chamfer_bound(&boxes, &counts, f32::INFINITY).0,
+            grasp_distance(
+                alpha,
+                actual,
+                self.entry_spread(j),
+                self.data.entry_contacts(j),
+            ),
+        ]
+    }
+}
+
+fn sorted_n_values(mut all: Vec<f32>, n: usize) -> Vec<f32> {
+    all.retain(|d| d.is_finite());
+    all.sort_by(f32::total_cmp);
+    all.truncate(n);
+    all
+}
+
+/// The wide test database (tests/data/db-wide.toml at the workspace root): four models, a
+/// coarse grid over the paper's whole range, built, written and opened.
+fn wide_db() -> ExperienceDb {
+    let text = include_str!("../../../../tests/data/db-wide.toml");
+    let config = config::DbConfig::parse(text, Path::new("db-wide.toml")).unwrap();
+    let data = crate::build(&config, text, 2, &crate::Progress::default()).unwrap();
+    let dir = std::env::temp_dir().join(format!("tgrasp-exp-query-unit-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("wide.rkyv");
+    crate::write_database(&data, &path).unwrap();
+    let db = ExperienceDb::open(&path).unwrap();
+    // The map keeps the data alive; the file can go.
+    std::fs::remove_file(&path).unwrap();
+    let _ = std::fs::remove_dir(&dir);
+    db
+}
+
+/// A closed grasp on the database's `i`-th model (cyclically) with a random pose error over
+/// the paper's ranges: (spread, contacts, cells).
+fn feel_random(
+    db: &ExperienceDb,
+    rng: &mut rand_chacha::ChaCha8Rng,
+    i: usize,
+) -> Option<(f32, Vec<[f32; 3]>, Vec<u8>)> {
+    let error = PoseError {
+        x_mm: rng.random_range(-30.0..30.0),
+        y_mm: rng.random_range(-30.0..30.0),
+        theta_deg: rng.random_range(-20.0..20.0),
+    };
+    let stable = i % db.data().stable.len();
+    let item = load_object(&db.data().model_spec(stable), &world::default_objects_dir()).unwrap();
+    let grasp = item.grasp(None).unwrap().to_pose().unwrap();
+    let sim = SimWorld::new(
+        item.object.clone(),
+        error,
+        item.on_table,
+        WorldSettings::default(),
+    );
+    let o = sim.execute(&grasp.hand_in_object, grasp.spread).ok()?;
+    let c = &o.tactile.contacts;
+    Some((
+        o.joints.spread,
+        c.iter().map(|c| c.position.coords.into()).collect(),
+        c.iter().map(|c| c.cell as u8).collect(),
+    ))
+}
+
+#[test]
+fn every_bound_is_at_most_the_distance_and_neighbours_match_the_reference() {
+    let db = wide_db();
+    let q = ExperienceQuery::new(db.data(), QuerySettings::default());
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+    let entries = db.data().entry_count();
+    let (mut checked, mut tight) = (0usize, 0usize);
+    for i in 0..20 {
+        let Some((spread, contacts, cells)) = feel_random(&db, &mut rng, i) else {
+            continue;
+        };
+        let actual = ActualGrasp {
+            spread,
+            contacts: &contacts,
+            cells: &cells,
+        };
+        // The structure-of-arrays neighbour distances are the reference's, bit for bit.
+        let (reference, fast) = q.neighbours_both_ways(&actual);
+        assert_eq!(reference, fast);
+        for _ in 0..200 {
+            let j = rng.random_range(0..entries);
+            let [group, block, entry, exact] = q.bounds_of(&actual, j);
+            if !exact.is_finite() {
+                continue;
+            }
+            assert!(
+                group <= block + 1e-3 && block <= entry + 1e-3 && entry <= exact + 1e-3,
+                "entry {j}: group {group} block {block} entry {entry} exact {exact}"
+            );
+            checked += 1;
+            tight += (entry > 0.5 * exact) as usize;
+        }
+    }
+    // The bounds hold everywhere, and are not trivially zero.
+    assert!(checked >= 1000, "{checked}");
+    assert!(
+        tight * 4 >= checked,
+        "{tight} of {checked} entry bounds above half the distance"
+    );
+}
