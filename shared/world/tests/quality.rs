@@ -4,10 +4,10 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly by design
 
 use hand::{Finger, LinkId};
-use nalgebra::{Point3, Vector3};
+use nalgebra::{Matrix5, Point3, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use world::quality::hull::{origin_depth, origin_depth_brute_force, Wrench};
+use world::quality::hull::{origin_depth, Wrench, DIM};
 use world::quality::{analyse_grasp, contact_wrenches, ObjectContact, QualitySettings};
 
 /// The hull joggles its input by up to 1e-5 of the largest coordinate (here about 1), so a
@@ -188,4 +188,84 @@ fn hull_matches_brute_force_on_a_degenerate_patch_contact() {
         (exact - fast).abs() < JOGGLE_ERROR,
         "brute {exact} fast {fast}"
     );
+}
+
+/// The reference: `origin_depth` by brute-force enumeration of every six-point
+/// hyperplane that has all points on one side (exact for full-dimensional hulls).
+fn origin_depth_brute_force(points: &[Wrench]) -> f64 {
+    let n = points.len();
+    let mut best = f64::INFINITY;
+    let mut found = false;
+    let scale = points.iter().map(|p| p.amax()).fold(0.0, f64::max);
+    let tolerance = 1e-9 * scale;
+    let mut idx = [0usize; DIM];
+    fn next(idx: &mut [usize; DIM], n: usize) -> bool {
+        let mut i = DIM;
+        while i > 0 {
+            i -= 1;
+            if idx[i] < n - DIM + i {
+                idx[i] += 1;
+                for j in i + 1..DIM {
+                    idx[j] = idx[j - 1] + 1;
+                }
+                return true;
+            }
+        }
+        false
+    }
+    for (i, v) in idx.iter_mut().enumerate() {
+        *v = i;
+    }
+    loop {
+        let vertices = idx.map(|i| i as u32);
+        if let Some((normal, offset)) = hyperplane(points, &vertices) {
+            let (mut above, mut below) = (false, false);
+            for p in points {
+                let s = normal.dot(p) - offset;
+                above |= s > tolerance;
+                below |= s < -tolerance;
+            }
+            if !(above && below) {
+                found = true;
+                // Orient the normal outward: all points on the non-positive side.
+                let depth = if above { -offset } else { offset };
+                best = best.min(depth);
+            }
+        }
+        if !next(&mut idx, n) {
+            break;
+        }
+    }
+    if found {
+        best
+    } else {
+        0.0
+    }
+}
+
+/// Unit normal of the hyperplane through six points (null space of the five edge vectors,
+/// by cofactors), or None when they are affinely dependent: the hull's own construction,
+/// repeated here so that the reference needs nothing private.
+fn hyperplane(points: &[Wrench], vertices: &[u32; DIM]) -> Option<(Wrench, f64)> {
+    let origin = points[vertices[0] as usize];
+    let edges: Vec<Wrench> = vertices[1..]
+        .iter()
+        .map(|&v| points[v as usize] - origin)
+        .collect();
+    let mut normal = Wrench::zeros();
+    for (col, n) in normal.iter_mut().enumerate() {
+        let minor = Matrix5::from_fn(|r, c| {
+            let c = if c < col { c } else { c + 1 };
+            edges[r][c]
+        });
+        let sign = if col % 2 == 0 { 1.0 } else { -1.0 };
+        *n = sign * minor.determinant();
+    }
+    let norm = normal.norm();
+    let scale: f64 = edges.iter().map(|e| e.norm()).product();
+    if norm <= 1e-30 * scale.max(1e-300) {
+        return None;
+    }
+    normal /= norm;
+    Some((normal, normal.dot(&origin)))
 }
