@@ -54,13 +54,14 @@ enum Cmd {
 
 /// Where a process's binary is: a path as given, or a name beside this launcher.
 fn find_binary(binary: &str) -> Result<PathBuf> {
-    ipc::process::sibling_binary(binary).map_err(anyhow::Error::msg)
+    Ok(ipc::process::sibling_binary(binary)?)
 }
 
 /// Builds the pipeline's binaries that are missing (under `cargo run` only).
 fn build_missing_binaries(config: &PipelineConfig) -> Result<()> {
-    ipc::process::build_missing_binaries(config.processes.values().map(|p| p.binary.as_str()))
-        .map_err(anyhow::Error::msg)
+    Ok(ipc::process::build_missing_binaries(
+        config.processes.values().map(|p| p.binary.as_str()),
+    )?)
 }
 
 struct Running {
@@ -238,9 +239,7 @@ fn run(config_path: &Path) -> Result<()> {
 /// says it is done or a signal comes, then stops everything.
 fn run_with(config_path: &Path, job: &mut dyn FnMut(&str) -> Result<bool>) -> Result<()> {
     let config = PipelineConfig::load(config_path)?;
-    let order = config
-        .start_order()
-        .map_err(|c| anyhow::anyhow!("dependency cycle {}", c.join(" -> ")))?;
+    let order = config.start_order()?;
     // Every binary is checked before anything starts.
     build_missing_binaries(&config)?;
     let binaries: Vec<(String, PathBuf)> = order

@@ -7,10 +7,13 @@ pub mod names;
 pub mod node;
 pub mod process;
 pub mod serve;
+#[cfg(feature = "testing")]
 pub mod testing;
 
 pub use channel::{open_node, Receiver, Sender, TransportError};
 pub use messages::*;
 pub use names::{PrefixError, ServiceNames};
-pub use node::{leftover_files, pipeline_config, remove_pipeline_files, Transport};
+pub use node::{
+    leftover_files, pipeline_config, remove_pipeline_files, PipelineConfigError, Transport,
+};
 pub use serve::{serve, serve_until, IdleStrategy, Inbox, ServeOptions, ServiceArgs};

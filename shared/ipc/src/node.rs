@@ -6,12 +6,24 @@ use iceoryx2::prelude::{Config, FileName, SemanticString};
 /// The iceoryx2 transport the pipeline uses: inter-process shared memory.
 pub type Transport = iceoryx2::service::ipc::Service;
 
+/// A pipeline prefix that iceoryx2 cannot use for its files.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum PipelineConfigError {
+    /// `iox2_<prefix>_` is not a valid file name: use a shorter prefix of letters, digits,
+    /// '_', '-' or '.'.
+    #[error("iceoryx2 file prefix {name:?}: {why}; use a short prefix of letters, digits, '_', '-' or '.'")]
+    FilePrefix { name: String, why: String },
+}
+
 /// An iceoryx2 config whose files in /dev/shm all start with `iox2_<prefix>_`.
-pub fn pipeline_config(prefix: &str) -> Result<Config, String> {
+pub fn pipeline_config(prefix: &str) -> Result<Config, PipelineConfigError> {
     let mut config = Config::default();
     let name = format!("iox2_{prefix}_");
-    config.global.prefix = FileName::new(name.as_bytes())
-        .map_err(|e| format!("iceoryx2 file prefix {name:?}: {e:?}"))?;
+    config.global.prefix =
+        FileName::new(name.as_bytes()).map_err(|e| PipelineConfigError::FilePrefix {
+            why: format!("{e:?}"),
+            name,
+        })?;
     Ok(config)
 }
 
@@ -27,9 +39,12 @@ pub fn leftover_files(dir: &std::path::Path, prefix: &str) -> Vec<String> {
         .collect()
 }
 
+/// Names of files in a folder.
+pub type FileNames = Vec<String>;
+
 /// Removes a pipeline's files from `dir` once every process of it has stopped (iceoryx2
 /// keeps its node-management file after the last node is gone). Returns what it removed.
-pub fn remove_pipeline_files(dir: &std::path::Path, prefix: &str) -> std::io::Result<Vec<String>> {
+pub fn remove_pipeline_files(dir: &std::path::Path, prefix: &str) -> std::io::Result<FileNames> {
     let files = leftover_files(dir, prefix);
     for f in &files {
         std::fs::remove_file(dir.join(f))?;

@@ -95,8 +95,11 @@ fn bad(spec: &str, why: impl Into<String>) -> SpecError {
     }
 }
 
+/// The `key=value` pairs of a spec.
+type SpecFields = BTreeMap<String, String>;
+
 /// `key=value` pairs of a spec, each key once.
-fn parse_fields(spec: &str, body: &str) -> Result<BTreeMap<String, String>, SpecError> {
+fn parse_fields(spec: &str, body: &str) -> Result<SpecFields, SpecError> {
     let mut fields = BTreeMap::new();
     for item in body.split(',').filter(|s| !s.trim().is_empty()) {
         let (k, v) = item
