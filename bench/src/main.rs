@@ -5,11 +5,12 @@
 //! a 2-core machine); bench/README.md shows the latest tables.
 //!
 //!     cargo run --release -p bench -- all [--out bench/results]
-//!     cargo run --release -p bench -- hop | sweep | e2e | pipeline | db-open | query
+//!     cargo run --release -p bench -- hop | sweep | e2e | pipeline | db-open | query | physics
 
 mod db_open;
 mod e2e;
 mod hop;
+mod physics;
 mod pipeline;
 mod plot;
 mod query_latency;
@@ -108,6 +109,15 @@ enum Part {
         #[arg(long, default_value_t = 4)]
         reference_every: usize,
     },
+    /// One trial's physics on one core: the dynamic world (rapier) against the quasi-static
+    /// one, on the experiment's trials.
+    Physics {
+        #[command(flatten)]
+        common: Common,
+        /// Pose errors per novel object.
+        #[arg(long, default_value_t = 10)]
+        trials_per_object: usize,
+    },
     /// Fast-path query time per query with its pruning counts (a diagnostic).
     #[command(hide = true)]
     QueryProfile {
@@ -149,6 +159,7 @@ fn all(common: &Common) -> anyhow::Result<()> {
     )?;
     db_open::run(&common.db, out)?;
     query_latency::run(&common.db, out, 200, 4)?;
+    physics::run(out, 10)?;
     eprintln!("all parts in {:.0} s", t0.elapsed().as_secs_f64());
     Ok(())
 }
@@ -186,6 +197,10 @@ fn main() -> anyhow::Result<()> {
             queries,
             reference_every,
         } => query_latency::run(&common.db, &common.out, queries, reference_every),
+        Part::Physics {
+            common,
+            trials_per_object,
+        } => physics::run(&common.out, trials_per_object),
         Part::QueryProfile { db, queries, check } => query_latency::profile(&db, queries, check),
         Part::Echo {
             kind,

@@ -8,7 +8,7 @@ use clap::{Args, ValueEnum};
 use experience::query::{ActualGrasp, Decision, ExperienceQuery, QuerySettings};
 use experience::ExperienceDb;
 use experience_query::ExperienceQueryService;
-use hand_executor::{OracleJudge, SimHand};
+use hand_executor::SimHand;
 use indicatif::{ProgressBar, ProgressStyle};
 use ipc::{Header, StabilityVerdict, TactileFrame, TrialStart};
 use rand::{Rng, SeedableRng};
@@ -181,6 +181,16 @@ pub enum ObjectSet {
     Novel,
 }
 
+/// Which world simulates the trials.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PhysicsKind {
+    /// rapier3d: the object is pushed, lifted and shaken; the score is measured.
+    Dynamic,
+    /// The object never moves; lift and shake are the resistance program's.
+    QuasiStatic,
+}
+
 /// Who says whether a grasp is stable.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum, Serialize)]
 #[serde(rename_all = "snake_case")]
@@ -212,6 +222,9 @@ pub struct EvalArgs {
     /// Who judges stability: `estimate` (the pipeline's) or `oracle` (the simulated truth).
     #[arg(long, value_enum, default_value_t = JudgeKind::Estimate)]
     pub judge: JudgeKind,
+    /// Which world simulates the trials (the experiment's default: dynamic).
+    #[arg(long, value_enum, default_value_t = PhysicsKind::Dynamic)]
+    pub physics: PhysicsKind,
     #[command(flatten)]
     pub query: QueryFlags,
     /// Print one JSON object.
@@ -358,11 +371,20 @@ struct Evaluator {
     service: ExperienceQueryService,
     estimate: stability::StabilityEstimate,
     judge: JudgeKind,
+    physics: PhysicsKind,
     settings: LoopSettings,
 }
 
+/// The simulated truth of one attempt, taken when its frame was judged: the quasi-static
+/// analysis and where the object was.
+struct AttemptTruth {
+    analysis: world::GraspAnalysis,
+    object_pose: nalgebra::Isometry3<f32>,
+}
+
 impl Evaluator {
-    /// One run of the pipeline's trial loop on the simulated hand.
+    /// One run of the pipeline's trial loop on the simulated hand; also the truth of every
+    /// attempt.
     fn run(
         &self,
         item: &CatalogObject,
@@ -370,15 +392,27 @@ impl Evaluator {
         trial: u32,
         adjust: bool,
         query_us: &mut Vec<f64>,
-    ) -> Result<TrialRecord> {
+    ) -> Result<(TrialRecord, Vec<AttemptTruth>)> {
         let grasp = item.grasp(None)?.to_pose()?;
-        let hand = SimHand::new(
-            item.object.clone(),
-            error,
-            item.on_table,
-            WorldSettings::default(),
-        );
+        let hand = match self.physics {
+            PhysicsKind::QuasiStatic => SimHand::new(
+                item.object.clone(),
+                error,
+                item.on_table,
+                WorldSettings::default(),
+            ),
+            PhysicsKind::Dynamic => SimHand::dynamic(
+                item.object.clone(),
+                error,
+                item.on_table,
+                WorldSettings::default(),
+                Default::default(),
+                Default::default(),
+            ),
+        };
         let mut oracle = hand.oracle_judge();
+        let truth = hand.oracle_judge();
+        let mut truths = Vec::new();
         let start = TrialStart {
             header: Header {
                 trial,
@@ -390,7 +424,7 @@ impl Evaluator {
         let command = grasp_command(&start, &grasp);
         let trial_loop = TrialLoop::new(&start, hand, self.settings);
         let estimate = self.estimate;
-        let mut estimate_judge = move |f: &TactileFrame| -> StabilityVerdict {
+        let estimate_judge = move |f: &TactileFrame| -> StabilityVerdict {
             estimate
                 .judge(f, ipc::now_ns())
                 // The loop's own frames are valid; were one not, it is not stable.
@@ -402,9 +436,16 @@ impl Evaluator {
                     frame_received_ns: 0,
                 })
         };
-        let judge: &mut dyn trial::Judge = match self.judge {
-            JudgeKind::Estimate => &mut estimate_judge,
-            JudgeKind::Oracle => &mut oracle,
+        let mut judge = |f: &TactileFrame| {
+            // The truth of this attempt, while the world is as its closure left it.
+            truths.push(AttemptTruth {
+                analysis: truth.analyse(f),
+                object_pose: truth.scene().object_pose,
+            });
+            match self.judge {
+                JudgeKind::Estimate => estimate_judge(f),
+                JudgeKind::Oracle => trial::Judge::judge(&mut oracle, f),
+            }
         };
         let mut advisor = |f: &TactileFrame| {
             let started = Instant::now();
@@ -412,25 +453,14 @@ impl Evaluator {
             query_us.push(started.elapsed().as_secs_f64() * 1e6);
             answer
         };
-        Ok(trial::run_in_process(
-            trial_loop,
-            &command,
-            judge,
-            &mut advisor,
-        ))
+        let record = trial::run_in_process(trial_loop, &command, &mut judge, &mut advisor);
+        Ok((record, truths))
     }
 
     fn trial(&self, item: &CatalogObject, error: PoseError, n: u32) -> Result<Trial> {
         let mut query_us = Vec::new();
-        let with = self.run(item, error, 2 * n + 1, true, &mut query_us)?;
-        let without = self.run(item, error, 2 * n + 2, false, &mut Vec::new())?;
-        let world = SimWorld::new(
-            item.object.clone(),
-            error,
-            item.on_table,
-            WorldSettings::default(),
-        );
-        let truth = OracleJudge::of_world(world.clone());
+        let (with, truths) = self.run(item, error, 2 * n + 1, true, &mut query_us)?;
+        let (without, _) = self.run(item, error, 2 * n + 2, false, &mut Vec::new())?;
         // Residuals compare where the hand ended up, relative to the object, with where the
         // grasp puts it without pose error: the guarded approach absorbs an error along the
         // approach (the hand stops at contact), which planned poses would count as error.
@@ -443,26 +473,28 @@ impl Evaluator {
         )
         .execute(&grasp.hand_in_object, grasp.spread)
         .map_or(grasp.hand_in_object, |o| o.hand_pose);
-        let residual =
-            |f: &TactileFrame| world.residual(&hand_pose_of(f), &reference, item.vertical_symmetry);
-        let analyses: Vec<world::GraspAnalysis> = with
-            .attempts
-            .iter()
-            .map(|a| truth.analyse(&a.frame))
-            .collect();
-        let first = with.attempts.first();
-        let second = with.attempts.get(1);
+        let residual = |f: &TactileFrame, t: &AttemptTruth| {
+            world::residual(
+                &t.object_pose,
+                &hand_pose_of(f),
+                &reference,
+                item.vertical_symmetry,
+            )
+        };
+        let analyses: Vec<world::GraspAnalysis> = truths.iter().map(|t| t.analysis).collect();
+        let first = with.attempts.first().zip(truths.first());
+        let second = with.attempts.get(1).zip(truths.get(1));
         Ok(Trial {
             object: item.spec.clone(),
             pose_error: error,
-            first_decision: first.map(|a| a.decision.name().to_string()),
+            first_decision: first.map(|(a, _)| a.decision.name().to_string()),
             stable_before: analyses
                 .first()
                 .is_some_and(|a| a.force_closure && a.lift_ok && a.shake_ok),
             force_closure_before: analyses.first().is_some_and(|a| a.force_closure),
             force_closure_after_one: analyses.get(1).map(|a| a.force_closure),
-            residual_before: first.map_or((f32::NAN, f32::NAN), |a| residual(&a.frame)),
-            residual_after_one: second.map(|a| residual(&a.frame)),
+            residual_before: first.map_or((f32::NAN, f32::NAN), |(a, t)| residual(&a.frame, t)),
+            residual_after_one: second.map(|(a, t)| residual(&a.frame, t)),
             force_closure_within_cap: analyses.iter().any(|a| a.force_closure),
             adjustments: with.adjustments,
             score: with.score(),
@@ -526,6 +558,7 @@ pub fn eval_adjust(args: &EvalArgs) -> Result<()> {
         service: ExperienceQueryService::new(db, args.query.settings()?),
         estimate: stability::StabilityEstimate::default(),
         judge: args.judge,
+        physics: args.physics,
         settings,
     };
     let judge_name = match args.judge {
@@ -534,7 +567,10 @@ pub fn eval_adjust(args: &EvalArgs) -> Result<()> {
         }
         JudgeKind::Oracle => "oracle (the simulated truth: force closure, lift and shake)",
     };
-    eprintln!("eval-adjust: judge = {judge_name}");
+    eprintln!(
+        "eval-adjust: judge = {judge_name}; physics = {:?}",
+        args.physics
+    );
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(args.seed);
     let bar = ProgressBar::new(args.trials as u64);
     bar.set_style(ProgressStyle::with_template(
@@ -570,6 +606,7 @@ pub fn eval_adjust(args: &EvalArgs) -> Result<()> {
         struct Out<'a> {
             objects: &'a str,
             judge: JudgeKind,
+            physics: PhysicsKind,
             trials: usize,
             seed: u64,
             max_adjustments: u32,
@@ -587,6 +624,7 @@ pub fn eval_adjust(args: &EvalArgs) -> Result<()> {
             serde_json::to_string_pretty(&Out {
                 objects: set,
                 judge: args.judge,
+                physics: args.physics,
                 trials: args.trials,
                 seed: args.seed,
                 max_adjustments: args.max_adjustments,
@@ -596,7 +634,7 @@ pub fn eval_adjust(args: &EvalArgs) -> Result<()> {
             })?
         );
     } else {
-        println!("judge: {judge_name}\n");
+        println!("judge: {judge_name}; physics: {:?}\n", args.physics);
         println!("| object | trials | first decisions | residual before (mm / deg, median) | after 1 adj. | FC before | FC after 1 | unstable -> FC within {} | mean adj. | score | score without adj. | verdict precision / recall | query p50 |", args.max_adjustments);
         println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
         for (name, s) in per_object

@@ -2,6 +2,7 @@
 //! file, and probe one simulated grasp.
 
 mod adjust;
+mod agreement;
 mod database;
 mod probe;
 mod svg;
@@ -37,6 +38,10 @@ enum Command {
     /// Random pose errors on primitives or novel objects: close, query, adjust, close again;
     /// report decisions, residual pose errors and force closure before and after.
     EvalAdjust(adjust::EvalArgs),
+    /// The same grasps (database perturbations and novel-object pose errors) run in the
+    /// quasi-static analysis and in the dynamic world: the confusion matrix of quasi-static
+    /// "stable" against the dynamic score, and their agreement.
+    Agreement(agreement::AgreementArgs),
 }
 
 fn main() -> ExitCode {
@@ -54,6 +59,7 @@ fn main() -> ExitCode {
         Command::Verify(args) => database::verify(&args),
         Command::Query(args) => adjust::query(&args),
         Command::EvalAdjust(args) => adjust::eval_adjust(&args),
+        Command::Agreement(args) => agreement::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

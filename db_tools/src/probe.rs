@@ -37,9 +37,96 @@ pub struct ProbeArgs {
     /// Print the result as one JSON object.
     #[arg(long)]
     pub json: bool,
-    /// Also draw the grasp (hand, object, active cells) in three views to this SVG file.
+    /// Also draw the grasp (hand, object, active cells) in three views to this SVG file
+    /// (with --physics: the dynamic closure, the object where the fingers left it).
     #[arg(long, value_name = "FILE")]
     pub svg: Option<PathBuf>,
+    /// Also run the grasp in the dynamic world (rapier: closure that can push the object,
+    /// lift 100 mm, shake +-60 deg twice) and print its measured outcome beside the
+    /// quasi-static one.
+    #[arg(long)]
+    pub physics: bool,
+}
+
+/// The dynamic world's outcome of the same grasp.
+#[derive(Serialize)]
+struct PhysicsReport {
+    /// The paper's score, measured: 1 held moving at most 5 mm / 5 deg in the hand, 0.5 held
+    /// but moving more, 0 dropped.
+    score: f32,
+    max_displacement_mm: f32,
+    max_rotation_deg: f32,
+    /// `lift` or `shake` when the object fell; null when it was held to the end.
+    dropped_at: Option<world::dynamics::Phase>,
+    /// How far the closure pushed the object (its centre of mass), mm, and turned it, deg.
+    pushed_by_closure_mm: f32,
+    turned_by_closure_deg: f32,
+    finger_stops: [world::FingerStop; 3],
+    active_cells: Vec<usize>,
+    /// The quasi-static analysis of the dynamic closure, where the object ended up.
+    epsilon: f64,
+    force_closure: bool,
+    lift_ok: bool,
+    shake_ok: bool,
+    /// Simulated time of the whole trial, s.
+    simulated_s: f32,
+}
+
+/// The grasp in the dynamic world: its report, the scene after the closure and the closure.
+fn run_physics(
+    item: &world::CatalogObject,
+    pose_error: PoseError,
+    table: bool,
+    settings: WorldSettings,
+    goal: &Isometry3<f32>,
+    spread: f32,
+) -> Result<(PhysicsReport, world::Scene, world::GraspOutcome)> {
+    let mut dynamic = world::dynamics::DynamicWorld::new(
+        item.object.clone(),
+        pose_error,
+        table,
+        settings,
+        world::dynamics::DynamicsSettings::default(),
+    );
+    let com = |w: &world::dynamics::DynamicWorld| w.object_pose() * item.object.centre_of_mass;
+    let (before, turned_from) = (com(&dynamic), dynamic.object_pose().rotation);
+    dynamic
+        .guarded_move(goal, spread, settings.closure.approach_backoff_mm)
+        .with_context(|| {
+            format!(
+                "the dynamic approach to {} with pose error {pose_error}",
+                item.spec
+            )
+        })?;
+    let closed = dynamic.close();
+    let scene = dynamic.scene();
+    let analysis = dynamic.analyse(&closed);
+    let pushed = (com(&dynamic) - before).norm();
+    let turned = dynamic
+        .object_pose()
+        .rotation
+        .angle_to(&turned_from)
+        .to_degrees();
+    let outcome = dynamic.lift_and_shake(&world::dynamics::ScoreThresholds::default());
+    Ok((
+        PhysicsReport {
+            score: outcome.score,
+            max_displacement_mm: outcome.max_displacement_mm,
+            max_rotation_deg: outcome.max_rotation_deg,
+            dropped_at: outcome.dropped_at,
+            pushed_by_closure_mm: pushed,
+            turned_by_closure_deg: turned,
+            finger_stops: closed.finger_stops,
+            active_cells: closed.tactile.active_cells(),
+            epsilon: analysis.epsilon,
+            force_closure: analysis.force_closure,
+            lift_ok: analysis.lift_ok,
+            shake_ok: analysis.shake_ok,
+            simulated_s: dynamic.elapsed().0,
+        },
+        scene,
+        closed,
+    ))
 }
 
 fn parse_on_off(text: &str) -> Result<bool, String> {
@@ -114,6 +201,9 @@ struct ProbeReport {
     hand_pose_world: PoseJson,
     object_pose_world: PoseJson,
     object_mass_kg: f32,
+    /// The dynamic world's outcome (with --physics).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    physics: Option<PhysicsReport>,
 }
 
 pub fn run(args: &ProbeArgs) -> Result<()> {
@@ -143,12 +233,8 @@ pub fn run(args: &ProbeArgs) -> Result<()> {
         settings.quality.friction = mu;
     }
     let pose_error = args.pose_error.unwrap_or_default();
-    let sim = SimWorld::new(
-        item.object.clone(),
-        pose_error,
-        args.table.unwrap_or(item.on_table),
-        settings,
-    );
+    let table = args.table.unwrap_or(item.on_table);
+    let sim = SimWorld::new(item.object.clone(), pose_error, table, settings);
     let goal = SimWorld::planned_hand_pose(&grasp);
     let outcome = sim
         .execute(&goal, grasp.spread)
@@ -212,11 +298,20 @@ pub fn run(args: &ProbeArgs) -> Result<()> {
         hand_pose_world: pose_json(&outcome.hand_pose),
         object_pose_world: pose_json(&sim.scene.object_pose),
         object_mass_kg: item.object.mass_kg,
+        physics: None,
     };
+    let mut report = report;
+    let mut drawn = (sim.scene.clone(), outcome.clone());
+    if args.physics {
+        let (physics, scene, closed) =
+            run_physics(&item, pose_error, table, settings, &goal, grasp.spread)?;
+        report.physics = Some(physics);
+        drawn = (scene, closed);
+    }
     if let Some(path) = &args.svg {
         let drawing = crate::svg::draw_grasp(
-            &sim,
-            &outcome,
+            &drawn.0,
+            &drawn.1,
             &format!("{} / {}", report.object, report.grasp),
         );
         std::fs::write(path, drawing).with_context(|| format!("writing {}", path.display()))?;
@@ -249,6 +344,18 @@ pub fn run(args: &ProbeArgs) -> Result<()> {
             "quality       epsilon {:.4}, force closure {}, lift {}, shake {}",
             report.epsilon, report.force_closure, report.lift_ok, report.shake_ok
         );
+        if let Some(p) = &report.physics {
+            println!(
+                "physics       score {} (moved {:.1} mm / {:.1} deg in the hand, dropped at {}), closure pushed it {:.1} mm / {:.1} deg, fingers {:?}",
+                p.score,
+                p.max_displacement_mm,
+                p.max_rotation_deg,
+                p.dropped_at.map_or("-".to_string(), |d| format!("{d:?}").to_lowercase()),
+                p.pushed_by_closure_mm,
+                p.turned_by_closure_deg,
+                p.finger_stops
+            );
+        }
     }
     Ok(())
 }

@@ -3,7 +3,7 @@
 
 use nalgebra::Point3;
 use std::fmt::Write;
-use world::{GraspOutcome, SimWorld};
+use world::{GraspOutcome, Scene};
 
 const PANEL: f32 = 320.0;
 const MARGIN: f32 = 14.0;
@@ -74,17 +74,17 @@ impl Frame {
 }
 
 /// An SVG document of the grasp.
-pub fn draw_grasp(sim: &SimWorld, outcome: &GraspOutcome, title: &str) -> String {
-    let object = &sim.scene.object;
+/// `scene` has the object where the grasp found it.
+pub fn draw_grasp(scene: &Scene, outcome: &GraspOutcome, title: &str) -> String {
+    let object = &scene.object;
     let object_triangles: Vec<[Point3<f32>; 3]> = object
         .outline
         .iter()
-        .map(|t| t.map(|p| sim.scene.object_pose * p))
+        .map(|t| t.map(|p| scene.object_pose * p))
         .collect();
     let link_poses = hand::kinematics::link_poses(&outcome.joints);
-    let links: Vec<Vec<Point3<f32>>> = sim
-        .simulator
-        .colliders
+    let colliders = hand::hand_colliders();
+    let links: Vec<Vec<Point3<f32>>> = colliders
         .iter()
         .map(|c| {
             let pose = outcome.hand_pose * link_poses[c.link.index()];
@@ -141,7 +141,7 @@ pub fn draw_grasp(sim: &SimWorld, outcome: &GraspOutcome, title: &str) -> String
             r#"<text x="{:.0}" y="16">{name}</text>"#,
             frame.offset_x + MARGIN
         );
-        if i > 0 && sim.scene.table {
+        if i > 0 && scene.table {
             let (x0, y) = frame.map((lo.0, 0.0));
             let (x1, _) = frame.map((hi.0, 0.0));
             let _ = writeln!(

@@ -121,3 +121,60 @@ fn bad_input_is_a_clear_error_with_a_non_zero_exit() {
         "spread_deg = 200",
     );
 }
+
+#[test]
+fn physics_prints_the_dynamic_outcome_beside_the_quasi_static_one() {
+    let v = json(&["--object", CYLINDER, "--physics", "--json"]);
+    let p = &v["physics"];
+    assert_eq!(p["score"], 1.0, "{p}");
+    assert!(p["dropped_at"].is_null());
+    assert!(p["max_displacement_mm"].as_f64().unwrap() < 5.0);
+    assert!(p["max_rotation_deg"].as_f64().unwrap() < 5.0);
+    // Lift (0.5 s at 100 mm/s... 1 s) and the shake (480 deg at 120 deg/s: 4 s) were simulated.
+    assert!(p["simulated_s"].as_f64().unwrap() > 5.0, "{p}");
+    assert_eq!(p["finger_stops"].as_array().unwrap().len(), 3);
+    // The quasi-static fields are still there.
+    assert_eq!(v["force_closure"], true);
+    // Without --physics there is no physics object.
+    assert!(json(&["--object", CYLINDER, "--json"])["physics"].is_null());
+}
+
+#[test]
+fn agreement_counts_every_grasp_once() {
+    let out = Command::new(env!("CARGO_BIN_EXE_tgrasp-db"))
+        .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
+        .args(["agreement", "--samples", "6", "--seed", "3", "--json"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let c = &v["confusion"];
+    let counted: u64 = [
+        "stable_1",
+        "stable_half",
+        "stable_0",
+        "not_stable_1",
+        "not_stable_half",
+        "not_stable_0",
+    ]
+    .iter()
+    .map(|k| c[k].as_u64().unwrap())
+    .sum();
+    assert_eq!(counted + v["blocked"].as_u64().unwrap(), 6);
+    let agree = c["stable_1"].as_u64().unwrap()
+        + c["not_stable_half"].as_u64().unwrap()
+        + c["not_stable_0"].as_u64().unwrap();
+    let share = v["agreement"].as_f64().unwrap();
+    assert!((share - agree as f64 / counted.max(1) as f64).abs() < 1e-6);
+    // Three database perturbations and three novel-object pose errors.
+    let samples = v["per_sample"].as_array().unwrap();
+    let novel = samples
+        .iter()
+        .filter(|s| s["object"].as_str().unwrap().starts_with("novel:"))
+        .count();
+    assert_eq!((samples.len(), novel), (6, 3));
+}

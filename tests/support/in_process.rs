@@ -8,8 +8,11 @@ use std::path::Path;
 use std::sync::Arc;
 
 /// What the experiment's processes would report for one trial: `spec` with the pose error
-/// `[x mm, y mm, theta rad]` (as on the wire), the database at `db`, default settings.
+/// `[x mm, y mm, theta rad]` (as on the wire), the database at `db`, default settings, in the
+/// dynamic world (as an experiment file that names no `physics` has it) or the quasi-static one.
+#[allow(clippy::too_many_arguments)]
 pub fn expected_trial(
+    dynamic: bool,
     db: &Path,
     spec: &str,
     pose_error: [f32; 3],
@@ -28,12 +31,23 @@ pub fn expected_trial(
         pose_error,
         _reserved: 0,
     };
-    let hand = hand_executor::SimHand::new(
+    let (object, error) = (
         Arc::clone(&item.object),
         hand_executor::pose_error_of(&setup),
-        item.on_table,
-        world::WorldSettings::default(),
     );
+    let settings = world::WorldSettings::default();
+    let hand = if dynamic {
+        hand_executor::SimHand::dynamic(
+            object,
+            error,
+            item.on_table,
+            settings,
+            Default::default(),
+            Default::default(),
+        )
+    } else {
+        hand_executor::SimHand::new(object, error, item.on_table, settings)
+    };
     let grasp = item.grasp(None).expect("grasp").to_pose().expect("pose");
     let (t, r) = (
         grasp.hand_in_object.translation.vector,

@@ -1,38 +1,79 @@
-//! The simulated hand behind `trial::Hand`: one object at its true pose in the quasi-static
-//! world. It alone (with the oracle judge beside it) touches the truth.
+//! The simulated hand behind `trial::Hand`: one object at its true pose, in the quasi-static
+//! world (the object never moves; lift and shake are the resistance program's) or the
+//! dynamic one (rapier: the object is pushed, lifted and shaken, and its motion in the hand is
+//! measured). It alone (with the oracle judge beside it) touches the truth.
 
 use crate::tactile_frame;
 use ipc::{Header, StabilityVerdict, TactileFrame};
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 use trial::{Hand, HandError, HoldOutcome};
-use world::{GraspAnalysis, GraspOutcome, Object, PoseError, SimWorld, WorldSettings};
+use world::dynamics::{DynamicWorld, DynamicsSettings, ScoreThresholds};
+use world::{GraspAnalysis, GraspOutcome, Object, PoseError, Scene, SimWorld, WorldSettings};
 
-/// The simulated hand: one object at its true pose in a quasi-static world.
-#[derive(Debug, Clone)]
+/// Which world the simulated hand acts in.
+#[derive(Debug)]
+enum Model {
+    QuasiStatic {
+        world: SimWorld,
+        at: Option<(Isometry3<f32>, f32)>,
+    },
+    Dynamic {
+        world: Box<DynamicWorld>,
+        thresholds: ScoreThresholds,
+    },
+}
+
+/// The simulated hand: one object at its true pose.
+#[derive(Debug)]
 pub struct SimHand {
-    world: SimWorld,
-    at: Option<(Isometry3<f32>, f32)>,
+    model: Model,
+    /// The truth the oracle judges by: the scene as the last closure left it.
+    truth: Arc<Mutex<Scene>>,
     closed: Option<GraspOutcome>,
 }
 
 impl SimHand {
+    /// The hand in the quasi-static world.
     pub fn new(
         object: Arc<Object>,
         error: PoseError,
         table: bool,
         settings: WorldSettings,
     ) -> Self {
+        let world = SimWorld::new(object, error, table, settings);
         SimHand {
-            world: SimWorld::new(object, error, table, settings),
-            at: None,
+            truth: Arc::new(Mutex::new(world.scene.clone())),
+            model: Model::QuasiStatic { world, at: None },
             closed: None,
         }
     }
 
-    /// The world this hand grasps in (the simulated truth).
-    pub fn world(&self) -> &SimWorld {
-        &self.world
+    /// The hand in the dynamic world.
+    pub fn dynamic(
+        object: Arc<Object>,
+        error: PoseError,
+        table: bool,
+        settings: WorldSettings,
+        dynamics: DynamicsSettings,
+        thresholds: ScoreThresholds,
+    ) -> Self {
+        let world = DynamicWorld::new(object, error, table, settings, dynamics);
+        SimHand {
+            truth: Arc::new(Mutex::new(world.scene())),
+            model: Model::Dynamic {
+                world: Box::new(world),
+                thresholds,
+            },
+            closed: None,
+        }
+    }
+
+    /// The scene as the last closure left it (the simulated truth).
+    pub fn scene(&self) -> Scene {
+        self.truth
+            .lock()
+            .map_or_else(|e| e.into_inner().clone(), |s| s.clone())
     }
 
     /// The last closure, with what the simulator knows of it.
@@ -40,12 +81,36 @@ impl SimHand {
         self.closed.as_ref()
     }
 
+    /// The quasi-static analysis of the last closure, with the object where it was then.
+    pub fn analysis(&self) -> Option<GraspAnalysis> {
+        let closed = self.closed.as_ref()?;
+        Some(match &self.model {
+            Model::QuasiStatic { world, .. } => world.analyse(closed),
+            Model::Dynamic { world, .. } => world.analyse(closed),
+        })
+    }
+
     /// A judge that asks the simulated truth instead of the tactile estimate (an upper bound
-    /// for what a stability classifier can do).
+    /// for what a stability classifier can do): the quasi-static analysis of the frame's grasp
+    /// with the object where the hand's last closure left it.
     pub fn oracle_judge(&self) -> OracleJudge {
+        let settings = match &self.model {
+            Model::QuasiStatic { world, .. } => world.settings,
+            Model::Dynamic { world, .. } => world.world_settings,
+        };
         OracleJudge {
-            world: self.world.clone(),
+            truth: Arc::clone(&self.truth),
+            settings,
         }
+    }
+
+    fn remember(&mut self, outcome: GraspOutcome, scene: Scene) -> TactileFrame {
+        let frame = tactile_frame(Header::default(), &outcome);
+        self.closed = Some(outcome);
+        if let Ok(mut truth) = self.truth.lock() {
+            *truth = scene;
+        }
+        frame
     }
 }
 
@@ -57,30 +122,57 @@ impl Hand for SimHand {
         backoff_mm: f32,
     ) -> Result<(), HandError> {
         self.closed = None;
-        let pose = self
-            .world
-            .simulator
-            .guarded_approach_from(&self.world.scene, goal, spread, backoff_mm)
-            .map_err(|e| HandError::Blocked { why: e.to_string() })?;
-        self.at = Some((pose, spread));
+        let blocked = |e: world::MotionError| HandError::Blocked { why: e.to_string() };
+        match &mut self.model {
+            Model::QuasiStatic { world, at } => {
+                let pose = world
+                    .simulator
+                    .guarded_approach_from(&world.scene, goal, spread, backoff_mm)
+                    .map_err(blocked)?;
+                *at = Some((pose, spread));
+            }
+            Model::Dynamic { world, .. } => {
+                world
+                    .guarded_move(goal, spread, backoff_mm)
+                    .map_err(blocked)?;
+            }
+        }
         Ok(())
     }
 
     fn close(&mut self) -> Result<TactileFrame, HandError> {
-        let (pose, spread) = self.at.ok_or(HandError::NotClosed)?;
-        let outcome = self.world.close_at(pose, spread);
-        let frame = tactile_frame(Header::default(), &outcome);
-        self.closed = Some(outcome);
-        Ok(frame)
+        let (outcome, scene) = match &mut self.model {
+            Model::QuasiStatic { world, at } => {
+                let (pose, spread) = at.ok_or(HandError::NotClosed)?;
+                (world.close_at(pose, spread), world.scene.clone())
+            }
+            Model::Dynamic { world, .. } => (world.close(), world.scene()),
+        };
+        Ok(self.remember(outcome, scene))
     }
 
     fn open(&mut self) {
+        // The dynamic hand opens (and backs off) at the start of its next guarded move.
         self.closed = None;
     }
 
     fn lift_and_shake(&mut self) -> Result<HoldOutcome, HandError> {
-        let closed = self.closed.as_ref().ok_or(HandError::NotClosed)?;
-        Ok(hold_outcome(&self.world.analyse(closed)))
+        let analysis = self.analysis().ok_or(HandError::NotClosed)?;
+        match &mut self.model {
+            Model::QuasiStatic { .. } => Ok(hold_outcome(&analysis)),
+            Model::Dynamic { world, thresholds } => {
+                let measured = world.lift_and_shake(thresholds);
+                Ok(HoldOutcome {
+                    lifted: measured.lifted,
+                    held_through_shake: measured.held_through_shake,
+                    moved_in_hand: measured.score < 1.0 && measured.held_through_shake,
+                    force_closure: Some(analysis.force_closure),
+                    epsilon: Some(analysis.epsilon as f32),
+                    max_displacement_mm: Some(measured.max_displacement_mm),
+                    max_rotation_deg: Some(measured.max_rotation_deg),
+                })
+            }
+        }
     }
 }
 
@@ -93,20 +185,34 @@ pub fn hold_outcome(a: &GraspAnalysis) -> HoldOutcome {
         moved_in_hand: !a.force_closure,
         force_closure: Some(a.force_closure),
         epsilon: Some(a.epsilon as f32),
+        max_displacement_mm: None,
+        max_rotation_deg: None,
     }
 }
 
 /// Judges a frame by the simulated truth: the grasp at the frame's hand pose and joints,
-/// analysed with the true contacts. Stable = force closure and holds through lift and shake.
+/// analysed with the true contacts, the object where the hand's last closure left it.
+/// Stable = force closure and holds through lift and shake.
 #[derive(Debug, Clone)]
 pub struct OracleJudge {
-    world: SimWorld,
+    truth: Arc<Mutex<Scene>>,
+    settings: WorldSettings,
 }
 
 impl OracleJudge {
-    /// The oracle of a world (the same world the hand grasps in).
-    pub fn of_world(world: SimWorld) -> Self {
-        OracleJudge { world }
+    /// The oracle of a scene that does not move.
+    pub fn of_scene(scene: Scene, settings: WorldSettings) -> Self {
+        OracleJudge {
+            truth: Arc::new(Mutex::new(scene)),
+            settings,
+        }
+    }
+
+    /// The scene the oracle judges in now.
+    pub fn scene(&self) -> Scene {
+        self.truth
+            .lock()
+            .map_or_else(|e| e.into_inner().clone(), |s| s.clone())
     }
 
     /// The truth's analysis of the grasp a frame was read from.
@@ -117,7 +223,17 @@ impl OracleJudge {
             UnitQuaternion::from_quaternion(Quaternion::new(p[3], p[4], p[5], p[6])),
         );
         let joints = hand::HandJoints::from_recorded(frame.joints);
-        self.world.analyse_hand(&hand_pose, &joints)
+        let scene = self
+            .truth
+            .lock()
+            .map_or_else(|e| e.into_inner().clone(), |s| s.clone());
+        world::analyse_in_scene(
+            &world::HandSimulator::new(self.settings.closure),
+            &scene,
+            &hand_pose,
+            &joints,
+            &self.settings.quality,
+        )
     }
 }
 

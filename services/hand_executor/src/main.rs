@@ -33,14 +33,22 @@ fn run(args: &Args) -> Result<()> {
             world::load_object(spec, &dir).map(|item| (Arc::clone(&item.object), item.on_table))
         })
         .collect::<Result<Vec<_>, _>>()?;
+    let (physics, dynamics, thresholds) =
+        (experiment.physics, experiment.dynamics, experiment.score);
     let make_hand = move |setup: &TrialSetup| {
         let (object, table) = objects.get(setup.object as usize)?;
-        Some(SimHand::new(
-            Arc::clone(object),
-            hand_executor::pose_error_of(setup),
-            *table,
-            Default::default(),
-        ))
+        let (object, error) = (Arc::clone(object), hand_executor::pose_error_of(setup));
+        Some(match physics {
+            config::Physics::QuasiStatic => SimHand::new(object, error, *table, Default::default()),
+            config::Physics::Dynamic => SimHand::dynamic(
+                object,
+                error,
+                *table,
+                Default::default(),
+                dynamics,
+                thresholds,
+            ),
+        })
     };
     let settings = LoopSettings {
         max_adjustments: experiment.max_adjustments as u32,

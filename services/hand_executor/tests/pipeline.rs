@@ -174,6 +174,7 @@ fn five_processes_run_a_trial_to_its_report() {
         let report = runner.report(trial, Duration::from_secs(20));
         // What came over iceoryx2 is the trial the loop runs in-process, attempt by attempt.
         let want = in_process::expected_trial(
+            true,
             std::path::Path::new(&scratch.db),
             "cylinder:diameter=60,height=150",
             error,

@@ -20,7 +20,7 @@ fn trial(spec: &str, error: PoseError) -> (f32, world::GraspAnalysis, u32) {
     hand.guarded_move(&grasp.hand_in_object, grasp.spread, 120.0)
         .unwrap();
     let felt = hand.close().unwrap();
-    let analysis = hand.world().analyse(hand.closed().unwrap());
+    let analysis = hand.analysis().unwrap();
     let hold = hand.lift_and_shake().unwrap();
     assert_eq!(hold.epsilon, Some(analysis.epsilon as f32));
     (hold.score(), analysis, felt.contact_count)
@@ -84,4 +84,59 @@ fn the_hand_refuses_what_it_cannot_do() {
         hand.guarded_move(&inside, 0.0, 10.0),
         Err(HandError::Blocked { .. })
     ));
+}
+
+#[test]
+fn the_dynamic_hand_runs_the_trial_loop_the_same_way_twice() {
+    // The pipeline's loop on the rapier world: a pose error the closure has to cope with,
+    // the analytic estimate judging; two runs give the same record, attempt by attempt.
+    let item = load_object("novel:mug", &world::default_objects_dir()).unwrap();
+    let grasp = item.grasp(None).unwrap().to_pose().unwrap();
+    let (t, r) = (
+        grasp.hand_in_object.translation.vector,
+        grasp.hand_in_object.rotation.quaternion(),
+    );
+    let run = || {
+        let hand = SimHand::dynamic(
+            item.object.clone(),
+            PoseError {
+                x_mm: 20.0,
+                y_mm: -15.0,
+                theta_deg: 10.0,
+            },
+            item.on_table,
+            WorldSettings::default(),
+            Default::default(),
+            Default::default(),
+        );
+        let start = ipc::TrialStart {
+            header: ipc::Header {
+                trial: 3,
+                ..Default::default()
+            },
+            object: 0,
+            adjust: 0,
+        };
+        let command = ipc::GraspCommand {
+            header: start.header,
+            hand_pose: [t.x, t.y, t.z, r.w, r.i, r.j, r.k],
+            spread: grasp.spread,
+        };
+        let estimate = stability::StabilityEstimate::default();
+        trial::run_in_process(
+            trial::TrialLoop::new(&start, hand, trial::LoopSettings::default()),
+            &command,
+            &mut |f: &ipc::TactileFrame| estimate.judge(f, 0).unwrap(),
+            &mut |f: &ipc::TactileFrame| -> ipc::Adjustment {
+                panic!("no adjustment in this trial: {:?}", f.header)
+            },
+        )
+    };
+    let (a, b) = (run(), run());
+    assert_eq!(a, b);
+    let hold = a.hold.unwrap();
+    // Measured, not judged: the motion in the hand is known.
+    assert!(hold.max_displacement_mm.unwrap().is_finite());
+    assert!(hold.max_rotation_deg.unwrap().is_finite());
+    assert_eq!(a.attempts.len(), 1);
 }

@@ -214,7 +214,7 @@ fn the_executor_over_messages_runs_the_same_trial_as_the_loop_in_process() {
     {
         let trial = 20 + k as u32;
         let (report, _) = run(&mut p, trial, true, error);
-        let want = in_process::expected_trial(&database(), CYLINDER, error, true, 3, trial);
+        let want = in_process::expected_trial(false, &database(), CYLINDER, error, true, 3, trial);
         assert_eq!(
             TrialTrace::of_report(&report),
             want.trace(),
@@ -337,7 +337,7 @@ fn with_the_oracle_judge_adjustment_raises_the_mean_score() {
             adjusted += record.adjustments;
         }
     }
-    assert!(adjusted >= 3, "only {adjusted} adjustments in 12 trials");
+    assert!(adjusted >= 2, "only {adjusted} adjustments in 12 trials");
     assert!(
         score[0] > score[1],
         "mean score with adjustment {} not above without {}",

@@ -228,6 +228,8 @@ impl Driver {
                             held_through_shake: false,
                             force_closure: None,
                             epsilon: None,
+                            max_displacement_mm: None,
+                            max_rotation_deg: None,
                             reason: Some(FailReason::NoReport.name().to_string()),
                         },
                     },

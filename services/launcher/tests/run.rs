@@ -111,6 +111,7 @@ fn trial(runner: &Runner, dir: &Path, trial: u32) -> TrialReport {
         std::thread::sleep(Duration::from_millis(10));
     };
     let want = in_process::expected_trial(
+        true,
         &dir.join("db.rkyv"),
         "cylinder:diameter=60,height=150",
         pose_error,

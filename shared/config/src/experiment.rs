@@ -13,6 +13,19 @@ pub struct PoseErrorRange {
     pub theta_deg: f32,
 }
 
+/// Which world simulates the trials.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Physics {
+    /// rapier3d: the object is a rigid body the fingers can push, the lift and the shake move
+    /// it in the hand, and the score is measured from what happened.
+    #[default]
+    Dynamic,
+    /// The object never moves; lift and shake are a resistance program, and "moves in the
+    /// hand" stands for "holds but not in force closure".
+    QuasiStatic,
+}
+
 /// The whole of `configs/experiment.toml`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -27,6 +40,16 @@ pub struct ExperimentConfig {
     /// The per-trial cap on adjustments.
     pub max_adjustments: usize,
     pub pose_error: PoseErrorRange,
+    /// Which world simulates the trials (default `dynamic`).
+    #[serde(default)]
+    pub physics: Physics,
+    /// What counts as held firmly (score 1) and as dropped, in the dynamic world.
+    #[serde(default)]
+    pub score: world::dynamics::ScoreThresholds,
+    /// The dynamic world's figures (torques, speeds, time step), each with its source in
+    /// `world::dynamics::DynamicsSettings`; every key optional.
+    #[serde(default)]
+    pub dynamics: world::dynamics::DynamicsSettings,
 }
 
 impl ExperimentConfig {
@@ -69,6 +92,12 @@ impl ExperimentConfig {
                 return Err(invalid(field, v.to_string(), "must be a number >= 0"));
             }
         }
+        self.score
+            .validate()
+            .map_err(|e| invalid(&format!("score.{}", e.field), e.value.to_string(), e.why))?;
+        self.dynamics
+            .validate()
+            .map_err(|e| invalid(&format!("dynamics.{}", e.field), e.value.to_string(), e.why))?;
         Ok(())
     }
 }

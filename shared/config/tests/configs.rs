@@ -14,7 +14,11 @@ fn shipped(name: &str) -> std::path::PathBuf {
 #[test]
 fn shipped_configs_load() {
     let db = DbConfig::load(&shipped("db.toml")).unwrap();
-    assert_eq!(db.primitives.models().len(), 56);
+    assert_eq!(
+        db.primitives.models().len(),
+        55,
+        "14 boxes, 15 cylinders, 15 ellipsoids, 11 spheres"
+    );
     assert_eq!(db.grid.len(), 4563);
     let e = ExperimentConfig::load(&shipped("experiment.toml")).unwrap();
     assert_eq!(e.objects.len(), 5);

@@ -21,7 +21,9 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 pub const MAGIC: [u8; 8] = *b"TGRASPDB";
-pub const FORMAT_VERSION: u32 = 2;
+/// Version 3: the hand's proximal offset and fingertip rows 5-7 follow GraspIt!'s files
+/// (cells moved, so every stored contact did).
+pub const FORMAT_VERSION: u32 = 3;
 pub const HEADER_LEN: usize = 64;
 
 /// A database file that cannot be used, and why.

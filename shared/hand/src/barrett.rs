@@ -34,8 +34,11 @@ pub const DISTAL_AXIS_OFFSET_MM: f32 = 0.2;
 /// How far the distal link's geometry reaches past its joint [G, link3 geometry].
 pub const DISTAL_REACH_MM: f32 = 59.0;
 
-/// Constant angle offset of the proximal joint: theta = d - 2.46 deg [G].
-pub const PROXIMAL_THETA_OFFSET: f32 = -2.46 * DEG;
+/// Constant angle offset of the proximal joint: 0. [G] writes `d1-2.46`, but GraspIt!'s
+/// parser (`RevoluteJoint::initJointFromXml`) reads only a `*` ratio and a `+` offset after
+/// the DOF, so GraspIt! itself runs the proximal with no offset; Barrett's own DH table has
+/// 0 too. We follow both.
+pub const PROXIMAL_THETA_OFFSET: f32 = 0.0;
 
 /// Constant angle offset of the distal joint: theta = d/3 + 42.46 deg [G].
 pub const DISTAL_THETA_OFFSET: f32 = 42.46 * DEG;
@@ -62,6 +65,11 @@ pub const PALM_HALF_EXTENTS_MM: [f32; 3] = [44.5, 45.0, 15.0];
 /// Proximal link cross-section, ours: 25 mm wide along the joint axis, 18 mm thick.
 pub const PROXIMAL_HALF_WIDTH_MM: f32 = 12.5;
 pub const PROXIMAL_HALF_THICKNESS_MM: f32 = 9.0;
+/// How far the proximal link's inner (pad-side) face lies in front of its joint axis, ours:
+/// the axes sit 3.05 to 3.32 mm behind the palm surface [G], so an inner face 3.3 mm in front
+/// of the axis lies flush with the palm when the finger is open flat (as GraspIt! runs it,
+/// with no proximal offset) and the palm can lie flat on a face wider than itself.
+pub const PROXIMAL_INNER_FACE_MM: f32 = 3.3;
 
 /// Fingertip pad rows along the distal link, from its joint [GT]: five rows of 5.5 from
 /// x = 19.5 to 49, then rows of 3.0, 2.5 and 1.75 ending at 57.5 (denser towards the tip).
@@ -76,17 +84,17 @@ pub const FINGERTIP_ROWS_X_MM: [(f32, f32); 8] = [
     (55.75, 57.5),
 ];
 
-/// Height band (distance from the link axis towards the pad side) of each fingertip row [GT]:
-/// y 9..12 along the straight part, dropping to 0.5..5.5 at the tip as the pad curves. The
-/// intermediate rows are interpolated by us.
+/// Height band (distance from the link axis towards the pad side) of each fingertip row, as
+/// [GT] gives every one: y 9..12 along the straight part, then 8..11, 6.5..9.5, 2..8 and
+/// 0.5..5.5 as the pad curves towards the tip.
 pub const FINGERTIP_ROWS_Y_MM: [(f32, f32); 8] = [
     (9.0, 12.0),
     (9.0, 12.0),
     (9.0, 12.0),
     (9.0, 12.0),
-    (9.0, 12.0),
-    (7.0, 10.0),
-    (4.5, 8.0),
+    (8.0, 11.0),
+    (6.5, 9.5),
+    (2.0, 8.0),
     (0.5, 5.5),
 ];
 
@@ -99,5 +107,10 @@ pub const PALM_CELL_MM: f32 = 10.0;
 pub const PALM_CELL_GAP_MM: f32 = 1.0;
 pub const PALM_ROW_COUNTS: [usize; 4] = [5, 7, 7, 5];
 
-/// Thickness we give a palm cell below the palm surface.
+/// Thickness we give a palm cell below the palm surface. [GT]'s palm boxes span z -1..3: they
+/// collect GraspIt!'s contact points, which lie on the link surface, with 3 mm of tolerance
+/// outside it. Our cells sense by distance instead (active when the object is within
+/// `TactileSettings::active_distance_mm` of the box), so a box reaching 3 mm proud of the
+/// palm would sense objects 4 mm away from it; the box stops at the surface (-1..0) and the
+/// active distance is the tolerance.
 pub const PALM_CELL_DEPTH_MM: f32 = 1.0;

@@ -7,7 +7,7 @@
 //! y = palm z (the side the finger closes towards, where its pad faces), z = the proximal
 //! joint axis. This is the frame GraspIt!'s DH chain reaches after the spread joint, written
 //! out directly so that every finger shares one chain:
-//! `proximal = base * Rz(theta_p - 2.46 deg) * Tz(d_p)`,
+//! `proximal = base * Rz(theta_p) * Tz(d_p)` (no offset: see `barrett::PROXIMAL_THETA_OFFSET`),
 //! `distal = proximal * Tx(70) * Rz(theta_d + 42.46 deg) * Tz(0.2)`.
 
 use crate::barrett;

@@ -98,14 +98,17 @@ fn pad_samples(link: LinkId) -> Vec<Point3<f32>> {
         .collect()
 }
 
-/// Side profile of the distal link as (x along the link, y bottom, y top, half width):
-/// the pad (top, +y) is flat at y = 12 up to the last long row (x = 49), then drops to 5.5
-/// at x = 57.5 and rounds off at the tip (x = 59), after [GT]'s cell heights.
-const DISTAL_PROFILE: [(f32, f32, f32, f32); 6] = [
+/// Side profile of the distal link as (x along the link, y bottom, y top, half width): the
+/// pad (top, +y) is flat at y = 12 over the four long rows (to x = 43), then follows the tops
+/// of [GT]'s curving rows (11 at x = 49, 9.5 at 52.5, 8 at 55.5, 5.5 at 57.5) and rounds off at
+/// the tip (x = 59). The top chain's slopes fall monotonically, so its hull keeps every cell's
+/// top face on or just under the pad surface.
+const DISTAL_PROFILE: [(f32, f32, f32, f32); 7] = [
     (-4.0, -9.0, 12.0, 12.5),
-    (49.0, -7.0, 12.0, 10.0),
-    (53.0, -5.5, 10.0, 9.5),
-    (56.0, -4.0, 8.0, 9.0),
+    (43.0, -7.5, 12.0, 10.5),
+    (49.0, -7.0, 11.0, 10.0),
+    (52.5, -5.5, 9.5, 9.5),
+    (55.5, -4.0, 8.0, 9.0),
     (57.5, -3.0, 5.5, 8.5),
     (barrett::DISTAL_REACH_MM, -1.0, 3.0, 7.0),
 ];
@@ -158,7 +161,7 @@ pub fn link_collider(link: LinkId) -> LinkCollider {
         }
         LinkId::Proximal(_) => {
             let half_length = barrett::PROXIMAL_LENGTH_MM / 2.0;
-            let inner = barrett::PROXIMAL_HALF_THICKNESS_MM;
+            let inner = barrett::PROXIMAL_INNER_FACE_MM;
             let mut samples = Vec::new();
             for i in 0..7 {
                 for z in [-10.0, 0.0, 10.0] {
@@ -167,7 +170,11 @@ pub fn link_collider(link: LinkId) -> LinkCollider {
             }
             cuboid(
                 link,
-                Vector3::new(half_length, 0.0, 0.0),
+                Vector3::new(
+                    half_length,
+                    inner - barrett::PROXIMAL_HALF_THICKNESS_MM,
+                    0.0,
+                ),
                 Vector3::new(
                     half_length,
                     barrett::PROXIMAL_HALF_THICKNESS_MM,

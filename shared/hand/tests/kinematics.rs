@@ -15,12 +15,12 @@ fn close(a: Point3<f32>, b: Point3<f32>) {
 
 #[test]
 fn f3_fingertip_open_hand() {
-    // F3 knuckle (0.8, -50, -3.05); the open finger points along -y, tilted 2.46 deg away
-    // from the palm normal (+z); the distal link is bent a further 42.46 deg (40 deg
-    // absolute) and reaches 59 mm; the distal joint sits 0.2 mm along F3's axis (-x).
+    // F3 knuckle (0.8, -50, -3.05); the open finger points along -y, in the palm plane (no
+    // proximal offset, as GraspIt! runs it); the distal link is bent 42.46 deg and reaches
+    // 59 mm; the distal joint sits 0.2 mm along F3's axis (-x).
     let j = HandJoints::open(0.0);
-    let a = -2.46 * DEG;
-    let b = 40.0 * DEG;
+    let a = 0.0f32;
+    let b = 42.46 * DEG;
     let expected = Point3::new(
         0.8 - 0.2,
         -50.0 - 70.0 * a.cos() - 59.0 * b.cos(),
@@ -34,15 +34,15 @@ fn f1_fingertip_spread_90_half_closed() {
     // Spread 90 deg swings F1's knuckle 50 mm out along +x from its spread axis at
     // (25, 0, -3.32): knuckle (75, 0, -3.32), outward +x, joint axis -y, offsets +0.8 (proximal)
     // and -0.2 (distal) along that axis (GraspIt!'s -0.8 / +0.2, mirrored for F1 so that F1 and
-    // F2 are mirror images). Proximal 90 deg -> 87.54 deg from +x towards +z;
-    // distal 30 deg -> 87.54 + 30 + 42.46 = 160 deg.
+    // F2 are mirror images). Proximal 90 deg from +x towards +z;
+    // distal 30 deg -> 90 + 30 + 42.46 = 162.46 deg.
     let j = HandJoints {
         spread: 90.0 * DEG,
         proximal: [90.0 * DEG, 0.0, 0.0],
         distal: [30.0 * DEG, 0.0, 0.0],
     };
-    let p = 87.54 * DEG;
-    let d = 160.0 * DEG;
+    let p = 90.0 * DEG;
+    let d = 162.46 * DEG;
     let expected = Point3::new(
         75.0 + 70.0 * p.cos() + 59.0 * d.cos(),
         -0.8 + 0.2,
@@ -54,14 +54,14 @@ fn f1_fingertip_spread_90_half_closed() {
 #[test]
 fn f2_fingertip_spread_0_closing() {
     // F2 at spread 0: knuckle (-25, 50, -3.32), outward +y, joint axis +x (offset -0.8, then
-    // +0.2). Proximal 45 deg -> 42.54 deg; coupled distal 15 deg -> 42.54 + 15 + 42.46 = 100 deg.
+    // +0.2). Proximal 45 deg; coupled distal 15 deg -> 45 + 15 + 42.46 = 102.46 deg.
     let j = HandJoints {
         spread: 0.0,
         proximal: [0.0, 45.0 * DEG, 0.0],
         distal: [0.0, 15.0 * DEG, 0.0],
     };
-    let p = 42.54 * DEG;
-    let d = 100.0 * DEG;
+    let p = 45.0 * DEG;
+    let d = 102.46 * DEG;
     let expected = Point3::new(
         -25.0 - 0.8 + 0.2,
         50.0 + 70.0 * p.cos() + 59.0 * d.cos(),

@@ -364,6 +364,12 @@ pub struct TrialReport {
     pub force_closure: u32,
     /// Ferrari-Canny epsilon of the final grasp (the simulated truth); NaN when unknown.
     pub epsilon: f32,
+    /// Largest displacement of the object in the hand from the end of the closure to the end
+    /// of the shake, mm; NaN when not measured (the quasi-static world).
+    pub max_displacement_mm: f32,
+    /// Largest rotation of the object in the hand over the same time, deg; NaN when not
+    /// measured.
+    pub max_rotation_deg: f32,
     /// A [`FailReason`] as u32: why the score is below 1 (0 when it is 1).
     pub fail_reason: u32,
     /// Attempts traced: the first `attempt_count` of `attempts`.
@@ -392,7 +398,7 @@ const _: () = assert!(size_of::<TactileFrame>() == 1720);
 const _: () = assert!(size_of::<StabilityVerdict>() == 48);
 const _: () = assert!(size_of::<Adjustment>() == 88);
 const _: () = assert!(size_of::<AttemptTrace>() == 60);
-const _: () = assert!(size_of::<TrialReport>() == 544);
+const _: () = assert!(size_of::<TrialReport>() == 552);
 
 /// A message that must not go further: what is wrong with it.
 #[derive(Debug, thiserror::Error, PartialEq)]

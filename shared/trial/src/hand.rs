@@ -30,6 +30,11 @@ pub struct HoldOutcome {
     pub force_closure: Option<bool>,
     /// Ferrari-Canny epsilon of the grasp, when the hand can know it.
     pub epsilon: Option<f32>,
+    /// Largest displacement of the object in the hand from the end of the closure to the end
+    /// of the shake, mm, when measured (the dynamic simulation; a real hand with a camera).
+    pub max_displacement_mm: Option<f32>,
+    /// Largest rotation of the object in the hand over the same time, deg, when measured.
+    pub max_rotation_deg: Option<f32>,
 }
 
 impl HoldOutcome {
@@ -51,7 +56,12 @@ impl HoldOutcome {
         match (self.lifted, self.held_through_shake, self.moved_in_hand) {
             (false, _, _) => R::DroppedOnLift,
             (true, false, _) => R::DroppedOnShake,
-            (true, true, true) if self.force_closure == Some(false) => R::NotForceClosure,
+            // Not measured, judged: the quasi-static stand-in for moving in the hand.
+            (true, true, true)
+                if self.max_displacement_mm.is_none() && self.force_closure == Some(false) =>
+            {
+                R::NotForceClosure
+            }
             (true, true, true) => R::MovedInHand,
             (true, true, false) => R::None,
         }

@@ -123,6 +123,8 @@ impl TrialRecord {
             held_through_shake: hold.is_some_and(|h| h.lifted && h.held_through_shake) as u32,
             force_closure: hold.and_then(|h| h.force_closure).map_or(2, u32::from),
             epsilon: hold.and_then(|h| h.epsilon).unwrap_or(f32::NAN),
+            max_displacement_mm: hold.and_then(|h| h.max_displacement_mm).unwrap_or(f32::NAN),
+            max_rotation_deg: hold.and_then(|h| h.max_rotation_deg).unwrap_or(f32::NAN),
             fail_reason: self.reason as u32,
             attempt_count: self.attempts.len().min(MAX_ATTEMPTS) as u32,
             attempts,
@@ -168,6 +170,13 @@ pub struct OutcomeTrace {
     pub force_closure: Option<bool>,
     /// The simulated truth (null: unknown).
     pub epsilon: Option<f32>,
+    /// Largest displacement of the object in the hand from the end of the closure to the end
+    /// of the shake, mm (null: not measured, the quasi-static world, or never lifted).
+    #[serde(default)]
+    pub max_displacement_mm: Option<f32>,
+    /// Largest rotation of the object in the hand, deg (null: not measured).
+    #[serde(default)]
+    pub max_rotation_deg: Option<f32>,
     /// Why the score is below 1, in words (`ipc::FailReason`); null when it is 1.
     pub reason: Option<String>,
 }
@@ -224,6 +233,8 @@ impl TrialTrace {
                     _ => None,
                 },
                 epsilon: finite(r.epsilon),
+                max_displacement_mm: finite(r.max_displacement_mm),
+                max_rotation_deg: finite(r.max_rotation_deg),
                 reason: (reason != FailReason::None).then(|| reason.name().to_string()),
             },
         }

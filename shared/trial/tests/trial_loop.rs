@@ -28,6 +28,8 @@ const FIRM: HoldOutcome = HoldOutcome {
     moved_in_hand: false,
     force_closure: Some(true),
     epsilon: Some(0.2),
+    max_displacement_mm: None,
+    max_rotation_deg: None,
 };
 
 impl Hand for ScriptedHand {
@@ -362,43 +364,50 @@ fn the_report_carries_the_trace_and_reads_back_as_json() {
 
 #[test]
 fn scores_and_reasons_follow_how_the_object_held() {
+    let hold = |lifted, held, moved, force_closure, measured: Option<f32>| HoldOutcome {
+        lifted,
+        held_through_shake: held,
+        moved_in_hand: moved,
+        force_closure,
+        epsilon: None,
+        max_displacement_mm: measured,
+        max_rotation_deg: measured,
+    };
     let cases = [
-        // lifted, held, moved, force closure -> score, reason
         (
-            false,
-            false,
-            false,
-            Some(true),
+            hold(false, false, false, Some(true), None),
             0.0,
             FailReason::DroppedOnLift,
         ),
         (
-            true,
-            false,
-            false,
-            Some(true),
+            hold(true, false, false, Some(true), Some(60.0)),
             0.0,
             FailReason::DroppedOnShake,
         ),
+        // Judged, not measured: the quasi-static stand-in for moving in the hand.
         (
-            true,
-            true,
-            true,
-            Some(false),
+            hold(true, true, true, Some(false), None),
             0.5,
             FailReason::NotForceClosure,
         ),
-        (true, true, true, None, 0.5, FailReason::MovedInHand),
-        (true, true, false, Some(true), 1.0, FailReason::None),
+        // Measured: it moved, whatever the analysis says.
+        (
+            hold(true, true, true, Some(false), Some(8.0)),
+            0.5,
+            FailReason::MovedInHand,
+        ),
+        (
+            hold(true, true, true, None, None),
+            0.5,
+            FailReason::MovedInHand,
+        ),
+        (
+            hold(true, true, false, Some(true), Some(1.0)),
+            1.0,
+            FailReason::None,
+        ),
     ];
-    for (lifted, held, moved, fc, score, reason) in cases {
-        let h = HoldOutcome {
-            lifted,
-            held_through_shake: held,
-            moved_in_hand: moved,
-            force_closure: fc,
-            epsilon: None,
-        };
+    for (h, score, reason) in cases {
         assert_eq!((h.score(), h.reason()), (score, reason), "{h:?}");
     }
 }

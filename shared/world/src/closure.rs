@@ -113,7 +113,12 @@ impl HandSimulator {
     }
 
     /// Smallest clearance of all links of an open hand.
-    fn open_hand_clearance(&self, scene: &Scene, hand_pose: &Isometry3<f32>, spread: f32) -> f32 {
+    pub fn open_hand_clearance(
+        &self,
+        scene: &Scene,
+        hand_pose: &Isometry3<f32>,
+        spread: f32,
+    ) -> f32 {
         let poses = hand::kinematics::link_poses(&HandJoints::open(spread));
         LinkId::ALL
             .iter()

@@ -23,7 +23,7 @@ pub struct WorldSettings {
 }
 
 /// What one executed grasp produced.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct GraspOutcome {
     /// Where the hand stopped its approach, world frame.
     pub hand_pose: Isometry3<f32>,
@@ -102,21 +102,7 @@ impl SimWorld {
         grasp: &Isometry3<f32>,
         vertical_symmetry: bool,
     ) -> (f32, f32) {
-        let mut relative = self.scene.object_pose.inverse() * planned;
-        if vertical_symmetry {
-            let (a, b) = (relative.translation.vector, grasp.translation.vector);
-            let turn = b.y.atan2(b.x) - a.y.atan2(a.x);
-            let turn = if a.xy().norm() > 1e-3 && b.xy().norm() > 1e-3 {
-                turn
-            } else {
-                0.0
-            };
-            relative = Isometry3::rotation(Vector3::z() * turn) * relative;
-        }
-        (
-            (relative.translation.vector - grasp.translation.vector).norm(),
-            relative.rotation.angle_to(&grasp.rotation).to_degrees(),
-        )
+        residual(&self.scene.object_pose, planned, grasp, vertical_symmetry)
     }
 
     /// Closes the hand where it is.
@@ -161,20 +147,57 @@ impl SimWorld {
         joints: &HandJoints,
         quality: &QualitySettings,
     ) -> GraspAnalysis {
-        let world_to_hand = hand_pose.inverse();
-        let object = &self.scene.object;
-        let com = world_to_hand * (self.scene.object_pose * object.centre_of_mass);
-        let gravity = world_to_hand.rotation * Vector3::new(0.0, 0.0, -1.0);
-        let contacts = self
-            .simulator
-            .object_contacts(&self.scene, hand_pose, joints);
-        analyse_grasp(
-            &contacts,
-            &com,
-            object.max_radius_mm,
-            object.mass_kg,
-            &gravity,
-            quality,
-        )
+        analyse_in_scene(&self.simulator, &self.scene, hand_pose, joints, quality)
     }
+}
+
+/// The quasi-static analysis of the hand at `hand_pose` (world) with `joints` in `scene`: the
+/// true link-object contacts, the object's true centre of mass and weight.
+pub fn analyse_in_scene(
+    simulator: &HandSimulator,
+    scene: &Scene,
+    hand_pose: &Isometry3<f32>,
+    joints: &HandJoints,
+    quality: &QualitySettings,
+) -> GraspAnalysis {
+    let world_to_hand = hand_pose.inverse();
+    let object = &scene.object;
+    let com = world_to_hand * (scene.object_pose * object.centre_of_mass);
+    let gravity = world_to_hand.rotation * Vector3::new(0.0, 0.0, -1.0);
+    let contacts = simulator.object_contacts(scene, hand_pose, joints);
+    analyse_grasp(
+        &contacts,
+        &com,
+        object.max_radius_mm,
+        object.mass_kg,
+        &gravity,
+        quality,
+    )
+}
+
+/// How far a hand pose (world) is from a grasp's hand pose in the object frame, given the
+/// object's pose: (position mm, orientation deg); for an object symmetric about its vertical
+/// axis, after the turn about it that best lines the hand up with the grasp.
+pub fn residual(
+    object_pose: &Isometry3<f32>,
+    planned: &Isometry3<f32>,
+    grasp: &Isometry3<f32>,
+    vertical_symmetry: bool,
+) -> (f32, f32) {
+    let mut relative = object_pose.inverse() * planned;
+
+    if vertical_symmetry {
+        let (a, b) = (relative.translation.vector, grasp.translation.vector);
+        let turn = b.y.atan2(b.x) - a.y.atan2(a.x);
+        let turn = if a.xy().norm() > 1e-3 && b.xy().norm() > 1e-3 {
+            turn
+        } else {
+            0.0
+        };
+        relative = Isometry3::rotation(Vector3::z() * turn) * relative;
+    }
+    (
+        (relative.translation.vector - grasp.translation.vector).norm(),
+        relative.rotation.angle_to(&grasp.rotation).to_degrees(),
+    )
 }

@@ -7,6 +7,7 @@
 
 pub mod catalog;
 pub mod closure;
+pub mod dynamics;
 pub mod ellipsoid;
 pub mod execute;
 pub mod geometry;
@@ -17,8 +18,9 @@ pub mod sensing;
 
 pub use catalog::{default_objects_dir, load_object, CatalogObject, SpecError, NOVEL_OBJECTS};
 pub use closure::{ClosureSettings, FingerStop, HandSimulator, MotionError};
-pub use execute::{GraspOutcome, SimWorld, WorldSettings};
+pub use execute::{analyse_in_scene, residual, GraspOutcome, SimWorld, WorldSettings};
 pub use grasp::{GraspPose, GraspSpec};
 pub use grasp_quality::{GraspAnalysis, QualitySettings};
 pub use object::{Object, PoseError, Primitive};
+pub use scene::Scene;
 pub use sensing::{TactileReading, TactileSettings};

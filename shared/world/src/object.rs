@@ -12,7 +12,7 @@ use parry3d::shape::{Shape, SharedShape};
 use serde::{Deserialize, Serialize};
 use std::f32::consts::PI;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
+use std::sync::{Arc, OnceLock};
 
 /// Density used when an object does not give its mass: 0.5 g/cm^3 (a hollow plastic or
 /// cardboard object), in kg/mm^3.
@@ -285,6 +285,8 @@ pub struct Object {
     pub aabb_max: Point3<f32>,
     /// Triangles of the surface for drawing, object frame.
     pub outline: Arc<Vec<[Point3<f32>; 3]>>,
+    /// The parts as rigid-body colliders, made once on first use (`dynamic_parts`).
+    dynamic: Arc<OnceLock<Vec<(parry3d::math::Pose, SharedShape)>>>,
 }
 
 impl std::fmt::Debug for Object {
@@ -514,8 +516,56 @@ impl Object {
             aabb_min: from_glam_point(aabb.mins),
             aabb_max: from_glam_point(aabb.maxs),
             outline: Arc::new(outline),
+            dynamic: Arc::new(OnceLock::new()),
         })
     }
+
+    /// The object's parts as the physics engine collides them: convex pieces in the object
+    /// frame. Boxes, cylinders, spheres, capsules and hulls serve as they are; the exact
+    /// ellipsoid (a support map the contact generator cannot take) becomes a fine hull
+    /// (chord error under 0.2 mm on a 100 mm semi-axis); a mesh becomes its convex
+    /// decomposition (VHACD, resolution 64), computed once per object and shared by its
+    /// clones.
+    pub fn dynamic_parts(&self) -> &[(parry3d::math::Pose, SharedShape)] {
+        self.dynamic.get_or_init(|| {
+            self.shape
+                .parts()
+                .iter()
+                .flat_map(|(pose, shape)| dynamic_pieces(pose, shape))
+                .collect()
+        })
+    }
+}
+
+/// One part as convex pieces for the physics engine (see `Object::dynamic_parts`).
+fn dynamic_pieces(
+    pose: &parry3d::math::Pose,
+    shape: &SharedShape,
+) -> Vec<(parry3d::math::Pose, SharedShape)> {
+    if let Some(e) = shape.as_shape::<crate::ellipsoid::Ellipsoid>() {
+        let (vertices, _) = parry3d::shape::Ball::new(1.0).to_trimesh(24, 48);
+        let points: Vec<Vector> = vertices.into_iter().map(|p| p * e.semi_axes).collect();
+        if let Some(hull) = SharedShape::convex_hull(&points) {
+            return vec![(*pose, hull)];
+        }
+    }
+    if let Some(mesh) = shape.as_trimesh() {
+        let params = parry3d::transformation::vhacd::VHACDParameters {
+            resolution: 64,
+            concavity: 0.01,
+            ..Default::default()
+        };
+        let compound =
+            SharedShape::convex_decomposition_with_params(mesh.vertices(), mesh.indices(), &params);
+        if let Some(c) = compound.as_compound() {
+            return c
+                .shapes()
+                .iter()
+                .map(|(local, part)| (*pose * *local, part.clone()))
+                .collect();
+        }
+    }
+    vec![(*pose, shape.clone())]
 }
 
 /// A pose error as the paper parameterises it: a shift in the table plane and a turn about

@@ -7,11 +7,12 @@ use nalgebra::Point3;
 use std::sync::Arc;
 use world::{load_object, CatalogObject, GraspSpec, PoseError, Primitive, SimWorld, WorldSettings};
 
-/// The paper's Fig. 4 primitive ranges (the dimensions it leaves open as in configs/db.toml).
+/// The paper's Fig. 4 primitive ranges as configs/db.toml has them (the dimensions the paper
+/// leaves open, and boxes to 95 mm: see `a_box_as_wide_as_the_knuckle_span_has_no_side_grasp`).
 fn fig4_primitives() -> Vec<Primitive> {
     let steps = |from: u32, to: u32| (from..=to).step_by(5).map(|v| v as f32);
     let mut out = Vec::new();
-    out.extend(steps(30, 100).map(|width| Primitive::Box {
+    out.extend(steps(30, 95).map(|width| Primitive::Box {
         width,
         depth: 50.0,
         height: 150.0,
@@ -56,8 +57,26 @@ fn world_for(item: &CatalogObject, error: PoseError) -> SimWorld {
 }
 
 #[test]
-fn fig4_set_has_56_models() {
-    assert_eq!(fig4_primitives().len(), 56);
+fn fig4_set_has_55_models() {
+    assert_eq!(fig4_primitives().len(), 55);
+}
+
+#[test]
+fn a_box_as_wide_as_the_knuckle_span_has_no_side_grasp() {
+    // F3's knuckle and F1/F2's stand 100 mm apart: on a 100 mm box the proximal links land on
+    // its front face beside the palm and the fingers cannot close round it; 95 mm still wraps.
+    let grasp_on = |width: f32| {
+        let item = catalog(&format!("box:width={width},depth=50,height=150"));
+        let grasp = item.grasp(None).unwrap().to_pose().unwrap();
+        let sim = world_for(&item, PoseError::default());
+        let out = sim.execute(&grasp.hand_in_object, grasp.spread).unwrap();
+        (sim.analyse(&out), out.finger_stops)
+    };
+    let (wide, stops) = grasp_on(100.0);
+    assert!(!wide.force_closure, "{wide:?}");
+    assert_eq!(stops, [world::FingerStop::ProximalOnly; 3]);
+    let (fits, _) = grasp_on(95.0);
+    assert!(fits.force_closure && fits.epsilon > 0.05, "{fits:?}");
 }
 
 #[test]
