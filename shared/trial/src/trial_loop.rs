@@ -5,7 +5,8 @@
 //! close, frame -> verdict "stable" (or adjustment off, or the cap reached) -> lift, shake,
 //! score; "unstable" -> wait for the advisor's answer; "adjust" -> open, set the spread, move
 //! to the adjustment back-off from the new goal, guarded approach, close, next frame
-//! (attempt + 1); "close enough" or "no similar experience" -> lift, shake, score. Messages of
+//! (attempt + 1; from the first approach's back-off when the adjusted one cannot start);
+//! "close enough" or "no similar experience" -> lift, shake, score. Messages of
 //! another trial, attempt or frame are ignored. A verdict or an answer that does not come in
 //! time gets the same frame sent again (same trial, attempt, seq); after `max_retries` the
 //! trial ends as `timeout`.
@@ -268,11 +269,21 @@ impl<H: Hand> TrialLoop<H> {
         self.planned *= adjustment_motion(answer);
         self.spread = (self.spread + answer.spread).clamp(0.0, std::f32::consts::PI);
         self.adjustments += 1;
-        let moved = self.hand.guarded_move(
+        let mut moved = self.hand.guarded_move(
             &self.planned,
             self.spread,
             self.settings.adjustment_backoff_mm,
         );
+        if moved.is_err() && self.settings.approach_backoff_mm > self.settings.adjustment_backoff_mm
+        {
+            // The hand would start the adjusted approach inside the object (it may have been
+            // pushed there): start from as far back as the first approach did.
+            moved = self.hand.guarded_move(
+                &self.planned,
+                self.spread,
+                self.settings.approach_backoff_mm,
+            );
+        }
         self.feel(moved, FailReason::AdjustmentBlocked, now_ns)
     }
 

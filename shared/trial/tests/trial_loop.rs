@@ -15,8 +15,8 @@ use trial::{Hand, HandError, HoldOutcome, LoopSettings, Step, TrialLoop};
 #[derive(Debug, Default)]
 struct ScriptedHand {
     goals: Vec<(Isometry3<f32>, f32, f32)>,
-    /// The guarded move with this index is blocked.
-    blocked_move: Option<usize>,
+    /// The guarded moves with these indices are blocked.
+    blocked_moves: Vec<usize>,
     contacts: u32,
     opened: usize,
     lifted: usize,
@@ -40,7 +40,7 @@ impl Hand for ScriptedHand {
         backoff_mm: f32,
     ) -> Result<(), HandError> {
         self.goals.push((*goal, spread, backoff_mm));
-        if self.blocked_move == Some(self.goals.len() - 1) {
+        if self.blocked_moves.contains(&(self.goals.len() - 1)) {
             return Err(HandError::Blocked {
                 why: "scripted".into(),
             });
@@ -257,7 +257,7 @@ fn close_enough_and_no_similar_experience_lift_as_it_is() {
 #[test]
 fn a_blocked_approach_ends_the_trial_unlifted() {
     let hand = ScriptedHand {
-        blocked_move: Some(0),
+        blocked_moves: vec![0],
         ..ScriptedHand::default()
     };
     let mut t = TrialLoop::new(&start(true), hand, settings(3));
@@ -266,8 +266,9 @@ fn a_blocked_approach_ends_the_trial_unlifted() {
         (r.reason, r.score(), r.attempts.len(), r.hold),
         (FailReason::ApproachBlocked, 0.0, 0, None)
     );
+    // The adjusted approach blocked 50 mm out and again from the first approach's 120 mm.
     let hand = ScriptedHand {
-        blocked_move: Some(1),
+        blocked_moves: vec![1, 2],
         ..ScriptedHand::default()
     };
     let mut t = TrialLoop::new(&start(true), hand, settings(3));
@@ -279,6 +280,24 @@ fn a_blocked_approach_ends_the_trial_unlifted() {
         (FailReason::AdjustmentBlocked, 1)
     );
     assert_eq!(t.hand().lifted, 0);
+}
+
+#[test]
+fn an_adjusted_approach_that_cannot_start_50_mm_out_starts_further_back() {
+    let hand = ScriptedHand {
+        blocked_moves: vec![1],
+        ..ScriptedHand::default()
+    };
+    let mut t = TrialLoop::new(&start(true), hand, settings(3));
+    let f = frame_of(t.on_command(&command(), 0));
+    t.on_verdict(&verdict(&f, false));
+    let f1 = frame_of(t.on_adjustment(&answer(&f, Decision::Adjust), 0));
+    assert_eq!(f1.header.attempt, 1);
+    let backoffs: Vec<f32> = t.hand().goals.iter().map(|g| g.2).collect();
+    assert_eq!(backoffs, [120.0, 50.0, 120.0]);
+    // Both tries aimed at the same adjusted goal.
+    let goals = &t.hand().goals;
+    assert_eq!(goals[1].0, goals[2].0);
 }
 
 #[test]

@@ -260,7 +260,7 @@ impl DynamicWorld {
 
     /// Lifts and shakes, and measures what happened to the object.
     pub fn lift_and_shake(&mut self, thresholds: &ScoreThresholds) -> DynamicOutcome {
-        let mut track = Tracker::new(self.object_in_palm(), self.physics.object_touches_table());
+        let mut track = Tracker::new(self.object_in_palm());
         let s = self.settings;
         let start = self.hand_pose();
         let lift_steps = self.steps_for(s.lift_mm / s.lift_speed_mm_s);
@@ -327,19 +327,23 @@ struct Tracker {
     start: (Point3<f32>, UnitQuaternion<f32>),
     max_displacement_mm: f32,
     max_rotation_deg: f32,
-    /// It has been off the table since the lift began.
+    /// It has been off the table for `lost_contact_s` since the lift began (a squeezed object
+    /// can leave the table for a step or two before the lift: that is not leaving it).
     left_table: bool,
+    /// Time off the table so far, s.
+    off_table_s: f32,
     /// Time without any link touching it, s.
     untouched_s: f32,
 }
 
 impl Tracker {
-    fn new(start: (Point3<f32>, UnitQuaternion<f32>), on_table: bool) -> Self {
+    fn new(start: (Point3<f32>, UnitQuaternion<f32>)) -> Self {
         Tracker {
             start,
             max_displacement_mm: 0.0,
             max_rotation_deg: 0.0,
-            left_table: !on_table,
+            left_table: false,
+            off_table_s: 0.0,
             untouched_s: 0.0,
         }
     }
@@ -354,7 +358,12 @@ impl Tracker {
             .max(rotation.angle_to(&self.start.1).to_degrees());
         let on_table = world.physics.object_touches_table();
         let back_on_table = self.left_table && on_table;
-        self.left_table |= !on_table;
+        self.off_table_s = if on_table {
+            0.0
+        } else {
+            self.off_table_s + world.settings.dt_s
+        };
+        self.left_table |= self.off_table_s > thresholds.lost_contact_s;
         if world.physics.hand_touches_object() {
             self.untouched_s = 0.0;
         } else {
