@@ -49,20 +49,25 @@ fn start(seq: u32) -> TrialStart {
 }
 
 /// A loop under `idle` in one thread receives 200 messages sent from another in bursts
-/// smaller than the queue (with pauses, so that spin-then-block both spins and blocks), in
-/// order, none lost.
+/// smaller than the queue, in order, none lost. The sender sends the next burst once the
+/// loop has taken the last one (a loaded machine may starve the loop for longer than a queue
+/// lasts, which is not what this tests), after a pause that lets spin-then-block go from
+/// spinning to blocking.
 fn every_message_arrives(idle: IdleStrategy, tag: &str) {
     let prefix = ipc::testing::unique_prefix(tag);
     let sender_prefix = prefix.clone();
     let (ready_tx, ready_rx) = std::sync::mpsc::channel();
+    let (taken_tx, taken_rx) = std::sync::mpsc::channel::<usize>();
     let (done_tx, done_rx) = std::sync::mpsc::channel::<()>();
     let sender = std::thread::spawn(move || {
         let (node, names) = ipc::open_node(&sender_prefix).unwrap();
         let tx: Sender<TrialStart> = Sender::open(&node, &names.trial_start()).unwrap();
         ready_rx.recv().unwrap();
-        for seq in 0..200 {
+        for seq in 0..200u32 {
             tx.send(start(seq)).unwrap();
             if seq % 5 == 4 {
+                // Wait until the loop holds this burst, then pause.
+                while taken_rx.recv().is_ok_and(|n| n < seq as usize + 1) {}
                 std::thread::sleep(Duration::from_millis(2));
             }
         }
@@ -80,6 +85,7 @@ fn every_message_arrives(idle: IdleStrategy, tag: &str) {
     let give_up = std::time::Instant::now() + Duration::from_secs(20);
     ipc::serve_until(&[&rx], options, || {
         seen.extend(rx.drain()?.iter().map(|s| s.header.seq));
+        let _ = taken_tx.send(seen.len());
         Ok(seen.len() < 200 && std::time::Instant::now() < give_up)
     })
     .unwrap();
