@@ -4,6 +4,7 @@
 mod adjust;
 mod agreement;
 mod database;
+mod explore;
 mod probe;
 mod svg;
 
@@ -42,6 +43,9 @@ enum Command {
     /// quasi-static analysis and in the dynamic world: the confusion matrix of quasi-static
     /// "stable" against the dynamic score, and their agreement.
     Agreement(agreement::AgreementArgs),
+    /// Grasp an object, explore the local geometry around the grasp with the exploration
+    /// pattern, and fit the paper's quadratic patches to what the pads felt.
+    Explore(explore::ExploreArgs),
 }
 
 fn main() -> ExitCode {
@@ -60,6 +64,7 @@ fn main() -> ExitCode {
         Command::Query(args) => adjust::query(&args),
         Command::EvalAdjust(args) => adjust::eval_adjust(&args),
         Command::Agreement(args) => agreement::run(&args),
+        Command::Explore(args) => explore::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

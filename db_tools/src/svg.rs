@@ -180,3 +180,85 @@ pub fn draw_grasp(scene: &Scene, outcome: &GraspOutcome, title: &str) -> String 
     out.push_str("</svg>\n");
     out
 }
+
+/// The paper's Fig. 3: what exploration felt and the patches fitted to it, in three
+/// orthographic views of the explored grasp's hand frame. Points are coloured by pad (F1
+/// red, F2 green, F3 blue, palm black), patches drawn as their mesh's grid lines.
+pub fn draw_patches(
+    points: &[trial::exploration::FeltPoint],
+    patches: &[local_geometry::Patch],
+    title: &str,
+) -> String {
+    const HAND_VIEWS: [(&str, Projection); 3] = [
+        ("palm (x right, y up)", |p| (p.x, p.y)),
+        ("across (x right, z up)", |p| (p.x, p.z)),
+        ("along (y right, z up)", |p| (p.y, p.z)),
+    ];
+    let colour = |pad: u8| ["#d62728", "#2ca02c", "#1f77b4", "#000000"][pad.min(3) as usize];
+    let meshes: Vec<local_geometry::PatchMesh> = patches
+        .iter()
+        .map(|p| local_geometry::PatchMesh::of(p, 3.0, 8))
+        .collect();
+    let felt: Vec<(Point3<f32>, u8)> = points
+        .iter()
+        .map(|p| (Point3::from(p.position), p.pad))
+        .collect();
+    let width = 3.0 * (PANEL + 2.0 * MARGIN);
+    let height = PANEL + 2.0 * MARGIN + 40.0;
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" viewBox="0 0 {width} {height}" font-family="sans-serif" font-size="12">"#
+    );
+    let _ = writeln!(out, r#"<rect width="100%" height="100%" fill="white"/>"#);
+    for (i, (name, project)) in HAND_VIEWS.iter().enumerate() {
+        let all: Vec<(f32, f32)> = felt
+            .iter()
+            .map(|(p, _)| project(p))
+            .chain(meshes.iter().flat_map(|m| m.vertices.iter().map(project)))
+            .collect();
+        let (mut lo, mut hi) = ((f32::MAX, f32::MAX), (f32::MIN, f32::MIN));
+        for &(u, v) in &all {
+            lo = (lo.0.min(u), lo.1.min(v));
+            hi = (hi.0.max(u), hi.1.max(v));
+        }
+        let span = (hi.0 - lo.0).max(hi.1 - lo.1).max(1.0);
+        let frame = Frame {
+            min: lo,
+            scale: PANEL / span,
+            offset_x: i as f32 * (PANEL + 2.0 * MARGIN),
+        };
+        let _ = writeln!(
+            out,
+            r#"<text x="{:.0}" y="16">{name}</text>"#,
+            frame.offset_x + MARGIN
+        );
+        for m in &meshes {
+            for t in &m.triangles {
+                let pts: Vec<_> = t.iter().map(|&k| project(&m.vertices[k as usize])).collect();
+                frame.polygon(
+                    &mut out,
+                    &pts,
+                    r##"fill="#9ab" fill-opacity="0.15" stroke="#567" stroke-width="0.4""##,
+                );
+            }
+        }
+        for (p, pad) in &felt {
+            let (x, y) = frame.map(project(p));
+            let _ = writeln!(
+                out,
+                r#"<circle cx="{x:.1}" cy="{y:.1}" r="1.6" fill="{}"/>"#,
+                colour(*pad)
+            );
+        }
+    }
+    let _ = writeln!(
+        out,
+        r#"<text x="{MARGIN}" y="{:.0}">{title}: {} points felt, {} patches</text>"#,
+        height - 8.0,
+        points.len(),
+        patches.len()
+    );
+    out.push_str("</svg>\n");
+    out
+}

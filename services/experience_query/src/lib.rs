@@ -6,9 +6,16 @@
 //! "Trial protocol and faults"). Frames and verdicts that fail validation, or that belong to
 //! an older (trial, attempt, seq) than the latest seen, are dropped and counted.
 
+pub mod local;
+
 use experience::query::{ActualGrasp, Decision, ExperienceQuery, QuerySettings};
 use experience::ExperienceDb;
-use ipc::{Adjustment, Header, MessageError, StabilityVerdict, TactileFrame};
+use ipc::{
+    Adjustment, ExplorationResult, Header, MessageError, StabilityVerdict, TactileFrame,
+    MAX_PATCHES,
+};
+use local::{answer_exploration, LocalGeometrySettings};
+use nalgebra::UnitQuaternion;
 
 /// Why an incoming message was not used.
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -37,6 +44,9 @@ pub struct Counters {
     pub verdicts: u64,
     pub answered: u64,
     pub rejected: u64,
+    /// Explorations received, and those answered with a grasp planned on local geometry.
+    pub explorations: u64,
+    pub local_plans: u64,
 }
 
 fn key(h: &Header) -> (u32, u32, u32) {
@@ -49,6 +59,9 @@ pub struct ExperienceQueryService {
     db: ExperienceDb,
     settings: QuerySettings,
     latest: Option<TactileFrame>,
+    /// Far from all experience: ask for an exploration and plan on the local geometry
+    /// (None: answer "no similar experience", the paper's pipeline without Section IV-C).
+    local_geometry: Option<LocalGeometrySettings>,
     pub counters: Counters,
 }
 
@@ -58,8 +71,50 @@ impl ExperienceQueryService {
             db,
             settings,
             latest: None,
+            local_geometry: Some(LocalGeometrySettings::default()),
             counters: Counters::default(),
         }
+    }
+
+    /// With (Some) or without (None) the local-geometry path.
+    pub fn with_local_geometry(mut self, settings: Option<LocalGeometrySettings>) -> Self {
+        self.local_geometry = settings;
+        self
+    }
+
+    /// What the hand felt exploring after a "explore" answer: the adjustment planned on its
+    /// local geometry, or "no similar experience" when nothing could be planned.
+    pub fn on_exploration(
+        &mut self,
+        exploration: &ExplorationResult,
+        now_ns: u64,
+    ) -> Result<Adjustment, Rejected> {
+        self.counters.explorations += 1;
+        if let Err(e) = exploration.validate() {
+            self.counters.rejected += 1;
+            return Err(e.into());
+        }
+        let settings = self.local_geometry.unwrap_or_default();
+        let (plan, residuals, took_ns) = answer_exploration(exploration, &settings);
+        let mut answer = trial_answer(exploration, now_ns);
+        answer.patch_count = residuals.len().min(MAX_PATCHES) as u32;
+        for (slot, r) in answer.patch_residual_mm.iter_mut().zip(&residuals) {
+            *slot = *r;
+        }
+        answer.local_geometry_ns = took_ns;
+        match plan {
+            Ok(plan) => {
+                self.counters.local_plans += 1;
+                let p = plan.motion.translation.vector;
+                let q: UnitQuaternion<f32> = plan.motion.rotation;
+                answer.decision = ipc::Decision::LocalGeometry as u32;
+                answer.position = [p.x, p.y, p.z];
+                answer.orientation = [q.w, q.i, q.j, q.k];
+                answer.spread = plan.spread_change;
+            }
+            Err(e) => tracing::info!(trial = exploration.header.trial, "no local plan: {e}"),
+        }
+        Ok(answer)
     }
 
     /// A tactile frame arrived (the same frames the stability process judges).
@@ -143,6 +198,9 @@ impl ExperienceQueryService {
             decision: match r.decision {
                 Decision::CloseEnough => ipc::Decision::CloseEnough,
                 Decision::Adjust => ipc::Decision::Adjust,
+                Decision::NoSimilarExperience if self.local_geometry.is_some() => {
+                    ipc::Decision::Explore
+                }
                 Decision::NoSimilarExperience => ipc::Decision::NoSimilarExperience,
             } as u32,
             nearest_stable_distance: wire_distance(r.nearest_stable_distance),
@@ -153,6 +211,23 @@ impl ExperienceQueryService {
             spread: r.adjustment.spread_rad,
             frame_sent_ns: frame.header.sent_ns,
             verdict_received_ns: now_ns,
+            patch_count: 0,
+            patch_residual_mm: [0.0; ipc::MAX_PATCHES],
+            _pad2: 0,
+            local_geometry_ns: 0,
         }
+    }
+}
+
+/// "No similar experience" to an exploration, with the identity motion: what the local path
+/// answers before it has a plan.
+fn trial_answer(exploration: &ExplorationResult, now_ns: u64) -> Adjustment {
+    Adjustment {
+        header: Header {
+            sent_ns: now_ns,
+            ..exploration.header
+        },
+        verdict_received_ns: now_ns,
+        ..Adjustment::no_local_plan(exploration)
     }
 }

@@ -3,17 +3,19 @@
 //! the trial's truth (`TrialSetup`: the pose error), and only to make the simulated hand.
 
 use ipc::{
-    Adjustment, FailReason, GraspCommand, StabilityVerdict, TactileFrame, TrialReport, TrialSetup,
-    TrialStart,
+    Adjustment, ExplorationResult, FailReason, GraspCommand, StabilityVerdict, TactileFrame,
+    TrialReport, TrialSetup, TrialStart,
 };
 use trial::{Hand, LoopSettings, Step, TrialLoop, TrialRecord};
 
 /// What the executor sends out. A frame is 1.7 kB; they are few (one per attempt), so the
 /// enum stays flat rather than boxing it.
 #[allow(clippy::large_enum_variant)]
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum Outgoing {
     Frame(TactileFrame),
+    /// What the exploration of the local geometry felt (boxed: 25 kB).
+    Exploration(Box<ExplorationResult>),
     Report(TrialReport),
 }
 
@@ -63,6 +65,7 @@ impl<H: Hand> Executor<H> {
         match step {
             Step::Wait => Vec::new(),
             Step::Frame(f) => vec![Outgoing::Frame(f)],
+            Step::Explored(e) => vec![Outgoing::Exploration(e)],
             Step::Done(record) => {
                 self.trial = None;
                 vec![Outgoing::Report(record.to_report(ipc::now_ns()))]

@@ -156,6 +156,18 @@ impl Hand for SimHand {
         self.closed = None;
     }
 
+    fn on_table(&self) -> bool {
+        self.scene().table
+    }
+
+    fn touch(&mut self) -> Result<TactileFrame, HandError> {
+        let (outcome, scene) = match &mut self.model {
+            Model::QuasiStatic { .. } => return self.close(),
+            Model::Dynamic { world, .. } => (world.touch(), world.scene()),
+        };
+        Ok(self.remember(outcome, scene))
+    }
+
     fn lift_and_shake(&mut self) -> Result<HoldOutcome, HandError> {
         let analysis = self.analysis().ok_or(HandError::NotClosed)?;
         match &mut self.model {

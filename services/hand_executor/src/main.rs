@@ -6,8 +6,8 @@ use anyhow::Result;
 use clap::Parser;
 use hand_executor::{Executor, Outgoing, SimHand};
 use ipc::{
-    Adjustment, GraspCommand, Receiver, Sender, StabilityVerdict, TactileFrame, TrialReport,
-    TrialSetup,
+    Adjustment, ExplorationResult, GraspCommand, Receiver, Sender, StabilityVerdict,
+    TactileFrame, TrialReport, TrialSetup,
 };
 use std::sync::Arc;
 use trial::LoopSettings;
@@ -64,6 +64,7 @@ fn run(args: &Args) -> Result<()> {
     let verdicts: Receiver<StabilityVerdict> = Receiver::open(&node, &names.stability_verdict())?;
     let answers: Receiver<Adjustment> = Receiver::open(&node, &names.adjustment())?;
     let frames: Sender<TactileFrame> = Sender::open(&node, &names.tactile_frame())?;
+    let explorations: Sender<ExplorationResult> = Sender::open(&node, &names.exploration())?;
     let reports: Sender<TrialReport> = Sender::open(&node, &names.trial_report())?;
     tracing::info!(prefix = %args.service.prefix, "hand_executor ready");
     let inboxes: [&dyn ipc::Inbox; 4] = [&setups, &commands, &verdicts, &answers];
@@ -91,6 +92,15 @@ fn run(args: &Args) -> Result<()> {
         for o in out {
             match o {
                 Outgoing::Frame(f) => frames.send(f)?,
+                Outgoing::Exploration(e) => {
+                    tracing::debug!(
+                        trial = e.header.trial,
+                        moves = e.moves,
+                        points = e.point_count,
+                        "explored the local geometry"
+                    );
+                    explorations.send(*e)?
+                }
                 Outgoing::Report(r) => {
                     tracing::info!(
                         trial = r.header.trial,

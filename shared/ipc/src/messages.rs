@@ -129,7 +129,14 @@ pub struct StabilityVerdict {
 pub enum Decision {
     CloseEnough = 0,
     Adjust = 1,
+    /// Farther than t2 from all experience, and no grasp from local geometry either (not
+    /// asked, or nothing could be planned on what the hand felt): lift as it is.
     NoSimilarExperience = 2,
+    /// Farther than t2 from all experience: explore the local geometry and send what the
+    /// pads felt ([`ExplorationResult`]); the answer to that follows.
+    Explore = 3,
+    /// An adjustment planned on the quadratic patches fitted to the explored points.
+    LocalGeometry = 4,
 }
 
 /// A hand adjustment <p, o, s> in the hand frame, with the decision that produced it.
@@ -152,8 +159,51 @@ pub struct Adjustment {
     pub spread: f32,
     /// When the frame it answers was sent, ns.
     pub frame_sent_ns: u64,
-    /// When the query process took the verdict that started the query, ns.
+    /// When the query process took the verdict (or the exploration) that started the
+    /// query, ns.
     pub verdict_received_ns: u64,
+    /// Local geometry (decisions `LocalGeometry`, and `NoSimilarExperience` after an
+    /// exploration): patches fitted, the first `patch_count` of their residuals (mm), and
+    /// how long fitting and planning took, ns. Zero otherwise.
+    pub patch_count: u32,
+    pub patch_residual_mm: [f32; MAX_PATCHES],
+    pub _pad2: u32,
+    pub local_geometry_ns: u64,
+}
+
+/// Patches of local geometry a trace or an answer describes.
+pub const MAX_PATCHES: usize = 4;
+/// Points one exploration can report: 13 moves of about 30 active cells fit with room.
+pub const MAX_FELT_POINTS: usize = 1024;
+
+/// What the hand felt while exploring the local geometry around the grasp of the frame
+/// whose header it carries: the active cells' faces and the pads' outward normals (from the
+/// joints, not the object), in the hand frame of that grasp's goal, mm.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("tgrasp::ExplorationResult")]
+#[repr(C)]
+pub struct ExplorationResult {
+    pub header: Header,
+    /// Moves made, and moves whose approach could not start.
+    pub moves: u32,
+    pub blocked_moves: u32,
+    /// Points in use: the first `point_count` of `points`, `normals` and `pads`.
+    pub point_count: u32,
+    /// The hand's spread during the exploration, rad.
+    pub spread: f32,
+    /// Gravity's direction (unit) in the same hand frame: the robot knows its arm's pose.
+    pub gravity: [f32; 3],
+    /// 1 when the object stands on a table, whose plane is then `table_point_mm` and
+    /// `table_normal` (into free space), hand frame.
+    pub on_table: u32,
+    pub table_point_mm: [f32; 3],
+    pub table_normal: [f32; 3],
+    /// How long the exploration took, ns.
+    pub exploration_ns: u64,
+    pub points: [[f32; 3]; MAX_FELT_POINTS],
+    pub normals: [[f32; 3]; MAX_FELT_POINTS],
+    /// 0..=2 the fingertips of F1..F3, 3 the palm.
+    pub pads: [u8; MAX_FELT_POINTS],
 }
 
 /// How a trial ended, with the reason for a score below 1 in words. One enum for the whole
@@ -240,6 +290,8 @@ impl FailReason {
 /// | 4 | `cap_reached` | unstable, but the per-trial cap on adjustments was reached: lift |
 /// | 5 | `adjustment_off` | unstable, but the trial runs without adjustment: lift |
 /// | 6 | `no_answer` | the verdict or the answer never came (the trial timed out) |
+/// | 7 | `local_geometry` | unstable, far from experience: explored, and the adjustment planned on the fitted patches was applied |
+/// | 8 | `no_local_plan` | unstable, far from experience, explored, but nothing could be planned on what was felt: re-grasp as before and lift |
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 #[repr(u32)]
 pub enum AttemptDecision {
@@ -250,10 +302,12 @@ pub enum AttemptDecision {
     CapReached = 4,
     AdjustmentOff = 5,
     NoAnswer = 6,
+    LocalGeometry = 7,
+    NoLocalPlan = 8,
 }
 
 impl AttemptDecision {
-    pub const ALL: [AttemptDecision; 7] = [
+    pub const ALL: [AttemptDecision; 9] = [
         AttemptDecision::JudgedStable,
         AttemptDecision::CloseEnough,
         AttemptDecision::Adjust,
@@ -261,6 +315,8 @@ impl AttemptDecision {
         AttemptDecision::CapReached,
         AttemptDecision::AdjustmentOff,
         AttemptDecision::NoAnswer,
+        AttemptDecision::LocalGeometry,
+        AttemptDecision::NoLocalPlan,
     ];
 
     pub fn from_u32(n: u32) -> Option<Self> {
@@ -276,6 +332,8 @@ impl AttemptDecision {
             AttemptDecision::CapReached => "cap_reached",
             AttemptDecision::AdjustmentOff => "adjustment_off",
             AttemptDecision::NoAnswer => "no_answer",
+            AttemptDecision::LocalGeometry => "local_geometry",
+            AttemptDecision::NoLocalPlan => "no_local_plan",
         }
     }
 
@@ -290,6 +348,9 @@ impl From<Decision> for AttemptDecision {
             Decision::CloseEnough => AttemptDecision::CloseEnough,
             Decision::Adjust => AttemptDecision::Adjust,
             Decision::NoSimilarExperience => AttemptDecision::NoSimilarExperience,
+            // The loop records the exploration's outcome in place of the request.
+            Decision::Explore => AttemptDecision::NoLocalPlan,
+            Decision::LocalGeometry => AttemptDecision::LocalGeometry,
         }
     }
 }
@@ -325,6 +386,13 @@ pub struct AttemptTrace {
     pub adjusted: u32,
     /// Active tactile cells of this attempt's frame.
     pub contacts: u32,
+    /// The local-geometry path, when this attempt took it: exploration moves made, patches
+    /// fitted and the first `patches` of their residuals (mm), and the path's time (explore,
+    /// fit, plan), ms; zero otherwise.
+    pub exploration_moves: u32,
+    pub patches: u32,
+    pub patch_residual_mm: [f32; MAX_PATCHES],
+    pub local_geometry_ms: f32,
 }
 
 impl AttemptTrace {
@@ -340,6 +408,10 @@ impl AttemptTrace {
         spread: 0.0,
         adjusted: 0,
         contacts: 0,
+        exploration_moves: 0,
+        patches: 0,
+        patch_residual_mm: [0.0; MAX_PATCHES],
+        local_geometry_ms: 0.0,
     };
 }
 
@@ -396,9 +468,10 @@ const _: () = assert!(size_of::<ObjectPoseEstimate>() == 64);
 const _: () = assert!(size_of::<GraspCommand>() == 56);
 const _: () = assert!(size_of::<TactileFrame>() == 1720);
 const _: () = assert!(size_of::<StabilityVerdict>() == 48);
-const _: () = assert!(size_of::<Adjustment>() == 88);
-const _: () = assert!(size_of::<AttemptTrace>() == 60);
-const _: () = assert!(size_of::<TrialReport>() == 552);
+const _: () = assert!(size_of::<Adjustment>() == 120);
+const _: () = assert!(size_of::<ExplorationResult>() == 88 + 25 * MAX_FELT_POINTS);
+const _: () = assert!(size_of::<AttemptTrace>() == 88);
+const _: () = assert!(size_of::<TrialReport>() == 776);
 
 /// A message that must not go further: what is wrong with it.
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -442,6 +515,20 @@ fn unit_quaternion(
             field,
             value: norm as f64,
             range: "a unit quaternion",
+        });
+    }
+    Ok(())
+}
+
+fn unit_vector(message: &'static str, field: &'static str, v: &[f32]) -> Result<(), MessageError> {
+    finite(message, field, v)?;
+    let norm = v.iter().map(|x| x * x).sum::<f32>().sqrt();
+    if (norm - 1.0).abs() > 1e-3 {
+        return Err(MessageError::OutOfRange {
+            message,
+            field,
+            value: norm as f64,
+            range: "a unit vector",
         });
     }
     Ok(())
@@ -505,11 +592,34 @@ impl TactileFrame {
 }
 
 impl Adjustment {
+    /// The answer "nothing could be planned on what was felt" to an exploration: no similar
+    /// experience, the identity motion.
+    pub fn no_local_plan(exploration: &ExplorationResult) -> Self {
+        Adjustment {
+            header: exploration.header,
+            decision: Decision::NoSimilarExperience as u32,
+            nearest_stable_distance: f32::MAX,
+            nearest_experience_distance: f32::MAX,
+            _pad: 0,
+            position: [0.0; 3],
+            orientation: [1.0, 0.0, 0.0, 0.0],
+            spread: 0.0,
+            frame_sent_ns: exploration.header.sent_ns,
+            verdict_received_ns: 0,
+            patch_count: 0,
+            patch_residual_mm: [0.0; MAX_PATCHES],
+            _pad2: 0,
+            local_geometry_ns: 0,
+        }
+    }
+
     pub fn decision(&self) -> Option<Decision> {
         match self.decision {
             0 => Some(Decision::CloseEnough),
             1 => Some(Decision::Adjust),
             2 => Some(Decision::NoSimilarExperience),
+            3 => Some(Decision::Explore),
+            4 => Some(Decision::LocalGeometry),
             _ => None,
         }
     }
@@ -521,12 +631,88 @@ impl Adjustment {
                 message: M,
                 field: "decision",
                 value: self.decision as f64,
-                range: "0..=2",
+                range: "0..=4",
+            });
+        }
+        if self.patch_count as usize > MAX_PATCHES {
+            return Err(MessageError::OutOfRange {
+                message: M,
+                field: "patch_count",
+                value: self.patch_count as f64,
+                range: "0..=4",
             });
         }
         finite(M, "position", &self.position)?;
         finite(M, "spread", &[self.spread])?;
         unit_quaternion(M, "orientation", &self.orientation)
+    }
+}
+
+impl ExplorationResult {
+    /// An exploration that felt nothing yet, for the executor to fill.
+    pub fn empty(header: Header, spread: f32) -> Self {
+        ExplorationResult {
+            header,
+            moves: 0,
+            blocked_moves: 0,
+            point_count: 0,
+            spread,
+            gravity: [0.0, 0.0, -1.0],
+            on_table: 0,
+            table_point_mm: [0.0; 3],
+            table_normal: [0.0, 0.0, 1.0],
+            exploration_ns: 0,
+            points: [[0.0; 3]; MAX_FELT_POINTS],
+            normals: [[0.0; 3]; MAX_FELT_POINTS],
+            pads: [0; MAX_FELT_POINTS],
+        }
+    }
+
+    /// Adds a point; false when full (the rest of the exploration is not reported).
+    pub fn push(&mut self, position: [f32; 3], normal: [f32; 3], pad: u8) -> bool {
+        let n = self.point_count as usize;
+        if n >= MAX_FELT_POINTS {
+            return false;
+        }
+        self.points[n] = position;
+        self.normals[n] = normal;
+        self.pads[n] = pad;
+        self.point_count += 1;
+        true
+    }
+
+    /// The points in use: positions, pad normals, pads.
+    pub fn felt(&self) -> (&[[f32; 3]], &[[f32; 3]], &[u8]) {
+        let n = (self.point_count as usize).min(MAX_FELT_POINTS);
+        (&self.points[..n], &self.normals[..n], &self.pads[..n])
+    }
+
+    pub fn validate(&self) -> Result<(), MessageError> {
+        const M: &str = "ExplorationResult";
+        if self.point_count as usize > MAX_FELT_POINTS {
+            return Err(MessageError::OutOfRange {
+                message: M,
+                field: "point_count",
+                value: self.point_count as f64,
+                range: "0..=1024",
+            });
+        }
+        let (points, normals, pads) = self.felt();
+        finite(M, "points", points.as_flattened())?;
+        finite(M, "normals", normals.as_flattened())?;
+        finite(M, "spread", &[self.spread])?;
+        unit_vector(M, "gravity", &self.gravity)?;
+        unit_vector(M, "table_normal", &self.table_normal)?;
+        finite(M, "table_point_mm", &self.table_point_mm)?;
+        if let Some(&p) = pads.iter().find(|&&p| p > 3) {
+            return Err(MessageError::OutOfRange {
+                message: M,
+                field: "pads",
+                value: p as f64,
+                range: "0..=3",
+            });
+        }
+        Ok(())
     }
 }
 

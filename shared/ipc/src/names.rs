@@ -61,6 +61,10 @@ impl ServiceNames {
     pub fn adjustment(&self) -> String {
         self.name("adjustment")
     }
+    /// What the hand felt while exploring the local geometry (executor to experience query).
+    pub fn exploration(&self) -> String {
+        self.name("exploration")
+    }
     pub fn trial_report(&self) -> String {
         self.name("trial_report")
     }

@@ -88,6 +88,10 @@ fn good_frames_pass_and_bad_values_are_named() {
         spread: 0.0,
         frame_sent_ns: 0,
         verdict_received_ns: 0,
+        patch_count: 0,
+        patch_residual_mm: [0.0; ipc::MAX_PATCHES],
+        _pad2: 0,
+        local_geometry_ns: 0,
     };
     assert_eq!(a.validate(), Ok(()));
     a.decision = 9;

@@ -2,7 +2,7 @@
 //! and experience-query processes answer them; in-process any closure of the right shape
 //! does (`|frame| estimate.judge(frame, now)`).
 
-use ipc::{Adjustment, StabilityVerdict, TactileFrame};
+use ipc::{Adjustment, ExplorationResult, StabilityVerdict, TactileFrame};
 
 /// "Is the grasp that produced this frame stable?"
 pub trait Judge {
@@ -12,6 +12,12 @@ pub trait Judge {
 /// "This grasp is unstable: how should the hand move?" (Algorithm 1, or local geometry.)
 pub trait Advisor {
     fn advise(&mut self, frame: &TactileFrame) -> Adjustment;
+
+    /// "Far from all experience, the hand explored and felt this: how should it move?"
+    /// (the local-geometry path). An advisor without one answers "no similar experience".
+    fn explored(&mut self, exploration: &ExplorationResult) -> Adjustment {
+        Adjustment::no_local_plan(exploration)
+    }
 }
 
 impl<F: FnMut(&TactileFrame) -> StabilityVerdict> Judge for F {

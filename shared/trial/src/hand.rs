@@ -83,6 +83,17 @@ pub trait Hand {
     fn close(&mut self) -> Result<TactileFrame, HandError>;
     /// Opens the fingers.
     fn open(&mut self);
+    /// Closes the fingers until each is stopped by what it touches, without squeezing (an
+    /// exploration touch: the object should not be pushed away). A hand that cannot close
+    /// gently closes as it always does.
+    fn touch(&mut self) -> Result<TactileFrame, HandError> {
+        self.close()
+    }
     /// Lifts the object and shakes it (the last arm joint through +-60 deg).
     fn lift_and_shake(&mut self) -> Result<HoldOutcome, HandError>;
+    /// Whether the object stands on the work table, the plane z = 0 of the world frame
+    /// (the robot's own set-up, not the object's pose).
+    fn on_table(&self) -> bool {
+        false
+    }
 }

@@ -33,6 +33,12 @@ pub fn run_in_process<H: Hand>(
                     step = trial.give_up();
                 }
             }
+            Step::Explored(exploration) => {
+                step = trial.on_adjustment(&advisor.explored(&exploration), 0);
+                if step == Step::Wait {
+                    step = trial.give_up();
+                }
+            }
             Step::Wait => step = trial.give_up(),
         }
     }

@@ -5,6 +5,8 @@
 //!
 //! - `hand`: what the loop asks of a hand (`Hand`), simulated or real, and how it held.
 //! - `advice`: the two questions the loop asks about a frame (`Judge`, `Advisor`).
+//! - `exploration`: the pattern of moves that explores the local geometry around a grasp,
+//!   and the points the pads felt.
 //! - `trial_loop`: the loop as a state machine, messages in and out (`TrialLoop`); the hand
 //!   executor process drives it over iceoryx2, with deadlines and retries.
 //! - `in_process`: the same loop with the judge and the advisor called directly
@@ -15,6 +17,7 @@
 //!   with the outcome.
 
 pub mod advice;
+pub mod exploration;
 pub mod hand;
 pub mod in_process;
 pub mod record;

@@ -6,7 +6,7 @@
 use crate::hand::HoldOutcome;
 use ipc::{
     Adjustment, AttemptDecision, AttemptTrace, FailReason, Header, TactileFrame, TrialReport,
-    MAX_ATTEMPTS,
+    MAX_ATTEMPTS, MAX_PATCHES,
 };
 use serde::{Deserialize, Serialize};
 
@@ -30,6 +30,31 @@ impl AdjustmentTrace {
     }
 }
 
+/// The local-geometry path of an attempt: how the hand explored, what was fitted, how long
+/// it took.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LocalGeometryTrace {
+    /// Exploration moves made.
+    pub exploration_moves: u32,
+    /// Residual (RMS orthogonal distance of the inliers, mm) of each patch fitted.
+    pub patch_residuals_mm: Vec<f32>,
+    /// Exploring, fitting and planning, ms.
+    pub time_ms: f32,
+}
+
+impl LocalGeometryTrace {
+    /// From the exploration's moves and time and the answer to it.
+    pub fn of(moves: u32, exploration_ns: u64, answer: &Adjustment) -> Self {
+        let n = (answer.patch_count as usize).min(MAX_PATCHES);
+        LocalGeometryTrace {
+            exploration_moves: moves,
+            patch_residuals_mm: answer.patch_residual_mm[..n].to_vec(),
+            time_ms: (exploration_ns + answer.local_geometry_ns) as f32 / 1e6,
+        }
+    }
+}
+
 /// One closure of a trial: its frame and what became of it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct AttemptRecord {
@@ -45,6 +70,8 @@ pub struct AttemptRecord {
     pub nearest_experience: Option<f32>,
     /// The adjustment applied after this attempt.
     pub adjustment: Option<AdjustmentTrace>,
+    /// The local-geometry path, when this attempt took it.
+    pub local_geometry: Option<LocalGeometryTrace>,
 }
 
 impl AttemptRecord {
@@ -57,6 +84,7 @@ impl AttemptRecord {
             nearest_distance: None,
             nearest_experience: None,
             adjustment: None,
+            local_geometry: None,
         }
     }
 
@@ -66,6 +94,13 @@ impl AttemptRecord {
 
     fn trace(&self) -> AttemptTrace {
         let a = self.adjustment;
+        let local = self.local_geometry.as_ref();
+        let mut patch_residual_mm = [0.0; MAX_PATCHES];
+        if let Some(l) = local {
+            for (slot, r) in patch_residual_mm.iter_mut().zip(&l.patch_residuals_mm) {
+                *slot = *r;
+            }
+        }
         AttemptTrace {
             stable: self.stable.map_or(2, u32::from),
             score: self.score.unwrap_or(f32::NAN),
@@ -77,6 +112,10 @@ impl AttemptRecord {
             spread: a.map_or(0.0, |a| a.spread_rad),
             adjusted: a.is_some() as u32,
             contacts: self.contacts(),
+            exploration_moves: local.map_or(0, |l| l.exploration_moves),
+            patches: local.map_or(0, |l| l.patch_residuals_mm.len().min(MAX_PATCHES) as u32),
+            patch_residual_mm,
+            local_geometry_ms: local.map_or(0.0, |l| l.time_ms),
         }
     }
 }
@@ -146,7 +185,8 @@ pub struct AttemptJson {
     /// The verdict's score.
     pub score: Option<f32>,
     /// `judged_stable`, `close_enough`, `adjust`, `no_similar_experience`, `cap_reached`,
-    /// `adjustment_off` or `no_answer` (`ipc::AttemptDecision`).
+    /// `adjustment_off`, `no_answer`, `local_geometry` or `no_local_plan`
+    /// (`ipc::AttemptDecision`).
     pub decision: String,
     /// Eq. 1 to the nearest stable grasp; null when the query was not asked.
     pub nearest_distance: Option<f32>,
@@ -157,6 +197,10 @@ pub struct AttemptJson {
     pub adjustment: Option<AdjustmentTrace>,
     /// Active tactile cells.
     pub contacts: u32,
+    /// The local-geometry path (decisions `local_geometry` and `no_local_plan`); absent
+    /// otherwise.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub local_geometry: Option<LocalGeometryTrace>,
 }
 
 /// How the final grasp held.
@@ -218,6 +262,13 @@ impl TrialTrace {
                     spread_rad: a.spread,
                 }),
                 contacts: a.contacts,
+                local_geometry: (a.exploration_moves > 0).then(|| LocalGeometryTrace {
+                    exploration_moves: a.exploration_moves,
+                    patch_residuals_mm: a.patch_residual_mm
+                        [..(a.patches as usize).min(MAX_PATCHES)]
+                        .to_vec(),
+                    time_ms: a.local_geometry_ms,
+                }),
             })
             .collect();
         let reason = r.reason().unwrap_or(FailReason::None);

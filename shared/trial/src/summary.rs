@@ -20,6 +20,9 @@ pub enum Ending {
     CloseEnough,
     /// Unstable, and no similar experience: lifted as it was.
     NoSimilarExperience,
+    /// Unstable, no similar experience, explored, but nothing could be planned on the
+    /// local geometry: lifted as it was.
+    NoLocalPlan,
     /// Unstable after the last adjustment the cap allows.
     CapReached,
     /// Unstable, in a trial without adjustment: lifted as it was.
@@ -31,11 +34,12 @@ pub enum Ending {
 }
 
 impl Ending {
-    pub const ALL: [Ending; 8] = [
+    pub const ALL: [Ending; 9] = [
         Ending::JudgedStableHeld,
         Ending::JudgedStableFailed,
         Ending::CloseEnough,
         Ending::NoSimilarExperience,
+        Ending::NoLocalPlan,
         Ending::CapReached,
         Ending::AdjustmentOff,
         Ending::Blocked,
@@ -49,6 +53,7 @@ impl Ending {
             Ending::JudgedStableFailed => "judged stable, dropped or moving",
             Ending::CloseEnough => "close enough",
             Ending::NoSimilarExperience => "no similar experience",
+            Ending::NoLocalPlan => "explored, no local plan",
             Ending::CapReached => "cap reached",
             Ending::AdjustmentOff => "unstable, no adjustment",
             Ending::Blocked => "blocked",
@@ -72,9 +77,13 @@ impl Ending {
             Some(AttemptDecision::JudgedStable) => Ending::JudgedStableFailed,
             Some(AttemptDecision::CloseEnough) => Ending::CloseEnough,
             Some(AttemptDecision::NoSimilarExperience) => Ending::NoSimilarExperience,
+            Some(AttemptDecision::NoLocalPlan) => Ending::NoLocalPlan,
             Some(AttemptDecision::CapReached) => Ending::CapReached,
             Some(AttemptDecision::AdjustmentOff) => Ending::AdjustmentOff,
-            Some(AttemptDecision::Adjust) | Some(AttemptDecision::NoAnswer) | None => {
+            Some(AttemptDecision::Adjust)
+            | Some(AttemptDecision::LocalGeometry)
+            | Some(AttemptDecision::NoAnswer)
+            | None => {
                 Ending::Failed
             }
         }

@@ -6,16 +6,20 @@
 //! score; "unstable" -> wait for the advisor's answer; "adjust" -> open, set the spread, move
 //! to the adjustment back-off from the new goal, guarded approach, close, next frame
 //! (attempt + 1; from the first approach's back-off when the adjusted one cannot start);
-//! "close enough" or "no similar experience" -> lift, shake, score. Messages of
+//! "close enough" or "no similar experience" -> lift, shake, score; "explore" (far from all
+//! experience) -> the exploration pattern around the grasp, what the pads felt sent, then
+//! "local geometry" -> applied as an adjustment, or "no similar experience" -> the grasp
+//! made again as it was, lift, shake, score. Messages of
 //! another trial, attempt or frame are ignored. A verdict or an answer that does not come in
 //! time gets the same frame sent again (same trial, attempt, seq); after `max_retries` the
 //! trial ends as `timeout`.
 
+use crate::exploration::{explore, ExplorationPattern};
 use crate::hand::{Hand, HandError};
-use crate::record::{AdjustmentTrace, AttemptRecord, TrialRecord};
+use crate::record::{AdjustmentTrace, AttemptRecord, LocalGeometryTrace, TrialRecord};
 use ipc::{
-    Adjustment, AttemptDecision, Decision, FailReason, GraspCommand, Header, StabilityVerdict,
-    TactileFrame, TrialStart, MAX_ATTEMPTS,
+    Adjustment, AttemptDecision, Decision, ExplorationResult, FailReason, GraspCommand, Header,
+    StabilityVerdict, TactileFrame, TrialStart, MAX_ATTEMPTS,
 };
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
 
@@ -85,6 +89,8 @@ pub enum Step {
     Wait,
     /// Publish this frame (a new attempt, or the same one again after a deadline).
     Frame(TactileFrame),
+    /// Publish what the exploration felt (boxed: 25 kB).
+    Explored(Box<ExplorationResult>),
     /// The trial is over.
     Done(TrialRecord),
 }
@@ -94,6 +100,8 @@ enum Waiting {
     Command,
     Verdict,
     Answer,
+    /// Explored: waiting for the answer planned on the local geometry.
+    LocalAnswer,
     Finished,
 }
 
@@ -111,6 +119,9 @@ pub struct TrialLoop<H> {
     sent_at_ns: u64,
     retries: u32,
     attempts: Vec<AttemptRecord>,
+    exploration: ExplorationPattern,
+    /// The current attempt's exploration, kept to be sent again.
+    explored: Option<Box<ExplorationResult>>,
 }
 
 fn pose_of(p: &[f32; 7]) -> Isometry3<f32> {
@@ -144,7 +155,15 @@ impl<H: Hand> TrialLoop<H> {
             sent_at_ns: 0,
             retries: 0,
             attempts: Vec::new(),
+            exploration: ExplorationPattern::default(),
+            explored: None,
         }
+    }
+
+    /// Explores with this pattern when the advisor asks (default: `ExplorationPattern::default`).
+    pub fn exploring_with(mut self, pattern: ExplorationPattern) -> Self {
+        self.exploration = pattern;
+        self
     }
 
     pub fn trial(&self) -> u32 {
@@ -245,23 +264,37 @@ impl<H: Hand> TrialLoop<H> {
         }
     }
 
-    /// The advisor's answer to an unstable verdict on the current frame.
+    /// The advisor's answer to an unstable verdict on the current frame, or to the
+    /// exploration made after it.
     pub fn on_adjustment(&mut self, answer: &Adjustment, now_ns: u64) -> Step {
-        if !self.is_current(&answer.header, Waiting::Answer) || answer.validate().is_err() {
+        if answer.validate().is_err() {
             return Step::Wait;
         }
         let Some(decision) = answer.decision() else {
             return Step::Wait;
         };
+        if self.is_current(&answer.header, Waiting::LocalAnswer) {
+            return self.on_local_answer(answer, decision, now_ns);
+        }
+        if !self.is_current(&answer.header, Waiting::Answer) || decision == Decision::LocalGeometry
+        {
+            return Step::Wait;
+        }
         if let Some(a) = self.attempts.last_mut() {
             a.decision = decision.into();
             a.nearest_distance = Some(answer.nearest_stable_distance);
             a.nearest_experience = Some(answer.nearest_experience_distance);
         }
-        if decision != Decision::Adjust {
+        match decision {
+            Decision::Adjust => self.adjust(answer, now_ns),
+            Decision::Explore => self.explore(now_ns),
             // Close enough to experience, or none similar: lift as it is.
-            return self.finish(FailReason::None, true);
+            _ => self.finish(FailReason::None, true),
         }
+    }
+
+    /// Applies an adjustment: open, move to the new goal's back-off, guarded approach, close.
+    fn adjust(&mut self, answer: &Adjustment, now_ns: u64) -> Step {
         if let Some(a) = self.attempts.last_mut() {
             a.adjustment = Some(AdjustmentTrace::of(answer));
         }
@@ -287,13 +320,95 @@ impl<H: Hand> TrialLoop<H> {
         self.feel(moved, FailReason::AdjustmentBlocked, now_ns)
     }
 
+    /// Explores the local geometry around the current grasp and sends what was felt, in
+    /// the hand frame of the grasp's goal.
+    fn explore(&mut self, now_ns: u64) -> Step {
+        let started = std::time::Instant::now();
+        let header = match self.current_frame() {
+            Some(f) => f.header,
+            None => return self.finish(FailReason::HandError, false),
+        };
+        let Ok(found) = explore(
+            &mut self.hand,
+            &self.planned,
+            &self.planned,
+            self.spread,
+            &self.exploration,
+        ) else {
+            return self.finish(FailReason::HandError, false);
+        };
+        let mut result = Box::new(ExplorationResult::empty(header, self.spread));
+        // The world's vertical and table, in the explored grasp's hand frame.
+        let to_hand = self.planned.inverse();
+        result.gravity = (to_hand.rotation * -Vector3::z()).into();
+        result.on_table = self.hand.on_table() as u32;
+        result.table_point_mm = (to_hand * nalgebra::Point3::origin()).coords.into();
+        result.table_normal = (to_hand.rotation * Vector3::z()).into();
+        result.moves = found.moves as u32;
+        result.blocked_moves = found.blocked_moves as u32;
+        for p in &found.points {
+            if !result.push(p.position, p.pad_normal, p.pad) {
+                break;
+            }
+        }
+        result.exploration_ns = started.elapsed().as_nanos() as u64;
+        result.header.sent_ns = now_ns;
+        self.explored = Some(result.clone());
+        self.waiting = Waiting::LocalAnswer;
+        self.sent_at_ns = now_ns;
+        self.retries = 0;
+        Step::Explored(result)
+    }
+
+    /// The answer planned on the explored local geometry.
+    fn on_local_answer(&mut self, answer: &Adjustment, decision: Decision, now_ns: u64) -> Step {
+        let (moves, exploration_ns) = self
+            .explored
+            .as_ref()
+            .map_or((0, 0), |e| (e.moves, e.exploration_ns));
+        let local = LocalGeometryTrace::of(moves, exploration_ns, answer);
+        if let Some(a) = self.attempts.last_mut() {
+            a.local_geometry = Some(local);
+        }
+        match decision {
+            Decision::LocalGeometry | Decision::Adjust => {
+                if let Some(a) = self.attempts.last_mut() {
+                    a.decision = AttemptDecision::LocalGeometry;
+                }
+                self.explored = None;
+                self.adjust(answer, now_ns)
+            }
+            Decision::Explore => Step::Wait,
+            Decision::CloseEnough | Decision::NoSimilarExperience => {
+                // Nothing to plan on: the grasp as it was, lifted. The hand opened to
+                // explore, so it grasps again at the same goal.
+                if let Some(a) = self.attempts.last_mut() {
+                    a.decision = AttemptDecision::NoLocalPlan;
+                }
+                self.explored = None;
+                self.hand.open();
+                let moved = self.hand.guarded_move(
+                    &self.planned,
+                    self.spread,
+                    self.settings.approach_backoff_mm,
+                );
+                if moved.is_err() || self.hand.close().is_err() {
+                    return self.finish(FailReason::AdjustmentBlocked, false);
+                }
+                self.finish(FailReason::None, true)
+            }
+        }
+    }
+
     /// Time passed: a frame whose verdict or answer is overdue (a process died or is
     /// restarting) is sent again with the same (trial, attempt, seq); after `max_retries` the
     /// trial is recorded as failed.
     pub fn on_tick(&mut self, now_ns: u64) -> Step {
         let deadline_ns = self.settings.reply_deadline_ms.saturating_mul(1_000_000);
-        if !matches!(self.waiting, Waiting::Verdict | Waiting::Answer)
-            || now_ns.saturating_sub(self.sent_at_ns) < deadline_ns
+        if !matches!(
+            self.waiting,
+            Waiting::Verdict | Waiting::Answer | Waiting::LocalAnswer
+        ) || now_ns.saturating_sub(self.sent_at_ns) < deadline_ns
         {
             return Step::Wait;
         }
@@ -302,6 +417,13 @@ impl<H: Hand> TrialLoop<H> {
         }
         self.retries += 1;
         self.sent_at_ns = now_ns;
+        if self.waiting == Waiting::LocalAnswer {
+            // The exploration is sent again, not made again.
+            if let Some(e) = self.explored.as_mut() {
+                e.header.sent_ns = now_ns;
+                return Step::Explored(e.clone());
+            }
+        }
         // Waiting for an answer after an unstable verdict: the verdict is asked again too.
         self.waiting = Waiting::Verdict;
         match self.attempts.last_mut() {

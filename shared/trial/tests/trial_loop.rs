@@ -113,6 +113,10 @@ fn answer(frame: &TactileFrame, decision: Decision) -> Adjustment {
         spread: 0.05,
         frame_sent_ns: 0,
         verdict_received_ns: 0,
+        patch_count: 0,
+        patch_residual_mm: [0.0; ipc::MAX_PATCHES],
+        _pad2: 0,
+        local_geometry_ns: 0,
     }
 }
 

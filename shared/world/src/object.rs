@@ -5,7 +5,7 @@
 //! (z = 0), so that a pose error <x, y, theta> turns the object about its own vertical axis.
 
 use crate::geometry::ObjectShape;
-use hand::parry_bridge::{from_glam_point, to_pose, to_vec};
+use hand::parry_bridge::{from_glam_point, to_glam_point, to_pose, to_vec};
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use parry3d::math::Vector;
 use parry3d::shape::{Shape, SharedShape};
@@ -464,6 +464,45 @@ impl Object {
                 SharedShape::new(mesh),
             )]),
             mass_kg,
+            outline,
+        )
+    }
+
+    /// An object of one triangle mesh given in the object frame as it is (no recentring): a
+    /// reconstructed surface, which need not be closed. `mass_kg` None: 0.2 kg.
+    pub fn from_surface_mesh(
+        name: &str,
+        vertices: &[Point3<f32>],
+        triangles: &[[u32; 3]],
+        mass_kg: Option<f32>,
+    ) -> Result<Self, ObjectError> {
+        let mesh_error = |why: String| ObjectError::BadPart {
+            what: name.to_string(),
+            why,
+        };
+        if triangles.is_empty() {
+            return Err(mesh_error("has no triangles".to_string()));
+        }
+        if vertices.iter().any(|v| !v.coords.iter().all(|c| c.is_finite())) {
+            return Err(mesh_error("has a vertex that is not a finite number".to_string()));
+        }
+        if let Some(t) = triangles.iter().find(|t| t.iter().any(|&i| i as usize >= vertices.len())) {
+            return Err(mesh_error(format!("triangle {t:?} names a vertex that is not there")));
+        }
+        let points: Vec<Vector> = vertices.iter().map(to_glam_point).collect();
+        let outline = triangles
+            .iter()
+            .map(|t| t.map(|i| vertices[i as usize]))
+            .collect();
+        let mesh = parry3d::shape::TriMesh::new(points, triangles.to_vec())
+            .map_err(|e| mesh_error(e.to_string()))?;
+        Self::finish(
+            name,
+            ObjectShape::new(vec![(
+                parry3d::math::Pose::identity(),
+                SharedShape::new(mesh),
+            )]),
+            Some(mass_kg.unwrap_or(0.2)),
             outline,
         )
     }

@@ -222,6 +222,19 @@ impl DynamicWorld {
         self.outcome()
     }
 
+    /// A light closure for exploring: the fingers close slowly with a small torque (0.1 N m
+    /// on the proximal, about 1 N at the tip) and stop where they touch, so that the object is
+    /// felt, not pushed away.
+    pub fn touch(&mut self) -> GraspOutcome {
+        let full = self.settings;
+        self.settings.proximal_torque_nm = 0.1;
+        self.settings.distal_torque_nm = 0.05;
+        self.settings.closing_speed_rad_s = full.closing_speed_rad_s.min(0.8);
+        let felt = self.close();
+        self.settings = full;
+        felt
+    }
+
     /// What the hand feels now: joints, finger stops, the tactile reading.
     pub fn outcome(&self) -> GraspOutcome {
         let hand_pose = self.hand_pose();
