@@ -4,6 +4,7 @@
 mod adjust;
 mod agreement;
 mod database;
+mod plan;
 mod probe;
 mod svg;
 
@@ -42,6 +43,10 @@ enum Command {
     /// quasi-static analysis and in the dynamic world: the confusion matrix of quasi-static
     /// "stable" against the dynamic score, and their agreement.
     Agreement(agreement::AgreementArgs),
+    /// Plan grasps on an object with the eigengrasp planner (simulated annealing over hand
+    /// pose, spread and closure; guarded closure and quasi-static analysis): the best K that
+    /// hold, in the object frame.
+    Plan(plan::PlanArgs),
 }
 
 fn main() -> ExitCode {
@@ -60,6 +65,7 @@ fn main() -> ExitCode {
         Command::Query(args) => adjust::query(&args),
         Command::EvalAdjust(args) => adjust::eval_adjust(&args),
         Command::Agreement(args) => agreement::run(&args),
+        Command::Plan(args) => plan::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -129,7 +129,7 @@ fn run_physics(
     ))
 }
 
-fn parse_on_off(text: &str) -> Result<bool, String> {
+pub fn parse_on_off(text: &str) -> Result<bool, String> {
     match text {
         "on" => Ok(true),
         "off" => Ok(false),
@@ -158,12 +158,12 @@ pub fn parse_pose_error(text: &str) -> Result<PoseError, String> {
 }
 
 #[derive(Serialize)]
-struct PoseJson {
+pub struct PoseJson {
     position_mm: [f32; 3],
     quaternion_wxyz: [f32; 4],
 }
 
-fn pose_json(p: &Isometry3<f32>) -> PoseJson {
+pub fn pose_json(p: &Isometry3<f32>) -> PoseJson {
     let q = p.rotation.quaternion();
     PoseJson {
         position_mm: p.translation.vector.into(),

@@ -25,7 +25,9 @@ pub struct Posture {
 impl Posture {
     pub fn clamped(self) -> Self {
         Posture {
-            spread: self.spread.clamp(barrett::SPREAD_RANGE.0, barrett::SPREAD_RANGE.1),
+            spread: self
+                .spread
+                .clamp(barrett::SPREAD_RANGE.0, barrett::SPREAD_RANGE.1),
             closure: self.closure.clamp(0.0, 1.0),
         }
     }

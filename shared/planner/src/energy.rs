@@ -85,7 +85,8 @@ impl<'a, T: PlanningTarget + ?Sized> ContactEnergy<'a, T> {
         }
         let open = HandJoints::open(spread);
         let start = pose * Translation3::new(0.0, 0.0, -self.approach_backoff_mm);
-        self.lowest(pose, &open) < SUPPORT_MARGIN_MM || self.lowest(&start, &open) < SUPPORT_MARGIN_MM
+        self.lowest(pose, &open) < SUPPORT_MARGIN_MM
+            || self.lowest(&start, &open) < SUPPORT_MARGIN_MM
     }
 
     /// Signed distance of the palm's virtual contact from the surface, mm (None: no surface).

@@ -12,9 +12,11 @@
 pub mod eigengrasp;
 pub mod energy;
 pub mod object_target;
+pub mod search;
 pub mod target;
 
 pub use eigengrasp::Posture;
 pub use energy::{ContactEnergy, HandState};
 pub use object_target::ObjectTarget;
+pub use search::{plan, Plan, PlanError, PlannedGrasp, PlannerSettings};
 pub use target::{CloseError, ClosedHand, PlanningTarget, SupportPlane, SurfacePoint, TargetLoad};

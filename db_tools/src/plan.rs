@@ -1,0 +1,151 @@
+//! `tgrasp-db plan`: plan grasps on one object with the eigengrasp planner.
+
+use anyhow::{Context, Result};
+use clap::Args;
+use nalgebra::Isometry3;
+use planner::{ObjectTarget, PlannerSettings};
+use serde::Serialize;
+use std::path::PathBuf;
+use world::{load_object, PoseError, SimWorld, WorldSettings};
+
+#[derive(Args, Debug)]
+pub struct PlanArgs {
+    /// The object: box:width=W,depth=D,height=H | cylinder:diameter=D,height=H |
+    /// ellipsoid:a=A,b=B,c=C | sphere:diameter=D | novel:NAME | mesh:PATH[,scale=S].
+    #[arg(long, value_name = "SPEC")]
+    pub object: String,
+    /// Seed of the search (the same seed gives the same plan).
+    #[arg(long, value_name = "S", default_value_t = 1)]
+    pub seed: u64,
+    /// Wall-clock cap of the search, ms.
+    #[arg(long, value_name = "N", default_value_t = 2000)]
+    pub budget_ms: u64,
+    /// How many distinct grasps to report, best first.
+    #[arg(long, value_name = "K", default_value_t = 3)]
+    pub top: usize,
+    /// Whether the table (z = 0) blocks the hand: on or off. Default: on for novel objects
+    /// and meshes, off for primitives.
+    #[arg(long, value_name = "on|off", value_parser = crate::probe::parse_on_off)]
+    pub table: Option<bool>,
+    /// Folder with the novel-object files.
+    #[arg(long, value_name = "DIR")]
+    pub objects_dir: Option<PathBuf>,
+    /// Print the result as one JSON object.
+    #[arg(long)]
+    pub json: bool,
+    /// Also draw the best grasp (hand, object, active cells) in three views to this SVG file.
+    #[arg(long, value_name = "FILE")]
+    pub svg: Option<PathBuf>,
+}
+
+#[derive(Serialize)]
+struct GraspJson {
+    /// Hand (palm) pose in the object frame.
+    hand_pose: crate::probe::PoseJson,
+    /// Spread of F1/F2, radians.
+    spread: f32,
+    epsilon: f64,
+    force_closure: bool,
+    lift_ok: bool,
+    shake_ok: bool,
+}
+
+#[derive(Serialize)]
+struct PlanJson {
+    grasps: Vec<GraspJson>,
+    planning_ms: f64,
+    closures: usize,
+}
+
+pub fn run(args: &PlanArgs) -> Result<()> {
+    let objects_dir = args
+        .objects_dir
+        .clone()
+        .unwrap_or_else(world::default_objects_dir);
+    let item = load_object(&args.object, &objects_dir)?;
+    let table = args.table.unwrap_or(item.on_table);
+    let world_settings = WorldSettings::default();
+    let settings = PlannerSettings {
+        seed: args.seed,
+        budget_ms: args.budget_ms,
+        top_k: args.top,
+        quality: world_settings.quality,
+        ..PlannerSettings::default()
+    };
+    let target = ObjectTarget::new(
+        item.object.clone(),
+        Isometry3::identity(),
+        table,
+        world_settings.closure,
+    );
+    let plan =
+        planner::plan(&target, &settings).with_context(|| format!("planning on {}", item.spec))?;
+    if let Some(path) = &args.svg {
+        let best = &plan.grasps[0];
+        let sim = SimWorld::new(
+            item.object.clone(),
+            PoseError::default(),
+            table,
+            world_settings,
+        );
+        let outcome = sim
+            .execute(&best.hand_pose, best.spread)
+            .with_context(|| format!("replaying the best grasp on {}", item.spec))?;
+        let drawing = crate::svg::draw_grasp(
+            &sim.scene,
+            &outcome,
+            &format!("{} / planned (seed {})", item.spec, args.seed),
+        );
+        std::fs::write(path, drawing).with_context(|| format!("writing {}", path.display()))?;
+    }
+    if args.json {
+        let report = PlanJson {
+            grasps: plan
+                .grasps
+                .iter()
+                .map(|g| GraspJson {
+                    hand_pose: crate::probe::pose_json(&g.hand_pose),
+                    spread: g.spread,
+                    epsilon: g.analysis.epsilon,
+                    force_closure: g.analysis.force_closure,
+                    lift_ok: g.analysis.lift_ok,
+                    shake_ok: g.analysis.shake_ok,
+                })
+                .collect(),
+            planning_ms: plan.planning_ms,
+            closures: plan.closures,
+        };
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        println!(
+            "object        {}  (seed {}, table {})",
+            item.spec,
+            args.seed,
+            if table { "on" } else { "off" }
+        );
+        println!(
+            "search        {:.0} ms, {} chains, {} closures, {} in force closure; first grasp at {:.0} ms{}",
+            plan.planning_ms,
+            plan.chains,
+            plan.closures,
+            plan.force_closures,
+            plan.first_grasp_ms,
+            if plan.budget_reached { " (budget reached)" } else { "" }
+        );
+        for (i, g) in plan.grasps.iter().enumerate() {
+            let t = g.hand_pose.translation.vector;
+            let z = g.hand_pose.rotation * nalgebra::Vector3::z();
+            println!(
+                "grasp {}       palm ({:.1}, {:.1}, {:.1}) mm, approach ({:.2}, {:.2}, {:.2}), spread {:.1} deg, epsilon {:.4}, force closure {}, lift {}, shake {}",
+                i + 1,
+                t.x, t.y, t.z, z.x, z.y, z.z,
+                g.spread.to_degrees(),
+                g.analysis.epsilon,
+                g.analysis.force_closure,
+                g.analysis.lift_ok,
+                g.analysis.shake_ok
+            );
+        }
+    }
+    Ok(())
+}

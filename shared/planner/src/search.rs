@@ -1,0 +1,465 @@
+//! The search: simulated annealing chains over hand pose, spread and closure on the contact
+//! energy; the lowest-energy states of each chain are checked by a guarded closure, and the
+//! closures that touch with two links or more by the quasi-static analysis (epsilon first,
+//! the lift and shake programs only on force-closure grasps).
+//!
+//! Deterministic for a seed: one random stream, a fixed order of chains, closures and
+//! analyses, and a stopping rule on counts. The time budget only cuts a search short (the
+//! plan says so in `budget_reached`).
+
+use crate::eigengrasp::Posture;
+use crate::energy::{ContactEnergy, HandState};
+use crate::target::PlanningTarget;
+use grasp_quality::{
+    analyse_grasp, contact_wrenches, origin_depth, GraspAnalysis, QualitySettings, Wrench,
+};
+use hand::HandJoints;
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::time::Instant;
+
+/// The search's parameters.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlannerSettings {
+    /// Seed of the search's random stream.
+    pub seed: u64,
+    /// Wall-clock cap, ms: the search stops there even if its counts say go on.
+    pub budget_ms: u64,
+    /// How many distinct grasps to return.
+    pub top_k: usize,
+    /// Annealing chains at most.
+    pub max_chains: usize,
+    /// Chains at least, even when `top_k` grasps are found earlier.
+    pub min_chains: usize,
+    /// Annealing steps per chain.
+    pub steps_per_chain: usize,
+    /// Lowest-energy distinct states of each chain checked by a closure.
+    pub closures_per_chain: usize,
+    /// The closure's approach starts this far behind the goal, mm (the executor's back-off):
+    /// the support must be clear of the whole approach.
+    pub approach_backoff_mm: f32,
+    /// The quasi-static analysis of the closures.
+    pub quality: QualitySettings,
+}
+
+impl Default for PlannerSettings {
+    fn default() -> Self {
+        PlannerSettings {
+            seed: 1,
+            budget_ms: 2000,
+            top_k: 3,
+            max_chains: 40,
+            min_chains: 6,
+            steps_per_chain: 300,
+            closures_per_chain: 3,
+            approach_backoff_mm: world::ClosureSettings::default().approach_backoff_mm,
+            quality: QualitySettings::default(),
+        }
+    }
+}
+
+/// A grasp that closed, held in force closure and through lift and shake.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PlannedGrasp {
+    /// Hand (palm) pose where the approach stopped, target frame: approach to it along hand z.
+    pub hand_pose: Isometry3<f32>,
+    /// Spread of F1/F2, radians.
+    pub spread: f32,
+    /// Joints after the guarded closure.
+    pub joints: HandJoints,
+    pub analysis: GraspAnalysis,
+    /// Contact energy of the annealed state it came from.
+    pub energy: f32,
+}
+
+/// What a search found.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Plan {
+    /// The best distinct grasps, highest epsilon first (at most `top_k`, at least one).
+    pub grasps: Vec<PlannedGrasp>,
+    /// Guarded closures run.
+    pub closures: usize,
+    /// Closures that reached the lift and shake programs (force closure).
+    pub force_closures: usize,
+    /// Annealing chains run.
+    pub chains: usize,
+    /// Wall time of the search, ms.
+    pub planning_ms: f64,
+    /// When the first grasp that holds was found, ms from the start.
+    pub first_grasp_ms: f64,
+    /// The time budget cut the search short.
+    pub budget_reached: bool,
+}
+
+/// A search that could not give a grasp.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PlanError {
+    #[error("no grasp found: {closures} guarded closures over {chains} annealing chains in {planning_ms:.0} ms, {force_closures} in force closure, none holding through lift and shake (best epsilon {best_epsilon:.4})")]
+    NoGraspFound {
+        closures: usize,
+        force_closures: usize,
+        chains: usize,
+        planning_ms: f64,
+        best_epsilon: f64,
+    },
+    #[error("planner setting {field} = {value}: {why}")]
+    BadSetting {
+        field: &'static str,
+        value: String,
+        why: &'static str,
+    },
+}
+
+/// Annealing temperatures, start and end (energies are O(1) per virtual contact).
+const TEMPERATURE_START: f32 = 1.0;
+const TEMPERATURE_END: f32 = 0.01;
+/// Step sizes at the start temperature; they shrink with its square root, to a tenth.
+const STEP_POSITION_MM: f32 = 10.0;
+const STEP_ROTATION_RAD: f32 = 0.25;
+const STEP_SPREAD_RAD: f32 = 0.25;
+const STEP_CLOSURE: f32 = 0.08;
+/// Tries to find a chain's start whose approach the support does not block.
+const START_TRIES: usize = 50;
+/// Two hand poses closer than these (and spreads within `SAME_SPREAD_RAD`) are one grasp.
+const SAME_POSITION_MM: f32 = 8.0;
+const SAME_ROTATION_RAD: f32 = 0.15;
+const SAME_SPREAD_RAD: f32 = 0.15;
+/// The closure's goal lies this far past the palm's surface point, so the approach ends at
+/// contact rather than in the air, mm.
+const APPROACH_OVERSHOOT_MM: f32 = 10.0;
+/// The palm starts a chain this far off the surface, mm.
+const START_STANDOFF_MM: f32 = 2.0;
+
+fn gaussian(rng: &mut ChaCha8Rng) -> f32 {
+    // Box-Muller.
+    let u: f32 = rng.random_range(f32::EPSILON..1.0);
+    let v: f32 = rng.random();
+    (-2.0 * u.ln()).sqrt() * (2.0 * std::f32::consts::PI * v).cos()
+}
+
+fn gaussian3(rng: &mut ChaCha8Rng) -> Vector3<f32> {
+    Vector3::new(gaussian(rng), gaussian(rng), gaussian(rng))
+}
+
+fn unit_vector(rng: &mut ChaCha8Rng) -> Vector3<f32> {
+    loop {
+        let v = gaussian3(rng);
+        let n = v.norm();
+        if n > 1e-3 {
+            return v / n;
+        }
+    }
+}
+
+/// A rotation whose z axis is `z`, turned by `roll` about it.
+fn frame_with_z(z: &Vector3<f32>, roll: f32) -> UnitQuaternion<f32> {
+    let helper = if z.x.abs() < 0.9 {
+        Vector3::x()
+    } else {
+        Vector3::y()
+    };
+    let x = helper.cross(z).normalize();
+    let y = z.cross(&x);
+    let m = nalgebra::Matrix3::from_columns(&[x, y, *z]);
+    let base = UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_matrix_unchecked(m));
+    base * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), roll)
+}
+
+fn same_grasp(a: &Isometry3<f32>, sa: f32, b: &Isometry3<f32>, sb: f32) -> bool {
+    (a.translation.vector - b.translation.vector).norm() < SAME_POSITION_MM
+        && a.rotation.angle_to(&b.rotation) < SAME_ROTATION_RAD
+        && (sa - sb).abs() < SAME_SPREAD_RAD
+}
+
+impl PlannerSettings {
+    fn validate(&self) -> Result<(), PlanError> {
+        let bad = |field, value: String, why| Err(PlanError::BadSetting { field, value, why });
+        if self.top_k == 0 {
+            return bad("top_k", "0".into(), "must be at least 1");
+        }
+        if self.max_chains == 0 || self.min_chains > self.max_chains {
+            return bad(
+                "max_chains",
+                self.max_chains.to_string(),
+                "must be at least 1 and at least min_chains",
+            );
+        }
+        if self.steps_per_chain == 0 || self.closures_per_chain == 0 {
+            return bad(
+                "steps_per_chain",
+                self.steps_per_chain.to_string(),
+                "steps_per_chain and closures_per_chain must be at least 1",
+            );
+        }
+        if !(self.approach_backoff_mm.is_finite() && self.approach_backoff_mm > 0.0) {
+            return bad(
+                "approach_backoff_mm",
+                self.approach_backoff_mm.to_string(),
+                "must be a positive number of mm",
+            );
+        }
+        Ok(())
+    }
+}
+
+/// One search on one target.
+struct Search<'a, T: PlanningTarget + ?Sized> {
+    target: &'a T,
+    settings: PlannerSettings,
+    energy: ContactEnergy<'a, T>,
+    rng: ChaCha8Rng,
+    started: Instant,
+    found: Vec<PlannedGrasp>,
+    closures: usize,
+    force_closures: usize,
+    best_epsilon: f64,
+    first_grasp_ms: Option<f64>,
+    budget_reached: bool,
+}
+
+impl<T: PlanningTarget + ?Sized> Search<'_, T> {
+    fn elapsed_ms(&self) -> f64 {
+        self.started.elapsed().as_secs_f64() * 1e3
+    }
+
+    fn out_of_time(&mut self) -> bool {
+        if self.elapsed_ms() >= self.settings.budget_ms as f64 {
+            self.budget_reached = true;
+        }
+        self.budget_reached
+    }
+
+    /// A chain's start: the palm just off the surface point nearest a random point around
+    /// the target, facing it, at a random roll, spread and closure.
+    fn start(&mut self) -> Option<(HandState, f32)> {
+        let (lo, hi) = self.target.bounds();
+        let centre = nalgebra::center(&lo, &hi);
+        let radius = (hi - lo).norm() / 2.0;
+        let support = self.target.support();
+        for _ in 0..START_TRIES {
+            let u = unit_vector(&mut self.rng);
+            let roll = self.rng.random_range(0.0..std::f32::consts::TAU);
+            let spread = self.rng.random_range(0.0..std::f32::consts::FRAC_PI_2);
+            let closure = self.rng.random_range(0.1..0.7);
+            if support.is_some_and(|s| u.dot(&s.normal) < -0.2) {
+                continue;
+            }
+            let Some(surface) = self.target.nearest_surface(&(centre + u * (radius + 40.0))) else {
+                continue;
+            };
+            if !self.target.allowed(&surface.point) {
+                continue;
+            }
+            let state = HandState {
+                pose: Isometry3::from_parts(
+                    Translation3::from(surface.point.coords + surface.normal * START_STANDOFF_MM),
+                    frame_with_z(&-surface.normal, roll),
+                ),
+                posture: Posture { spread, closure },
+            };
+            let e = self.energy.energy(&state);
+            if e.is_finite() {
+                return Some((state, e));
+            }
+        }
+        None
+    }
+
+    fn neighbour(&mut self, state: &HandState, temperature: f32) -> HandState {
+        let f = (temperature / TEMPERATURE_START).sqrt().max(0.1);
+        let dp = gaussian3(&mut self.rng) * (STEP_POSITION_MM * f);
+        let turn = gaussian3(&mut self.rng) * (STEP_ROTATION_RAD * f);
+        let spread = state.posture.spread + gaussian(&mut self.rng) * STEP_SPREAD_RAD * f;
+        let closure = state.posture.closure + gaussian(&mut self.rng) * STEP_CLOSURE * f;
+        HandState {
+            pose: Isometry3::from_parts(
+                Translation3::from(state.pose.translation.vector + dp),
+                UnitQuaternion::from_scaled_axis(turn) * state.pose.rotation,
+            ),
+            posture: Posture { spread, closure }.clamped(),
+        }
+    }
+
+    /// One annealing chain; its lowest-energy distinct states, lowest first.
+    fn chain(&mut self) -> Vec<(f32, HandState)> {
+        let Some((mut state, mut e)) = self.start() else {
+            return Vec::new();
+        };
+        let keep = self.settings.closures_per_chain;
+        let mut best: Vec<(f32, HandState)> = vec![(e, state)];
+        let steps = self.settings.steps_per_chain;
+        let cooling = (TEMPERATURE_END / TEMPERATURE_START).powf(1.0 / steps as f32);
+        let mut temperature = TEMPERATURE_START;
+        for _ in 0..steps {
+            let candidate = self.neighbour(&state, temperature);
+            let ec = self.energy.energy(&candidate);
+            let accept = ec < e || {
+                let p = (-(ec - e) / temperature).exp();
+                self.rng.random::<f32>() < p
+            };
+            if accept && ec.is_finite() {
+                state = candidate;
+                e = ec;
+                offer(&mut best, keep, e, state);
+            }
+            temperature *= cooling;
+        }
+        best
+    }
+
+    /// Closes the hand from an annealed state and analyses what it holds; the grasp when it
+    /// is force closure and holds through lift and shake.
+    fn check(&mut self, energy: f32, state: &HandState) -> Option<PlannedGrasp> {
+        let palm = self.energy.palm_distance(&state.pose).unwrap_or(0.0);
+        let depth = palm.max(0.0) + APPROACH_OVERSHOOT_MM;
+        let goal = state.pose * Translation3::new(0.0, 0.0, depth);
+        let spread = state.posture.spread;
+        self.closures += 1;
+        let closed = self.target.close_hand(&goal, spread).ok()?;
+        if closed.stopped_by_support
+            || self.energy.approach_blocked(&closed.hand_pose, spread)
+            || closed.contacts.is_empty()
+            || !closed
+                .contacts
+                .iter()
+                .all(|c| self.target.allowed(&(closed.hand_pose * c.position)))
+        {
+            return None;
+        }
+        let mut links: Vec<usize> = closed.contacts.iter().map(|c| c.link.index()).collect();
+        links.dedup();
+        if links.len() < 2 {
+            return None;
+        }
+        // Everything in the hand frame, as the analysis takes it.
+        let load = self.target.load();
+        let to_hand = closed.hand_pose.inverse();
+        let com = to_hand * load.centre_of_mass;
+        let quality = &self.settings.quality;
+        let wrenches: Vec<Wrench> =
+            contact_wrenches(&closed.contacts, &com, load.max_radius_mm, quality)
+                .into_iter()
+                .map(|(_, w)| w)
+                .collect();
+        let epsilon = origin_depth(&wrenches);
+        self.best_epsilon = self.best_epsilon.max(epsilon);
+        if epsilon <= quality.force_closure_min_epsilon {
+            return None;
+        }
+        self.force_closures += 1;
+        let gravity = to_hand.rotation * load.gravity;
+        let analysis = analyse_grasp(
+            &closed.contacts,
+            &com,
+            load.max_radius_mm,
+            load.mass_kg,
+            &gravity,
+            quality,
+        );
+        (analysis.force_closure && analysis.lift_ok && analysis.shake_ok).then_some(PlannedGrasp {
+            hand_pose: closed.hand_pose,
+            spread,
+            joints: closed.joints,
+            analysis,
+            energy,
+        })
+    }
+
+    fn record(&mut self, grasp: PlannedGrasp) {
+        if self.first_grasp_ms.is_none() {
+            self.first_grasp_ms = Some(self.elapsed_ms());
+        }
+        match self
+            .found
+            .iter_mut()
+            .find(|g| same_grasp(&g.hand_pose, g.spread, &grasp.hand_pose, grasp.spread))
+        {
+            Some(same) if same.analysis.epsilon < grasp.analysis.epsilon => *same = grasp,
+            Some(_) => {}
+            None => self.found.push(grasp),
+        }
+    }
+
+    fn run(mut self) -> Result<Plan, PlanError> {
+        let mut chains = 0;
+        while chains < self.settings.max_chains && !self.out_of_time() {
+            if chains >= self.settings.min_chains && self.found.len() >= self.settings.top_k {
+                break;
+            }
+            chains += 1;
+            for (energy, state) in self.chain() {
+                if self.out_of_time() {
+                    break;
+                }
+                if let Some(grasp) = self.check(energy, &state) {
+                    self.record(grasp);
+                }
+            }
+        }
+        let planning_ms = self.elapsed_ms();
+        let mut grasps = self.found;
+        grasps.sort_by(|a, b| b.analysis.epsilon.total_cmp(&a.analysis.epsilon));
+        grasps.truncate(self.settings.top_k);
+        match self.first_grasp_ms {
+            Some(first_grasp_ms) if !grasps.is_empty() => Ok(Plan {
+                grasps,
+                closures: self.closures,
+                force_closures: self.force_closures,
+                chains,
+                planning_ms,
+                first_grasp_ms,
+                budget_reached: self.budget_reached,
+            }),
+            _ => Err(PlanError::NoGraspFound {
+                closures: self.closures,
+                force_closures: self.force_closures,
+                chains,
+                planning_ms,
+                best_epsilon: self.best_epsilon,
+            }),
+        }
+    }
+}
+
+/// Keeps the `keep` lowest-energy states that are distinct grasps, lowest first.
+fn offer(best: &mut Vec<(f32, HandState)>, keep: usize, e: f32, state: HandState) {
+    let same =
+        |s: &HandState| same_grasp(&s.pose, s.posture.spread, &state.pose, state.posture.spread);
+    if let Some(i) = best.iter().position(|(_, s)| same(s)) {
+        if e < best[i].0 {
+            best[i] = (e, state);
+        } else {
+            return;
+        }
+    } else {
+        best.push((e, state));
+    }
+    best.sort_by(|a, b| a.0.total_cmp(&b.0));
+    best.truncate(keep);
+}
+
+/// Plans grasps on `target`: the best distinct grasps that hold (force closure, lift and
+/// shake), or `NoGraspFound`.
+pub fn plan<T: PlanningTarget + ?Sized>(
+    target: &T,
+    settings: &PlannerSettings,
+) -> Result<Plan, PlanError> {
+    settings.validate()?;
+    let search = Search {
+        target,
+        settings: *settings,
+        energy: ContactEnergy::new(target, settings.approach_backoff_mm),
+        rng: ChaCha8Rng::seed_from_u64(settings.seed),
+        started: Instant::now(),
+        found: Vec::new(),
+        closures: 0,
+        force_closures: 0,
+        best_epsilon: f64::NEG_INFINITY,
+        first_grasp_ms: None,
+        budget_reached: false,
+    };
+    search.run()
+}
