@@ -10,7 +10,7 @@ use experience::ExperienceDb;
 use experience_query::ExperienceQueryService;
 use hand_executor::SimHand;
 use indicatif::{ProgressBar, ProgressStyle};
-use ipc::{Header, StabilityVerdict, TactileFrame, TrialStart};
+use ipc::{AttemptDecision, Header, StabilityVerdict, TactileFrame, TrialStart};
 use rand::{Rng, SeedableRng};
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -225,11 +225,55 @@ pub struct EvalArgs {
     /// Which world simulates the trials (the experiment's default: dynamic).
     #[arg(long, value_enum, default_value_t = PhysicsKind::Dynamic)]
     pub physics: PhysicsKind,
+    /// Far from all experience: explore and plan on the local geometry (`on`, the
+    /// pipeline's default), or lift as it is (`off`).
+    #[arg(long, value_enum, default_value_t = Switch::On)]
+    pub local_geometry: Switch,
+    /// Draw pose errors beyond the database's perturbations instead: x, y with 30 to 45 mm
+    /// of magnitude and theta 20 to 30 deg, random signs (starting grasps far from
+    /// experience, for the local-geometry path).
+    #[arg(long)]
+    pub far: bool,
     #[command(flatten)]
     pub query: QueryFlags,
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,
+}
+
+/// A flag's two values.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Switch {
+    On,
+    Off,
+}
+
+/// The experience query service answering the loop in-process: Algorithm 1 on frames, the
+/// local-geometry path on explorations, each timed.
+struct ServiceAdvisor<'a> {
+    service: &'a ExperienceQueryService,
+    query_us: &'a mut Vec<f64>,
+    local_ms: &'a mut Vec<f64>,
+}
+
+impl trial::Advisor for ServiceAdvisor<'_> {
+    fn advise(&mut self, frame: &TactileFrame) -> ipc::Adjustment {
+        let started = Instant::now();
+        let answer = self.service.adjustment_for(frame, ipc::now_ns());
+        self.query_us.push(started.elapsed().as_secs_f64() * 1e6);
+        answer
+    }
+
+    fn explored(&mut self, exploration: &ipc::ExplorationResult) -> ipc::Adjustment {
+        let started = Instant::now();
+        let answer = self
+            .service
+            .answer_exploration(exploration, ipc::now_ns())
+            .unwrap_or_else(|_| ipc::Adjustment::no_local_plan(exploration));
+        self.local_ms.push(started.elapsed().as_secs_f64() * 1e3);
+        answer
+    }
 }
 
 /// One pose error's story, with and without adjustment.
@@ -254,6 +298,8 @@ struct Trial {
     trace: trial::TrialTrace,
     trace_without_adjustment: trial::TrialTrace,
     query_us: Vec<f64>,
+    /// Fitting and planning on local geometry, ms, each time the path was taken.
+    local_geometry_ms: Vec<f64>,
 }
 
 #[derive(Serialize, Default, Debug)]
@@ -280,6 +326,19 @@ struct Summary {
     breakdown_without_adjustment: Breakdown,
     query_p50_us: f64,
     query_max_us: f64,
+    /// Trials whose adjusted run took the local-geometry path (explored, then planned or not).
+    local_geometry_trials: usize,
+    /// ... of which a grasp was planned on the patches and applied.
+    local_geometry_planned: usize,
+    /// Of the trials that took the path: the share whose final grasp is in force closure
+    /// (the simulated truth), and the same trials' share without adjustment (doing nothing).
+    local_geometry_final_force_closure: f32,
+    local_geometry_final_force_closure_doing_nothing: f32,
+    /// Scores of the trials that took the path, with and without adjustment.
+    local_geometry_score: f32,
+    local_geometry_score_doing_nothing: f32,
+    /// Fitting and planning time per exploration, ms (median).
+    local_geometry_p50_ms: f64,
 }
 
 fn median(mut v: Vec<f32>) -> f32 {
@@ -362,6 +421,35 @@ fn summarise(trials: &[&Trial]) -> Summary {
         .collect();
     q.sort_by(f64::total_cmp);
     s.query_p50_us = q.get(q.len() / 2).copied().unwrap_or(f64::NAN);
+    let took = |t: &&&Trial| t.trace.attempts.iter().any(|a| a.local_geometry.is_some());
+    let local: Vec<&&Trial> = trials.iter().filter(took).collect();
+    s.local_geometry_trials = local.len();
+    s.local_geometry_planned = local
+        .iter()
+        .filter(|t| {
+            t.trace.attempts.iter().any(|a| {
+                AttemptDecision::from_name(&a.decision) == Some(AttemptDecision::LocalGeometry)
+            })
+        })
+        .count();
+    let fc = |t: &trial::TrialTrace| t.outcome.force_closure == Some(true);
+    s.local_geometry_final_force_closure =
+        frac(local.iter().filter(|t| fc(&t.trace)).count(), local.len());
+    s.local_geometry_final_force_closure_doing_nothing = frac(
+        local
+            .iter()
+            .filter(|t| fc(&t.trace_without_adjustment))
+            .count(),
+        local.len(),
+    );
+    s.local_geometry_score = mean(local.iter().map(|t| t.score));
+    s.local_geometry_score_doing_nothing = mean(local.iter().map(|t| t.score_without_adjustment));
+    let mut lm: Vec<f64> = trials
+        .iter()
+        .flat_map(|t| t.local_geometry_ms.iter().copied())
+        .collect();
+    lm.sort_by(f64::total_cmp);
+    s.local_geometry_p50_ms = lm.get(lm.len() / 2).copied().unwrap_or(f64::NAN);
     s.query_max_us = q.last().copied().unwrap_or(f64::NAN);
     s
 }
@@ -392,6 +480,7 @@ impl Evaluator {
         trial: u32,
         adjust: bool,
         query_us: &mut Vec<f64>,
+        local_ms: &mut Vec<f64>,
     ) -> Result<(TrialRecord, Vec<AttemptTruth>)> {
         let grasp = item.grasp(None)?.to_pose()?;
         let hand = match self.physics {
@@ -447,20 +536,33 @@ impl Evaluator {
                 JudgeKind::Oracle => trial::Judge::judge(&mut oracle, f),
             }
         };
-        let mut advisor = |f: &TactileFrame| {
-            let started = Instant::now();
-            let answer = self.service.adjustment_for(f, ipc::now_ns());
-            query_us.push(started.elapsed().as_secs_f64() * 1e6);
-            answer
+        let mut advisor = ServiceAdvisor {
+            service: &self.service,
+            query_us,
+            local_ms,
         };
         let record = trial::run_in_process(trial_loop, &command, &mut judge, &mut advisor);
         Ok((record, truths))
     }
 
     fn trial(&self, item: &CatalogObject, error: PoseError, n: u32) -> Result<Trial> {
-        let mut query_us = Vec::new();
-        let (with, truths) = self.run(item, error, 2 * n + 1, true, &mut query_us)?;
-        let (without, _) = self.run(item, error, 2 * n + 2, false, &mut Vec::new())?;
+        let (mut query_us, mut local_geometry_ms) = (Vec::new(), Vec::new());
+        let (with, truths) = self.run(
+            item,
+            error,
+            2 * n + 1,
+            true,
+            &mut query_us,
+            &mut local_geometry_ms,
+        )?;
+        let (without, _) = self.run(
+            item,
+            error,
+            2 * n + 2,
+            false,
+            &mut Vec::new(),
+            &mut Vec::new(),
+        )?;
         // Residuals compare where the hand ended up, relative to the object, with where the
         // grasp puts it without pose error: the guarded approach absorbs an error along the
         // approach (the hand stops at contact), which planned poses would count as error.
@@ -502,6 +604,7 @@ impl Evaluator {
             trace: with.trace(),
             trace_without_adjustment: without.trace(),
             query_us,
+            local_geometry_ms,
         })
     }
 }
@@ -555,7 +658,8 @@ pub fn eval_adjust(args: &EvalArgs) -> Result<()> {
             .collect::<Result<_, _>>()?,
     };
     let evaluator = Evaluator {
-        service: ExperienceQueryService::new(db, args.query.settings()?),
+        service: ExperienceQueryService::new(db, args.query.settings()?)
+            .with_local_geometry((args.local_geometry == Switch::On).then(Default::default)),
         estimate: stability::StabilityEstimate::default(),
         judge: args.judge,
         physics: args.physics,
@@ -578,10 +682,26 @@ pub fn eval_adjust(args: &EvalArgs) -> Result<()> {
     )?);
     let mut trials = Vec::with_capacity(args.trials);
     for t in 0..args.trials {
-        let error = PoseError {
-            x_mm: rng.random_range(-30.0..=30.0),
-            y_mm: rng.random_range(-30.0..=30.0),
-            theta_deg: rng.random_range(-20.0..=20.0),
+        let error = if args.far {
+            let mut beyond = |from: f32, to: f32| {
+                let magnitude: f32 = rng.random_range(from..=to);
+                if rng.random::<bool>() {
+                    magnitude
+                } else {
+                    -magnitude
+                }
+            };
+            PoseError {
+                x_mm: beyond(30.0, 45.0),
+                y_mm: beyond(30.0, 45.0),
+                theta_deg: beyond(20.0, 30.0),
+            }
+        } else {
+            PoseError {
+                x_mm: rng.random_range(-30.0..=30.0),
+                y_mm: rng.random_range(-30.0..=30.0),
+                theta_deg: rng.random_range(-20.0..=20.0),
+            }
         };
         let item = &items[t % items.len()];
         trials.push(evaluator.trial(item, error, t as u32)?);

@@ -71,6 +71,25 @@ struct ExploreReport {
     patches: Vec<PatchReport>,
     /// Regions that gave no patch, and why.
     failed_regions: Vec<String>,
+    /// The grasp planned on the patches, as the local-geometry path would answer: the hand
+    /// motion from the explored grasp's goal (hand frame).
+    plan: PlanReport,
+}
+
+#[derive(Serialize)]
+#[serde(rename_all = "snake_case", tag = "outcome")]
+enum PlanReport {
+    Planned {
+        position_mm: [f32; 3],
+        quaternion_wxyz: [f32; 4],
+        spread_change_rad: f32,
+        epsilon_on_patches: f64,
+        planning_ms: f64,
+    },
+    None {
+        why: String,
+        planning_ms: f64,
+    },
 }
 
 fn report(p: &Patch) -> PatchReport {
@@ -126,18 +145,14 @@ pub fn run(args: &ExploreArgs) -> Result<()> {
         settings.closure.approach_backoff_mm,
     )
     .with_context(|| format!("grasping {} with pose error {error}", item.spec))?;
-    let first = hand.close()?;
-    let p = first.hand_pose;
-    let base = nalgebra::Isometry3::from_parts(
-        nalgebra::Translation3::new(p[0], p[1], p[2]),
-        nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
-            p[3], p[4], p[5], p[6],
-        )),
-    );
+    hand.close()?;
+    // As the trial loop does: the points in the hand frame of the grasp's goal (world; the
+    // object's nominal pose is the origin).
+    let goal = grasp.hand_in_object;
     let found = explore(
         &mut hand,
-        &grasp.hand_in_object,
-        &base,
+        &goal,
+        &goal,
         grasp.spread,
         &ExplorationPattern::default(),
     )?;
@@ -146,6 +161,27 @@ pub fn run(args: &ExploreArgs) -> Result<()> {
         &RegionSettings::default(),
         &FitSettings::default(),
     );
+    let message = found.to_message(ipc::Header::default(), grasp.spread, &goal, item.on_table);
+    let (plan, _, took_ns) = experience_query::local::answer_exploration(
+        &message,
+        &experience_query::local::LocalGeometrySettings::default(),
+    );
+    let plan = match plan {
+        Ok(p) => {
+            let q = p.motion.rotation.quaternion();
+            PlanReport::Planned {
+                position_mm: p.motion.translation.vector.into(),
+                quaternion_wxyz: [q.w, q.i, q.j, q.k],
+                spread_change_rad: p.spread_change,
+                epsilon_on_patches: p.epsilon,
+                planning_ms: took_ns as f64 / 1e6,
+            }
+        }
+        Err(e) => PlanReport::None {
+            why: e.to_string(),
+            planning_ms: took_ns as f64 / 1e6,
+        },
+    };
     if let Some(path) = &args.svg {
         let drawing = crate::svg::draw_patches(&found.points, &patches, &item.spec);
         std::fs::write(path, drawing).with_context(|| format!("writing {}", path.display()))?;
@@ -159,6 +195,7 @@ pub fn run(args: &ExploreArgs) -> Result<()> {
         points_felt: found.points.len(),
         patches: patches.iter().map(report).collect(),
         failed_regions: failures.iter().map(|e| e.to_string()).collect(),
+        plan,
     };
     if args.json {
         println!("{}", serde_json::to_string_pretty(&out)?);
@@ -184,6 +221,19 @@ pub fn run(args: &ExploreArgs) -> Result<()> {
         }
         for f in &out.failed_regions {
             println!("  no patch: {f}");
+        }
+        match &out.plan {
+            PlanReport::Planned {
+                position_mm,
+                epsilon_on_patches,
+                planning_ms,
+                ..
+            } => println!(
+                "  planned on the patches: move {position_mm:?} mm, epsilon {epsilon_on_patches:.3} ({planning_ms:.0} ms)"
+            ),
+            PlanReport::None { why, planning_ms } => {
+                println!("  no plan ({planning_ms:.0} ms): {why}")
+            }
         }
     }
     Ok(())

@@ -71,6 +71,21 @@ pub fn expected_trial(
         trial::TrialLoop::new(&hand_executor::trial_start(&setup), hand, settings),
         &command,
         &mut |f: &ipc::TactileFrame| estimate.judge(f, 0).expect("a valid frame"),
-        &mut |f: &ipc::TactileFrame| service.adjustment_for(f, 0),
+        &mut ServiceAdvisor(&service),
     )
+}
+
+/// The experience query service answering in-process, frames and explorations alike.
+struct ServiceAdvisor<'a>(&'a experience_query::ExperienceQueryService);
+
+impl trial::Advisor for ServiceAdvisor<'_> {
+    fn advise(&mut self, frame: &ipc::TactileFrame) -> ipc::Adjustment {
+        self.0.adjustment_for(frame, 0)
+    }
+
+    fn explored(&mut self, exploration: &ipc::ExplorationResult) -> ipc::Adjustment {
+        self.0
+            .answer_exploration(exploration, 0)
+            .unwrap_or_else(|_| ipc::Adjustment::no_local_plan(exploration))
+    }
 }

@@ -62,6 +62,9 @@ pub struct ExperienceQueryService {
     /// Far from all experience: ask for an exploration and plan on the local geometry
     /// (None: answer "no similar experience", the paper's pipeline without Section IV-C).
     local_geometry: Option<LocalGeometrySettings>,
+    /// The last exploration's answer: the executor sends an exploration again when the answer
+    /// is late, and planning it again would only make it later.
+    last_local: Option<Adjustment>,
     pub counters: Counters,
 }
 
@@ -72,6 +75,7 @@ impl ExperienceQueryService {
             settings,
             latest: None,
             local_geometry: Some(LocalGeometrySettings::default()),
+            last_local: None,
             counters: Counters::default(),
         }
     }
@@ -90,10 +94,33 @@ impl ExperienceQueryService {
         now_ns: u64,
     ) -> Result<Adjustment, Rejected> {
         self.counters.explorations += 1;
-        if let Err(e) = exploration.validate() {
-            self.counters.rejected += 1;
-            return Err(e.into());
+        if let Some(last) = self
+            .last_local
+            .filter(|a| key(&a.header) == key(&exploration.header))
+        {
+            return Ok(last);
         }
+        let answer = self.answer_exploration(exploration, now_ns);
+        if let Ok(a) = &answer {
+            self.last_local = Some(*a);
+        }
+        match &answer {
+            Ok(a) if a.decision == ipc::Decision::LocalGeometry as u32 => {
+                self.counters.local_plans += 1
+            }
+            Ok(_) => {}
+            Err(_) => self.counters.rejected += 1,
+        }
+        answer
+    }
+
+    /// The answer to an exploration, as `on_exploration` gives it, without counting.
+    pub fn answer_exploration(
+        &self,
+        exploration: &ExplorationResult,
+        now_ns: u64,
+    ) -> Result<Adjustment, Rejected> {
+        exploration.validate()?;
         let settings = self.local_geometry.unwrap_or_default();
         let (plan, residuals, took_ns) = answer_exploration(exploration, &settings);
         let mut answer = trial_answer(exploration, now_ns);
@@ -104,7 +131,6 @@ impl ExperienceQueryService {
         answer.local_geometry_ns = took_ns;
         match plan {
             Ok(plan) => {
-                self.counters.local_plans += 1;
                 let p = plan.motion.translation.vector;
                 let q: UnitQuaternion<f32> = plan.motion.rotation;
                 answer.decision = ipc::Decision::LocalGeometry as u32;

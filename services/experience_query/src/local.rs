@@ -13,10 +13,9 @@ use hand::parry_bridge::{from_glam_point, to_glam_point};
 use ipc::{ExplorationResult, MAX_PATCHES};
 use local_geometry::{fit_patches, ContactPoint, FitSettings, Patch, PatchMesh, RegionSettings};
 use nalgebra::{Isometry3, Point3, Vector3};
-use parry3d::query::PointQuery;
 use planner::{
-    ClosedHand, CloseError, ObjectTarget, PlanningTarget, PlannerSettings, SupportPlane,
-    SurfacePoint, TargetLoad,
+    CloseError, ClosedHand, Neighbourhood, ObjectTarget, PlannerSettings, PlanningTarget,
+    SupportPlane, SurfacePoint, TargetLoad,
 };
 use std::sync::Arc;
 use std::time::Instant;
@@ -50,10 +49,16 @@ impl Default for LocalGeometrySettings {
             mesh_cells: 8,
             assumed_mass_kg: 0.4,
             planner: PlannerSettings {
-                budget_ms: 1000,
+                // The counts end the search (deterministic); the budget is a cap for a loaded
+                // machine, within the executor's deadline for the answer.
+                budget_ms: 5000,
                 top_k: 1,
-                max_chains: 16,
+                max_chains: 8,
                 min_chains: 4,
+                neighbourhood: Some(Neighbourhood {
+                    max_shift_mm: 40.0,
+                    max_turn_rad: 0.6,
+                }),
                 ..PlannerSettings::default()
             },
             max_shift_mm: 60.0,
@@ -109,6 +114,7 @@ pub fn fitted_patches(
 /// The explored patches as a planning target, in the explored grasp's hand frame: the
 /// patches' meshes closed on by the simulated hand, the table and gravity as the executor
 /// sent them, a guessed load at the middle of what was felt.
+#[derive(Debug)]
 pub struct PatchTarget {
     meshes: ObjectTarget,
     load: TargetLoad,

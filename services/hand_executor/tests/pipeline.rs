@@ -182,7 +182,10 @@ fn five_processes_run_a_trial_to_its_report() {
             2,
             trial,
         );
-        assert_eq!(trial::TrialTrace::of_report(&report), want.trace());
+        assert_eq!(
+            trial::TrialTrace::of_report(&report).without_timings(),
+            want.trace().without_timings()
+        );
         if trial == 1 {
             assert_eq!(
                 (report.score, report.adjustments),

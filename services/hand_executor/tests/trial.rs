@@ -216,8 +216,8 @@ fn the_executor_over_messages_runs_the_same_trial_as_the_loop_in_process() {
         let (report, _) = run(&mut p, trial, true, error);
         let want = in_process::expected_trial(false, &database(), CYLINDER, error, true, 3, trial);
         assert_eq!(
-            TrialTrace::of_report(&report),
-            want.trace(),
+            TrialTrace::of_report(&report).without_timings(),
+            want.trace().without_timings(),
             "trial {trial}"
         );
     }

@@ -40,6 +40,11 @@ struct Row {
     lift_up: usize,
     score: f32,
     score_without_adjustment: f32,
+    /// Trials (with adjustment) that took the local-geometry path: far from all experience,
+    /// the hand explored (and adjusted when a grasp could be planned on the patches).
+    local_geometry: usize,
+    /// ... of which the planned grasp was applied.
+    local_geometry_planned: usize,
 }
 
 /// Table I (Markdown and JSON) and Fig. 7 (SVG).
@@ -58,6 +63,14 @@ pub fn write_table1(results: &[TrialResult], config: &ExperimentConfig, out: &Pa
                 // Mean score per grasp, as the paper's Table I gives it.
                 score: mean(with.iter().map(|r| r.score)),
                 score_without_adjustment: mean(of_object(results, i, false).map(|r| r.score)),
+                local_geometry: with
+                    .iter()
+                    .filter(|r| r.attempts.iter().any(|a| a.local_geometry.is_some()))
+                    .count(),
+                local_geometry_planned: with
+                    .iter()
+                    .filter(|r| r.attempts.iter().any(|a| a.decision == "local_geometry"))
+                    .count(),
             }
         })
         .collect();
@@ -65,11 +78,18 @@ pub fn write_table1(results: &[TrialResult], config: &ExperimentConfig, out: &Pa
         out.join("table1.json"),
         serde_json::to_string_pretty(&rows)? + "\n",
     )?;
-    let mut md = String::from("| Object | # of grasps | Avg. # adj. | Lift-up | Score | Score without adjustment |\n|---|---|---|---|---|---|\n");
+    let mut md = String::from("| Object | # of grasps | Avg. # adj. | Lift-up | Score | Score without adjustment | Local geometry (planned) |\n|---|---|---|---|---|---|---|\n");
     for r in &rows {
         md += &format!(
-            "| {} | {} | {:.1} | {} | {:.2} | {:.2} |\n",
-            r.object, r.grasps, r.avg_adjustments, r.lift_up, r.score, r.score_without_adjustment
+            "| {} | {} | {:.1} | {} | {:.2} | {:.2} | {} ({}) |\n",
+            r.object,
+            r.grasps,
+            r.avg_adjustments,
+            r.lift_up,
+            r.score,
+            r.score_without_adjustment,
+            r.local_geometry,
+            r.local_geometry_planned
         );
     }
     std::fs::write(out.join("table1.md"), md)?;

@@ -119,7 +119,10 @@ fn trial(runner: &Runner, dir: &Path, trial: u32) -> TrialReport {
         2,
         trial,
     );
-    assert_eq!(trial::TrialTrace::of_report(&report), want.trace());
+    assert_eq!(
+        trial::TrialTrace::of_report(&report).without_timings(),
+        want.trace().without_timings()
+    );
     report
 }
 

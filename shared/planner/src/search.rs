@@ -43,6 +43,25 @@ pub struct PlannerSettings {
     pub approach_backoff_mm: f32,
     /// The quasi-static analysis of the closures.
     pub quality: QualitySettings,
+    /// Search only near the target frame's own pose (None: all around the target). For a
+    /// target reconstructed around a grasp (local geometry in that grasp's hand frame), the
+    /// grasps that can be trusted are those near it.
+    pub neighbourhood: Option<Neighbourhood>,
+}
+
+/// How far from the target frame's pose a hand pose may be.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Neighbourhood {
+    pub max_shift_mm: f32,
+    pub max_turn_rad: f32,
+}
+
+impl Neighbourhood {
+    pub fn contains(&self, pose: &Isometry3<f32>) -> bool {
+        pose.translation.vector.norm() <= self.max_shift_mm
+            && pose.rotation.angle() <= self.max_turn_rad
+    }
 }
 
 impl Default for PlannerSettings {
@@ -57,6 +76,7 @@ impl Default for PlannerSettings {
             closures_per_chain: 3,
             approach_backoff_mm: world::ClosureSettings::default().approach_backoff_mm,
             quality: QualitySettings::default(),
+            neighbourhood: None,
         }
     }
 }
@@ -235,6 +255,9 @@ impl<T: PlanningTarget + ?Sized> Search<'_, T> {
     /// A chain's start: the palm just off the surface point nearest a random point around
     /// the target, facing it, at a random roll, spread and closure.
     fn start(&mut self) -> Option<(HandState, f32)> {
+        if let Some(n) = self.settings.neighbourhood {
+            return self.start_near(n);
+        }
         let (lo, hi) = self.target.bounds();
         let centre = nalgebra::center(&lo, &hi);
         let radius = (hi - lo).norm() / 2.0;
@@ -260,6 +283,33 @@ impl<T: PlanningTarget + ?Sized> Search<'_, T> {
                 ),
                 posture: Posture { spread, closure },
             };
+            let e = self.energy.energy(&state);
+            if e.is_finite() {
+                return Some((state, e));
+            }
+        }
+        None
+    }
+
+    /// A chain's start near the target frame's pose: a random shift and turn within a third
+    /// of the neighbourhood, a random spread and closure.
+    fn start_near(&mut self, n: Neighbourhood) -> Option<(HandState, f32)> {
+        for _ in 0..START_TRIES {
+            let shift = gaussian3(&mut self.rng) * (n.max_shift_mm / 3.0);
+            let turn = gaussian3(&mut self.rng) * (n.max_turn_rad / 3.0);
+            let state = HandState {
+                pose: Isometry3::from_parts(
+                    Translation3::from(shift),
+                    UnitQuaternion::from_scaled_axis(turn),
+                ),
+                posture: Posture {
+                    spread: self.rng.random_range(0.0..std::f32::consts::FRAC_PI_2),
+                    closure: self.rng.random_range(0.1..0.7),
+                },
+            };
+            if !n.contains(&state.pose) {
+                continue;
+            }
             let e = self.energy.energy(&state);
             if e.is_finite() {
                 return Some((state, e));
@@ -295,7 +345,10 @@ impl<T: PlanningTarget + ?Sized> Search<'_, T> {
         let mut temperature = TEMPERATURE_START;
         for _ in 0..steps {
             let candidate = self.neighbour(&state, temperature);
-            let ec = self.energy.energy(&candidate);
+            let ec = match self.settings.neighbourhood {
+                Some(n) if !n.contains(&candidate.pose) => f32::INFINITY,
+                _ => self.energy.energy(&candidate),
+            };
             let accept = ec < e || {
                 let p = (-(ec - e) / temperature).exp();
                 self.rng.random::<f32>() < p
@@ -320,6 +373,10 @@ impl<T: PlanningTarget + ?Sized> Search<'_, T> {
         self.closures += 1;
         let closed = self.target.close_hand(&goal, spread).ok()?;
         if closed.stopped_by_support
+            || self
+                .settings
+                .neighbourhood
+                .is_some_and(|n| !n.contains(&closed.hand_pose))
             || self.energy.approach_blocked(&closed.hand_pose, spread)
             || closed.contacts.is_empty()
             || !closed

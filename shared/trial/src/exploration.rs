@@ -10,7 +10,7 @@
 //! patch of it rather than a line.
 
 use crate::hand::{Hand, HandError};
-use ipc::TactileFrame;
+use ipc::{ExplorationResult, Header, TactileFrame};
 use nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -137,6 +137,9 @@ pub fn felt_points(frame: &TactileFrame, base: &Isometry3<f32>, range_mm: f32) -
         .collect()
 }
 
+/// A move blocked from close by starts this far back, mm (the trial's first approach).
+const FAR_BACKOFF_MM: f32 = 120.0;
+
 /// Cells read below this are left out: a reading is the distance to the nearest point of the
 /// cell, which on a pad tilted to the surface is its edge, not its centre; the weaker the
 /// reading, the farther the centre may be from where the reading puts the surface.
@@ -156,7 +159,13 @@ pub fn explore<H: Hand>(
     let mut out = Exploration::default();
     for m in &pattern.moves {
         hand.open();
-        match hand.guarded_move(&(goal * m.motion()), spread, pattern.backoff_mm) {
+        let target = goal * m.motion();
+        // From close by, or (the object may stand nearer than the goal expects) from as far
+        // back as a first approach starts.
+        let moved = hand
+            .guarded_move(&target, spread, pattern.backoff_mm)
+            .or_else(|_| hand.guarded_move(&target, spread, FAR_BACKOFF_MM));
+        match moved {
             Ok(()) => {}
             Err(HandError::Blocked { .. }) => {
                 out.blocked_moves += 1;
@@ -165,9 +174,38 @@ pub fn explore<H: Hand>(
             Err(e) => return Err(e),
         }
         let frame = hand.touch()?;
-        out.points.extend(felt_points(&frame, base, pattern.sensing_range_mm));
+        out.points
+            .extend(felt_points(&frame, base, pattern.sensing_range_mm));
         out.moves += 1;
     }
     hand.open();
     Ok(out)
+}
+
+impl Exploration {
+    /// The exploration as the wire carries it to the experience query: the points (as many as
+    /// fit), the moves, and the world's vertical and table in the explored grasp's hand frame
+    /// `goal` (world).
+    pub fn to_message(
+        &self,
+        header: Header,
+        spread: f32,
+        goal: &Isometry3<f32>,
+        on_table: bool,
+    ) -> ExplorationResult {
+        let mut result = ExplorationResult::empty(header, spread);
+        let to_hand = goal.inverse();
+        result.gravity = (to_hand.rotation * -Vector3::z()).into();
+        result.on_table = on_table as u32;
+        result.table_point_mm = (to_hand * Point3::origin()).coords.into();
+        result.table_normal = (to_hand.rotation * Vector3::z()).into();
+        result.moves = self.moves as u32;
+        result.blocked_moves = self.blocked_moves as u32;
+        for p in &self.points {
+            if !result.push(p.position, p.pad_normal, p.pad) {
+                break;
+            }
+        }
+        result
+    }
 }

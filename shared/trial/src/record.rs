@@ -291,6 +291,17 @@ impl TrialTrace {
         }
     }
 
+    /// The trace with its measured times zeroed (the local-geometry path's): what two runs of
+    /// the same trial must agree on.
+    pub fn without_timings(mut self) -> Self {
+        for a in &mut self.attempts {
+            if let Some(l) = a.local_geometry.as_mut() {
+                l.time_ms = 0.0;
+            }
+        }
+        self
+    }
+
     /// The last attempt's decision (how the loop ended), if any attempt was made.
     pub fn final_decision(&self) -> Option<AttemptDecision> {
         self.attempts

@@ -37,6 +37,9 @@ pub struct LoopSettings {
     pub reply_deadline_ms: u64,
     /// Sends of the same frame after the first before the trial is recorded as failed.
     pub max_retries: u32,
+    /// The answer to an exploration (fitting and planning on the local geometry) later than
+    /// this: the exploration is sent again.
+    pub local_reply_deadline_ms: u64,
 }
 
 impl Default for LoopSettings {
@@ -47,6 +50,7 @@ impl Default for LoopSettings {
             adjustment_backoff_mm: 50.0,
             reply_deadline_ms: 2000,
             max_retries: 3,
+            local_reply_deadline_ms: 10_000,
         }
     }
 }
@@ -280,6 +284,16 @@ impl<H: Hand> TrialLoop<H> {
         {
             return Step::Wait;
         }
+        // Explored once in this trial already: the grasp planned on that local geometry is
+        // as good as what was felt allows, and exploring again would only disturb it.
+        let explored_before = self
+            .attempts
+            .iter()
+            .any(|a| a.decision == AttemptDecision::LocalGeometry);
+        let decision = match decision {
+            Decision::Explore if explored_before => Decision::NoSimilarExperience,
+            d => d,
+        };
         if let Some(a) = self.attempts.last_mut() {
             a.decision = decision.into();
             a.nearest_distance = Some(answer.nearest_stable_distance);
@@ -328,29 +342,19 @@ impl<H: Hand> TrialLoop<H> {
             Some(f) => f.header,
             None => return self.finish(FailReason::HandError, false),
         };
-        let Ok(found) = explore(
+        let found = match explore(
             &mut self.hand,
             &self.planned,
             &self.planned,
             self.spread,
             &self.exploration,
-        ) else {
-            return self.finish(FailReason::HandError, false);
+        ) {
+            Ok(found) => found,
+            // The hand could not explore: the grasp as it was, lifted.
+            Err(_) => return self.regrasp_and_lift(),
         };
-        let mut result = Box::new(ExplorationResult::empty(header, self.spread));
-        // The world's vertical and table, in the explored grasp's hand frame.
-        let to_hand = self.planned.inverse();
-        result.gravity = (to_hand.rotation * -Vector3::z()).into();
-        result.on_table = self.hand.on_table() as u32;
-        result.table_point_mm = (to_hand * nalgebra::Point3::origin()).coords.into();
-        result.table_normal = (to_hand.rotation * Vector3::z()).into();
-        result.moves = found.moves as u32;
-        result.blocked_moves = found.blocked_moves as u32;
-        for p in &found.points {
-            if !result.push(p.position, p.pad_normal, p.pad) {
-                break;
-            }
-        }
+        let on_table = self.hand.on_table();
+        let mut result = Box::new(found.to_message(header, self.spread, &self.planned, on_table));
         result.exploration_ns = started.elapsed().as_nanos() as u64;
         result.header.sent_ns = now_ns;
         self.explored = Some(result.clone());
@@ -382,29 +386,40 @@ impl<H: Hand> TrialLoop<H> {
             Decision::CloseEnough | Decision::NoSimilarExperience => {
                 // Nothing to plan on: the grasp as it was, lifted. The hand opened to
                 // explore, so it grasps again at the same goal.
-                if let Some(a) = self.attempts.last_mut() {
-                    a.decision = AttemptDecision::NoLocalPlan;
-                }
                 self.explored = None;
-                self.hand.open();
-                let moved = self.hand.guarded_move(
-                    &self.planned,
-                    self.spread,
-                    self.settings.approach_backoff_mm,
-                );
-                if moved.is_err() || self.hand.close().is_err() {
-                    return self.finish(FailReason::AdjustmentBlocked, false);
-                }
-                self.finish(FailReason::None, true)
+                self.regrasp_and_lift()
             }
         }
+    }
+
+    /// Nothing to plan on: the grasp made again at the same goal (the hand opened to
+    /// explore), lifted and scored.
+    fn regrasp_and_lift(&mut self) -> Step {
+        if let Some(a) = self.attempts.last_mut() {
+            a.decision = AttemptDecision::NoLocalPlan;
+        }
+        self.hand.open();
+        let moved = self.hand.guarded_move(
+            &self.planned,
+            self.spread,
+            self.settings.approach_backoff_mm,
+        );
+        if moved.is_err() || self.hand.close().is_err() {
+            return self.finish(FailReason::AdjustmentBlocked, false);
+        }
+        self.finish(FailReason::None, true)
     }
 
     /// Time passed: a frame whose verdict or answer is overdue (a process died or is
     /// restarting) is sent again with the same (trial, attempt, seq); after `max_retries` the
     /// trial is recorded as failed.
     pub fn on_tick(&mut self, now_ns: u64) -> Step {
-        let deadline_ns = self.settings.reply_deadline_ms.saturating_mul(1_000_000);
+        let deadline_ms = if self.waiting == Waiting::LocalAnswer {
+            self.settings.local_reply_deadline_ms
+        } else {
+            self.settings.reply_deadline_ms
+        };
+        let deadline_ns = deadline_ms.saturating_mul(1_000_000);
         if !matches!(
             self.waiting,
             Waiting::Verdict | Waiting::Answer | Waiting::LocalAnswer

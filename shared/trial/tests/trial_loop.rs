@@ -449,3 +449,108 @@ fn settings_out_of_range_are_refused() {
     };
     assert!(bad.validate().is_err());
 }
+
+fn exploration_of(step: Step) -> Box<ipc::ExplorationResult> {
+    match step {
+        Step::Explored(e) => e,
+        other => panic!("expected an exploration, got {other:?}"),
+    }
+}
+
+/// The answer planned on the local geometry of an exploration: 20 mm along y, 2 patches.
+fn local_answer(e: &ipc::ExplorationResult) -> Adjustment {
+    let mut a = Adjustment::no_local_plan(e);
+    a.decision = Decision::LocalGeometry as u32;
+    a.position = [0.0, 20.0, 0.0];
+    a.patch_count = 2;
+    a.patch_residual_mm[..2].copy_from_slice(&[0.2, 0.3]);
+    a.local_geometry_ns = 40_000_000;
+    a
+}
+
+#[test]
+fn far_from_experience_the_hand_explores_then_takes_the_local_plan() {
+    let mut t = TrialLoop::new(&start(true), ScriptedHand::default(), settings(3));
+    let f0 = frame_of(t.on_command(&command(), 0));
+    t.on_verdict(&verdict(&f0, false));
+    let e = exploration_of(t.on_adjustment(&answer(&f0, Decision::Explore), 0));
+    // The pattern's moves, each a guarded move and a touch; the explored frame's header.
+    let moves = trial::exploration::ExplorationPattern::default()
+        .moves
+        .len();
+    assert_eq!(e.moves as usize, moves);
+    assert_eq!((e.header.trial, e.header.attempt), (4, 0));
+    // The scripted hand feels cells 0.. at z = 1 mm of the hand frame: every point that
+    // reads at least half (the scripted readings are 0) is left out.
+    assert_eq!(e.point_count, 0);
+    // The hand frame is the command's goal: gravity is -z of the world in it.
+    assert_eq!(e.gravity, [0.0, 0.0, -1.0]);
+    let f1 = frame_of(t.on_adjustment(&local_answer(&e), 0));
+    assert_eq!(f1.header.attempt, 1);
+    let r = record_of(t.on_verdict(&verdict(&f1, true)));
+    assert_eq!(r.adjustments, 1);
+    let a0 = &r.attempts[0];
+    assert_eq!(a0.decision, AttemptDecision::LocalGeometry);
+    let local = a0.local_geometry.as_ref().unwrap();
+    assert_eq!(local.exploration_moves as usize, moves);
+    assert_eq!(local.patch_residuals_mm, vec![0.2, 0.3]);
+    assert!(local.time_ms >= 40.0, "{}", local.time_ms);
+    assert_eq!(a0.adjustment.unwrap().position_mm, [0.0, 20.0, 0.0]);
+    // The trace's JSON says the same.
+    let json = r.trace();
+    assert_eq!(json.attempts[0].decision, "local_geometry");
+    assert_eq!(
+        json.attempts[0]
+            .local_geometry
+            .as_ref()
+            .unwrap()
+            .patch_residuals_mm,
+        vec![0.2, 0.3]
+    );
+}
+
+#[test]
+fn with_no_local_plan_the_grasp_is_made_again_and_lifted() {
+    let mut t = TrialLoop::new(&start(true), ScriptedHand::default(), settings(3));
+    let f0 = frame_of(t.on_command(&command(), 0));
+    t.on_verdict(&verdict(&f0, false));
+    let e = exploration_of(t.on_adjustment(&answer(&f0, Decision::Explore), 0));
+    // Fitting and planning take longer than a query: not overdue after the query's deadline.
+    assert_eq!(
+        t.on_tick(LoopSettings::default().reply_deadline_ms * 1_000_000),
+        Step::Wait
+    );
+    // An overdue answer gets the same exploration again, not a new one.
+    let again =
+        exploration_of(t.on_tick(LoopSettings::default().local_reply_deadline_ms * 1_000_000));
+    assert_eq!((again.header.trial, again.moves), (e.header.trial, e.moves));
+    let r = record_of(t.on_adjustment(&Adjustment::no_local_plan(&e), 0));
+    assert_eq!(
+        (r.adjustments, r.score(), r.reason),
+        (0, 1.0, FailReason::None)
+    );
+    assert_eq!(r.attempts.len(), 1);
+    assert_eq!(r.attempts[0].decision, AttemptDecision::NoLocalPlan);
+    assert_eq!(trial::Ending::of(&r.trace()), trial::Ending::NoLocalPlan);
+}
+
+#[test]
+fn a_trial_explores_once() {
+    let mut t = TrialLoop::new(&start(true), ScriptedHand::default(), settings(3));
+    let f0 = frame_of(t.on_command(&command(), 0));
+    t.on_verdict(&verdict(&f0, false));
+    let e = exploration_of(t.on_adjustment(&answer(&f0, Decision::Explore), 0));
+    let f1 = frame_of(t.on_adjustment(&local_answer(&e), 0));
+    t.on_verdict(&verdict(&f1, false));
+    // Asked to explore again: the planned grasp is lifted as it is.
+    let r = record_of(t.on_adjustment(&answer(&f1, Decision::Explore), 0));
+    let decisions: Vec<_> = r.attempts.iter().map(|a| a.decision).collect();
+    assert_eq!(
+        decisions,
+        [
+            AttemptDecision::LocalGeometry,
+            AttemptDecision::NoSimilarExperience
+        ]
+    );
+    assert_eq!((r.adjustments, r.score()), (1, 1.0));
+}
