@@ -222,13 +222,14 @@ impl DynamicWorld {
         self.outcome()
     }
 
-    /// A light closure for exploring: the fingers close slowly with a small torque (0.1 N m
-    /// on the proximal, about 1 N at the tip) and stop where they touch, so that the object is
-    /// felt, not pushed away.
+    /// A light closure for exploring: the fingers close slowly with a small torque (0.03 N m
+    /// on the proximal, about 0.3 N at the tip) and stop where they touch, so that the object
+    /// is felt, not pushed away (at 0.1 N m a 400 g canteen on its small foot rocked enough
+    /// between touches to make patches of 1 to 2 mm residual).
     pub fn touch(&mut self) -> GraspOutcome {
         let full = self.settings;
-        self.settings.proximal_torque_nm = 0.1;
-        self.settings.distal_torque_nm = 0.05;
+        self.settings.proximal_torque_nm = 0.03;
+        self.settings.distal_torque_nm = 0.015;
         self.settings.closing_speed_rad_s = full.closing_speed_rad_s.min(0.8);
         let felt = self.close();
         self.settings = full;
