@@ -183,3 +183,41 @@ pub fn open_node(
         .map_err(|e| fail(format!("creating the iceoryx2 node: {e:?}")))?;
     Ok((node, names))
 }
+
+/// A subscriber alone, without a listener: for a process that only watches a service (the
+/// recorder, the launcher's message counts) and polls it, so that no sender wakes it.
+pub struct Tap<T: Debug + ZeroCopySend + Copy + 'static> {
+    subscriber: Subscriber<Transport, T, ()>,
+}
+
+impl<T: Debug + ZeroCopySend + Copy + 'static> Debug for Tap<T> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Tap<{}>", std::any::type_name::<T>())
+    }
+}
+
+impl<T: Debug + ZeroCopySend + Copy + 'static> Tap<T> {
+    pub fn open(node: &Node<Transport>, name: &str) -> Result<Self, TransportError> {
+        let (ps, _) = open_services::<T>(node, name)?;
+        let e = err("open", name);
+        Ok(Tap {
+            subscriber: ps
+                .subscriber_builder()
+                .buffer_size(QUEUE_DEPTH)
+                .create()
+                .map_err(|x| e(&x))?,
+        })
+    }
+
+    /// Everything that arrived since the last call, copied out, in order.
+    pub fn drain(&self) -> Result<Vec<T>, TransportError> {
+        let mut out = Vec::new();
+        while let Some(sample) = self.subscriber.receive().map_err(|x| TransportError {
+            what: "receive".to_string(),
+            why: format!("{x:?}"),
+        })? {
+            out.push(*sample);
+        }
+        Ok(out)
+    }
+}

@@ -10,7 +10,7 @@ pub mod serve;
 #[cfg(feature = "testing")]
 pub mod testing;
 
-pub use channel::{open_node, Receiver, Sender, TransportError};
+pub use channel::{open_node, Receiver, Sender, Tap, TransportError};
 pub use messages::*;
 pub use names::{PrefixError, ServiceNames};
 pub use node::{
