@@ -108,6 +108,11 @@ impl ExperienceQueryService {
         verdict: &StabilityVerdict,
         now_ns: u64,
     ) -> Result<Option<Adjustment>, Rejected> {
+        // A stable verdict needs no answer, nor the frame (which a quick sender's next frame
+        // may already have replaced).
+        if verdict.stable != 0 {
+            return Ok(None);
+        }
         let (trial, attempt, seq) = key(&verdict.header);
         let frame = self
             .latest
@@ -118,9 +123,6 @@ impl ExperienceQueryService {
                 attempt,
                 seq,
             })?;
-        if verdict.stable != 0 {
-            return Ok(None);
-        }
         Ok(Some(self.adjustment_for(frame, now_ns)))
     }
 

@@ -18,6 +18,12 @@ struct Args {
     /// The experience database (tgrasp-db build).
     #[arg(long, default_value = "data/experience.rkyv")]
     db: PathBuf,
+    /// Algorithm 1's t1: closer than this (Eq. 1) to a stable grasp is close enough.
+    #[arg(long, default_value_t = QuerySettings::default().t1)]
+    t1: f32,
+    /// Algorithm 1's t2: farther than this from all experience is no similar experience.
+    #[arg(long, default_value_t = QuerySettings::default().t2)]
+    t2: f32,
     #[command(flatten)]
     service: ipc::ServiceArgs,
 }
@@ -27,12 +33,22 @@ fn run(args: &Args) -> Result<()> {
     // Pages mapped in now, not faulted in by the first queries.
     let pages = db.prefault();
     tracing::debug!(pages, "experience database mapped in");
-    let mut service = ExperienceQueryService::new(db, QuerySettings::default());
+    for (flag, t) in [("--t1", args.t1), ("--t2", args.t2)] {
+        if !(t.is_finite() && t >= 0.0) {
+            anyhow::bail!("{flag} {t}: must be a finite number >= 0 (Eq. 1 distance)");
+        }
+    }
+    let settings = QuerySettings {
+        t1: args.t1,
+        t2: args.t2,
+        ..QuerySettings::default()
+    };
+    let mut service = ExperienceQueryService::new(db, settings);
     let (node, names) = ipc::open_node(&args.service.prefix)?;
     let frames: Receiver<TactileFrame> = Receiver::open(&node, &names.tactile_frame())?;
     let verdicts: Receiver<StabilityVerdict> = Receiver::open(&node, &names.stability_verdict())?;
     let adjustments: Sender<Adjustment> = Sender::open(&node, &names.adjustment())?;
-    tracing::info!(prefix = %args.service.prefix, db = %args.db.display(), "experience_query ready");
+    tracing::info!(prefix = %args.service.prefix, db = %args.db.display(), t1 = args.t1, t2 = args.t2, "experience_query ready");
     let options = ipc::ServeOptions {
         idle: args.service.idle,
         tick: None,

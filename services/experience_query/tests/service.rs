@@ -108,6 +108,9 @@ fn bad_stale_and_unmatched_messages_are_rejected_and_counted() {
         Err(Rejected::NoFrame { .. })
     ));
     assert_eq!(s.counters.rejected, 3);
+    // A stable verdict is not answered, whichever frame it judged.
+    assert_eq!(s.on_verdict(&verdict(header(2, 1, 4), true), 0), Ok(None));
+    assert_eq!(s.counters.rejected, 3);
     // The good frame is still the one answered.
     let adj = s
         .on_verdict(&verdict(header(2, 1, 3), false), 0)

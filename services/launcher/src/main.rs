@@ -3,13 +3,18 @@
 //! with their name, restarts a crashed one per its policy, and on SIGINT/SIGTERM stops them
 //! all (SIGTERM, grace period, SIGKILL), removes the pipeline's shared-memory files and exits 0.
 
+mod build;
 mod experiment;
+mod record;
+mod replay;
+mod status;
 mod tables;
 
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
 use config::{PipelineConfig, Restart};
-use std::io::{BufRead, BufReader};
+use std::collections::BTreeMap;
+use std::io::{BufRead, BufReader, IsTerminal};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -30,14 +35,20 @@ enum Cmd {
         /// The pipeline config.
         #[arg(long, default_value = "configs/pipeline.toml")]
         config: PathBuf,
+        /// The experiment config, handed to the processes that read one (`reads_experiment`).
+        #[arg(long, default_value = "configs/experiment.toml")]
+        experiment: PathBuf,
+        /// Also record every message of the pipeline into this MCAP file.
+        #[arg(long)]
+        record: Option<PathBuf>,
     },
     /// Run the paper's experiment through the pipeline: builds the database first if it is
     /// missing, then every object and pose error with and without adjustment; writes
     /// trials.jsonl (as it goes, with the trace of every attempt: an interrupted run resumes),
     /// table1.md, table1.json, fig7.svg, breakdown.md, breakdown.json.
     Experiment {
-        /// The experiment (objects, trials, seed). The pipeline's grasp_planner and
-        /// hand_executor read the one named in their arguments in the pipeline config.
+        /// The experiment (objects, trials, seed), handed to every process that reads one
+        /// (grasp_planner, hand_executor: `reads_experiment` in the pipeline config).
         #[arg(long, default_value = "configs/experiment.toml")]
         config: PathBuf,
         /// The pipeline config.
@@ -49,7 +60,18 @@ enum Cmd {
         /// Where the results go.
         #[arg(long, default_value = "results")]
         out: PathBuf,
+        /// Also record every message of the pipeline into this MCAP file (Foxglove opens it;
+        /// `tgrasp replay` replays it).
+        #[arg(long)]
+        record: Option<PathBuf>,
     },
+    /// Record every message of a running pipeline into an MCAP file until SIGINT or SIGTERM.
+    Record(record::RecordArgs),
+    /// Republish a recording's tactile frames into stability and experience_query; with
+    /// --check, compare every verdict and adjustment with the recorded ones.
+    Replay(replay::ReplayArgs),
+    /// The running pipeline's processes and message counts (from the launcher's status file).
+    Status(status::StatusArgs),
 }
 
 /// Where a process's binary is: a path as given, or a name beside this launcher.
@@ -57,11 +79,9 @@ fn find_binary(binary: &str) -> Result<PathBuf> {
     Ok(ipc::process::sibling_binary(binary)?)
 }
 
-/// Builds the pipeline's binaries that are missing (under `cargo run` only).
+/// Brings the pipeline's binaries up to date (under `cargo run` only).
 fn build_missing_binaries(config: &PipelineConfig) -> Result<()> {
-    Ok(ipc::process::build_missing_binaries(
-        config.processes.values().map(|p| p.binary.as_str()),
-    )?)
+    build::build_pipeline_binaries(config.processes.values().map(|p| p.binary.as_str()))
 }
 
 struct Running {
@@ -75,12 +95,27 @@ fn start(
     name: &str,
     exe: &Path,
     process: &config::ProcessConfig,
+    run: &RunOptions,
     prefix: &str,
     timeout: Duration,
 ) -> Result<Child> {
-    let mut child = Command::new(exe)
+    let mut command = Command::new(exe);
+    command
         .args(&process.args)
-        .args(["--prefix", prefix, "--idle", &process.idle.to_arg()])
+        .args(["--prefix", prefix, "--idle", &process.idle.to_arg()]);
+    if process.reads_experiment {
+        command.arg("--experiment").arg(&run.experiment);
+    }
+    // Their stderr is a pipe to us: they colour their logs when ours goes to a terminal.
+    command.env(
+        ipc::process::LOG_ANSI_ENV,
+        if std::io::stderr().is_terminal() {
+            "1"
+        } else {
+            "0"
+        },
+    );
+    let mut child = command
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -176,7 +211,13 @@ fn build_database(db_config: &Path, path: &Path) -> Result<()> {
     Ok(())
 }
 
-fn experiment(config: &Path, pipeline: &Path, db_config: &Path, out: &Path) -> Result<()> {
+fn experiment(
+    config: &Path,
+    pipeline: &Path,
+    db_config: &Path,
+    out: &Path,
+    record: Option<PathBuf>,
+) -> Result<()> {
     let experiment = config::ExperimentConfig::load(config)?;
     let pipeline_config = PipelineConfig::load(pipeline)?;
     if let Some(db) = database_path(&pipeline_config) {
@@ -197,7 +238,11 @@ fn experiment(config: &Path, pipeline: &Path, db_config: &Path, out: &Path) -> R
     }
     let mut driver: Option<experiment::Driver> = None;
     let bar = indicatif::ProgressBar::new(0);
-    run_with(pipeline, &mut |prefix| {
+    let options = RunOptions {
+        experiment: config.to_path_buf(),
+        record,
+    };
+    run_with(pipeline, &options, &mut |prefix| {
         let d = match driver.as_mut() {
             Some(d) => d,
             None => {
@@ -231,13 +276,22 @@ fn experiment(config: &Path, pipeline: &Path, db_config: &Path, out: &Path) -> R
     Ok(())
 }
 
-fn run(config_path: &Path) -> Result<()> {
-    run_with(config_path, &mut |_| Ok(false))
+/// What a pipeline run is given besides its config.
+#[derive(Debug, Clone)]
+struct RunOptions {
+    /// The experiment config, for the processes that read one.
+    experiment: PathBuf,
+    /// Record every message into this MCAP file.
+    record: Option<PathBuf>,
 }
 
 /// Starts the pipeline, calls `job` (with the prefix) on every supervision round until it
 /// says it is done or a signal comes, then stops everything.
-fn run_with(config_path: &Path, job: &mut dyn FnMut(&str) -> Result<bool>) -> Result<()> {
+fn run_with(
+    config_path: &Path,
+    options: &RunOptions,
+    job: &mut dyn FnMut(&str) -> Result<bool>,
+) -> Result<()> {
     let config = PipelineConfig::load(config_path)?;
     let order = config.start_order()?;
     // Every binary is checked before anything starts.
@@ -261,37 +315,94 @@ fn run_with(config_path: &Path, job: &mut dyn FnMut(&str) -> Result<bool>) -> Re
     }
     let timeout = Duration::from_secs_f64(config.ready_timeout_s);
     let mut running: Vec<Running> = Vec::new();
+    let mut status = status::StatusFile::new(&config.prefix, config_path);
+    status.update("starting", &running_view(&[]), &BTreeMap::new());
     for (name, exe) in &binaries {
-        match start(name, exe, &config.processes[name], &config.prefix, timeout) {
-            Ok(child) => running.push(Running {
-                name: name.clone(),
-                child,
-                restarts: 0,
-            }),
+        match start(
+            name,
+            exe,
+            &config.processes[name],
+            options,
+            &config.prefix,
+            timeout,
+        ) {
+            Ok(child) => {
+                running.push(Running {
+                    name: name.clone(),
+                    child,
+                    restarts: 0,
+                });
+                status.update("starting", &running_view(&running), &BTreeMap::new());
+            }
             Err(e) => {
                 stop_all(&mut running, Duration::from_secs_f64(config.stop_grace_s));
+                status.update("stopped", &running_view(&running), &BTreeMap::new());
                 return Err(e);
             }
         }
     }
+    // Watching every service before the job sends anything: the counts of `tgrasp status`,
+    // and the recording when asked for.
+    let watcher = match record::Watcher::start(&config.prefix, options) {
+        Ok(w) => w,
+        Err(e) => {
+            stop_all(&mut running, Duration::from_secs_f64(config.stop_grace_s));
+            status.update("stopped", &running_view(&running), &BTreeMap::new());
+            return Err(e);
+        }
+    };
     println!("pipeline ready");
-    let result = supervise(&config, &binaries, &mut running, &stop, timeout, job);
+    let result = supervise(
+        &config,
+        options,
+        &binaries,
+        &mut running,
+        &stop,
+        timeout,
+        &mut |running: &[Running]| {
+            status.update("running", &running_view(running), &watcher.counts())
+        },
+        job,
+    );
+    let counts = watcher.counts();
+    status.update("stopping", &running_view(&running), &counts);
+    // The watcher first: it takes what is still queued while the senders are there.
+    let recorded = watcher.stop();
     stop_all(&mut running, Duration::from_secs_f64(config.stop_grace_s));
+    status.update("stopped", &running_view(&running), &counts);
     ipc::remove_pipeline_files(shm, &config.prefix)?;
-    result
+    result?;
+    recorded
 }
 
-/// Waits for a signal; restarts a process that exits, per its policy.
+/// What the status file says of each process.
+fn running_view(running: &[Running]) -> Vec<status::ProcessView> {
+    running
+        .iter()
+        .map(|r| status::ProcessView {
+            name: r.name.clone(),
+            pid: r.child.id(),
+            restarts: r.restarts,
+        })
+        .collect()
+}
+
+/// Waits for a signal; restarts a process that exits, per its policy; reports each round
+/// to `round` (the status file).
+#[allow(clippy::too_many_arguments)]
 fn supervise(
     config: &PipelineConfig,
+    options: &RunOptions,
     binaries: &[(String, PathBuf)],
     running: &mut [Running],
     stop: &AtomicBool,
     timeout: Duration,
+    round: &mut dyn FnMut(&[Running]),
     job: &mut dyn FnMut(&str) -> Result<bool>,
 ) -> Result<()> {
     while !stop.load(Ordering::Relaxed) {
         std::thread::sleep(Duration::from_millis(50));
+        round(running);
         if job(&config.prefix)? {
             return Ok(());
         }
@@ -320,6 +431,7 @@ fn supervise(
                         &name,
                         exe,
                         &config.processes[&name],
+                        options,
                         &config.prefix,
                         timeout,
                     )?;
@@ -334,14 +446,32 @@ fn supervise(
 
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
+    // Plain text when the log goes to a file or a pipe; the level from RUST_LOG.
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
+        )
+        .with_writer(std::io::stderr)
+        .with_ansi(std::io::stderr().is_terminal())
+        .init();
     let result = match cli.command {
-        Cmd::Run { config } => run(&config),
+        Cmd::Run {
+            config,
+            experiment,
+            record,
+        } => run_with(&config, &RunOptions { experiment, record }, &mut |_| {
+            Ok(false)
+        }),
         Cmd::Experiment {
             config,
             pipeline,
             db_config,
             out,
-        } => experiment(&config, &pipeline, &db_config, &out),
+            record,
+        } => experiment(&config, &pipeline, &db_config, &out, record),
+        Cmd::Record(args) => record::record(&args),
+        Cmd::Replay(args) => replay::replay(&args),
+        Cmd::Status(args) => status::status(&args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

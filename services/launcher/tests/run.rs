@@ -8,6 +8,7 @@
 mod in_process;
 
 use ipc::{Header, Receiver, Sender, TrialReport, TrialSetup, TrialStart};
+use std::collections::BTreeMap;
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -36,7 +37,7 @@ fn setup(prefix: &str) -> (PathBuf, PathBuf) {
     let experiment = dir.join("experiment.toml");
     std::fs::write(&experiment, "objects = [\"cylinder:diameter=60,height=150\"]\ntrials_per_object = 1\nseed = 1\nmax_adjustments = 2\n[pose_error]\nx_mm = 30.0\ny_mm = 30.0\ntheta_deg = 20.0\n").unwrap();
     let objects = world::default_objects_dir();
-    let (db, experiment, objects) = (db.display(), experiment.display(), objects.display());
+    let (db, objects) = (db.display(), objects.display());
     let pipeline = format!(
         r#"prefix = "{prefix}"
 ready_timeout_s = 20.0
@@ -53,11 +54,13 @@ binary = "perception"
 restart = {{ policy = "on-failure", max = 3, backoff_ms = 50 }}
 [processes.grasp_planner]
 binary = "grasp_planner"
-args = ["--experiment", "{experiment}", "--objects-dir", "{objects}"]
+reads_experiment = true
+args = ["--objects-dir", "{objects}"]
 restart = {{ policy = "on-failure", max = 3, backoff_ms = 50 }}
 [processes.hand_executor]
 binary = "hand_executor"
-args = ["--experiment", "{experiment}", "--objects-dir", "{objects}"]
+reads_experiment = true
+args = ["--objects-dir", "{objects}"]
 depends_on = ["experience_query", "stability", "perception", "grasp_planner"]
 restart = {{ policy = "never" }}
 "#
@@ -158,8 +161,10 @@ fn pids_of(pattern: &str) -> Vec<u32> {
 fn runs_trials_restarts_a_killed_process_and_stops_cleanly() {
     let prefix = ipc::testing::unique_prefix("launcher");
     let (dir, config) = setup(&prefix);
+    let experiment = dir.join("experiment.toml");
     let mut launcher = tgrasp()
         .args(["run", "--config", config.to_str().unwrap()])
+        .args(["--experiment", experiment.to_str().unwrap()])
         .stdout(Stdio::piped())
         .stderr(Stdio::null())
         .spawn()
@@ -192,12 +197,67 @@ fn runs_trials_restarts_a_killed_process_and_stops_cleanly() {
     // The restarted process answers as the first one did.
     trial(&runner, &dir, 2);
 
+    // `tgrasp status`: the five processes, the restart, the messages of both trials.
+    let status = |json: bool| {
+        let mut c = tgrasp();
+        c.args(["status", "--prefix", &prefix]);
+        if json {
+            c.arg("--json");
+        }
+        c.output().unwrap()
+    };
+    let deadline = Instant::now() + Duration::from_secs(20);
+    let seen = loop {
+        let out = status(true);
+        assert_eq!(out.status.code(), Some(0));
+        let s: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        if s["messages"]["trial_report"] == 2 {
+            break s;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "status never counted 2 reports: {s}"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    assert_eq!(seen["state"], "running");
+    assert_eq!(seen["launcher_pid"], launcher.id());
+    assert_eq!(seen["messages"]["trial_start"], 2);
+    assert_eq!(seen["messages"]["trial_setup"], 2);
+    let processes = seen["processes"].as_array().unwrap();
+    assert_eq!(processes.len(), 5);
+    for p in processes {
+        let want = if p["name"] == "experience_query" {
+            1
+        } else {
+            0
+        };
+        assert_eq!(p["restarts"], want, "{p}");
+    }
+    let eq = processes
+        .iter()
+        .find(|p| p["name"] == "experience_query")
+        .unwrap();
+    assert_eq!(
+        pids_of(&format!("experience_query --db {db_arg}")),
+        [eq["pid"].as_u64().unwrap() as u32]
+    );
+    let table = String::from_utf8_lossy(&status(false).stdout).into_owned();
+    assert!(
+        table.contains(&format!("pipeline {prefix}: running")),
+        "{table}"
+    );
+    assert!(table.contains(&format!("{prefix}/trial_report")), "{table}");
+
     drop(runner);
     Command::new("kill")
         .args(["-TERM", &launcher.id().to_string()])
         .status()
         .unwrap();
     assert_eq!(launcher.wait().unwrap().code(), Some(0));
+    let after = status(false);
+    assert_eq!(after.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&after.stdout).contains(": stopped"));
     assert!(
         pids_of(&prefix).is_empty(),
         "processes left: {:?}",
@@ -205,6 +265,7 @@ fn runs_trials_restarts_a_killed_process_and_stops_cleanly() {
     );
     assert!(ipc::leftover_files(Path::new("/dev/shm"), &prefix).is_empty());
     std::fs::remove_dir_all(&dir).unwrap();
+    let _ = std::fs::remove_dir_all(std::env::temp_dir().join(format!("tgrasp-{prefix}")));
 }
 
 #[test]
@@ -245,6 +306,7 @@ fn a_bad_config_starts_nothing() {
         assert!(ipc::leftover_files(Path::new("/dev/shm"), &prefix).is_empty());
     }
     std::fs::remove_dir_all(&dir).unwrap();
+    let _ = std::fs::remove_dir_all(std::env::temp_dir().join(format!("tgrasp-{prefix}")));
 }
 
 #[test]
@@ -354,4 +416,254 @@ fn the_experiment_writes_table_and_figure_and_resumes() {
     assert!(pids_of(&prefix).is_empty());
     assert!(ipc::leftover_files(Path::new("/dev/shm"), &prefix).is_empty());
     std::fs::remove_dir_all(&dir).unwrap();
+    let _ = std::fs::remove_dir_all(std::env::temp_dir().join(format!("tgrasp-{prefix}")));
+}
+
+/// Messages per topic in a recording read back with the `mcap` crate.
+fn recorded_counts(path: &Path) -> (recording::Recording, BTreeMap<String, u64>) {
+    let rec = recording::read_recording(path).unwrap();
+    let counts = rec
+        .channels
+        .values()
+        .map(|c| (c.topic.clone(), c.messages))
+        .collect();
+    (rec, counts)
+}
+
+#[test]
+fn the_experiment_records_every_message_and_replay_checks_it() {
+    let prefix = ipc::testing::unique_prefix("launcher_rec");
+    let (dir, pipeline) = setup(&prefix);
+    let experiment = dir.join("experiment.toml");
+    // Quasi-static: the pose errors leave grasps unstable, and the query answers them.
+    std::fs::write(&experiment, "objects = [\"cylinder:diameter=60,height=150\", \"box:width=60,depth=60,height=150\"]\ntrials_per_object = 2\nseed = 2\nmax_adjustments = 2\nphysics = \"quasi_static\"\n[pose_error]\nx_mm = 30.0\ny_mm = 30.0\ntheta_deg = 20.0\n").unwrap();
+    let out = dir.join("results");
+    let mcap = out.join("run.mcap");
+    let run = tgrasp()
+        .args(["experiment", "--config", experiment.to_str().unwrap()])
+        .args(["--pipeline", pipeline.to_str().unwrap()])
+        .args(["--out", out.to_str().unwrap()])
+        .args(["--record", mcap.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(run.status.code(), Some(0), "{stderr}");
+    // Not a terminal: no escape codes in the log.
+    assert!(!stderr.contains('\u{1b}'), "{stderr}");
+
+    // What was published, from the trials' traces: a start, a set-up, a pose, a command and
+    // a report per trial; a frame and a verdict per attempt; an answer per unstable verdict.
+    let trials: Vec<serde_json::Value> = std::fs::read_to_string(out.join("trials.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(trials.len(), 8);
+    let attempts: Vec<&serde_json::Value> = trials
+        .iter()
+        .flat_map(|t| t["attempts"].as_array().unwrap())
+        .collect();
+    let unstable = attempts.iter().filter(|a| a["stable"] == false).count() as u64;
+    // The small database is far from these grasps: "no similar experience" (beyond t2).
+    let beyond_t2 = attempts
+        .iter()
+        .filter(|a| a["decision"] == "no_similar_experience")
+        .count();
+    assert!(
+        beyond_t2 >= 1,
+        "the recording should hold an answer beyond t2"
+    );
+    let n = attempts.len() as u64;
+    let (rec, counts) = recorded_counts(&mcap);
+    assert!(rec.finished);
+    let want: BTreeMap<String, u64> = [
+        ("/adjustment", unstable),
+        ("/grasp_command", 8),
+        ("/object_pose", 8),
+        ("/scene", n),
+        ("/stability_verdict", n),
+        ("/tactile_frame", n),
+        ("/trial_report", 8),
+        ("/trial_setup", 8),
+        ("/trial_start", 8),
+    ]
+    .into_iter()
+    .map(|(t, n)| (t.to_string(), n))
+    .collect();
+    assert_eq!(counts, want);
+    assert_eq!(rec.summary_counts.as_ref().unwrap(), &want);
+    assert_eq!(rec.channels["/scene"].schema_name, "foxglove.SceneUpdate");
+    assert_eq!(
+        rec.channels["/tactile_frame"].schema_name,
+        "tgrasp.TactileFrame"
+    );
+    // The recorded reports are the ones the results file has.
+    let scores: Vec<f64> = rec
+        .messages
+        .iter()
+        .filter(|m| m.topic == "/trial_report")
+        .map(|m| m.json["score"].as_f64().unwrap())
+        .collect();
+    let want_scores: Vec<f64> = trials
+        .iter()
+        .map(|t| t["score"].as_f64().unwrap())
+        .collect();
+    assert_eq!(scores, want_scores);
+
+    // Replayed on the same build: every verdict and adjustment as recorded.
+    let replay = |pipeline: &Path| {
+        tgrasp()
+            .args(["replay", mcap.to_str().unwrap(), "--check"])
+            .args(["--pipeline", pipeline.to_str().unwrap()])
+            .output()
+            .unwrap()
+    };
+    let same = replay(&pipeline);
+    let text = String::from_utf8_lossy(&same.stdout);
+    assert_eq!(
+        same.status.code(),
+        Some(0),
+        "{text}{}",
+        String::from_utf8_lossy(&same.stderr)
+    );
+    assert_eq!(
+        text.trim(),
+        format!("replay matches the recording: {n} verdicts, {unstable} adjustments")
+    );
+    // A query threshold changed: the first adjustment that depended on it differs.
+    let changed = dir.join("pipeline-t2.toml");
+    let text = std::fs::read_to_string(&pipeline).unwrap();
+    let db = dir.join("db.rkyv").display().to_string();
+    std::fs::write(
+        &changed,
+        text.replace(
+            &format!("args = [\"--db\", \"{db}\"]"),
+            &format!("args = [\"--db\", \"{db}\", \"--t2\", \"100000\"]"),
+        ),
+    )
+    .unwrap();
+    assert_ne!(std::fs::read_to_string(&changed).unwrap(), text);
+    let other = replay(&changed);
+    let err = String::from_utf8_lossy(&other.stderr);
+    assert_eq!(other.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("first: /adjustment message")
+            && err.contains("decision recorded 2, replayed 1"),
+        "{err}"
+    );
+    assert!(pids_of(&prefix).is_empty());
+    assert!(ipc::leftover_files(Path::new("/dev/shm"), &prefix).is_empty());
+    std::fs::remove_dir_all(&dir).unwrap();
+    let _ = std::fs::remove_dir_all(std::env::temp_dir().join(format!("tgrasp-{prefix}")));
+}
+
+/// A recorder process and its stdout lines.
+fn start_recorder(prefix: &str, out: &Path) -> (std::process::Child, impl Iterator<Item = String>) {
+    let mut child = tgrasp()
+        .args(["record", "--prefix", prefix, "--out", out.to_str().unwrap()])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut lines = BufReader::new(child.stdout.take().unwrap())
+        .lines()
+        .map_while(Result::ok);
+    assert_eq!(lines.next().as_deref(), Some("ready"));
+    (child, lines)
+}
+
+fn frame(trial: u32) -> ipc::TactileFrame {
+    let mut f = ipc::TactileFrame::empty(Header {
+        trial,
+        attempt: 0,
+        seq: 0,
+        _reserved: 0,
+        sent_ns: ipc::now_ns(),
+    });
+    f.readings[7] = 0.5;
+    f
+}
+
+#[test]
+fn record_writes_what_was_published_and_a_killed_recorder_leaves_its_flushed_chunks() {
+    let prefix = ipc::testing::unique_prefix("launcher_record");
+    let dir = std::env::temp_dir().join(&prefix);
+    std::fs::create_dir_all(&dir).unwrap();
+    let (node, names) = ipc::open_node(&prefix).unwrap();
+    let frames: Sender<ipc::TactileFrame> = Sender::open(&node, &names.tactile_frame()).unwrap();
+    let starts: Sender<TrialStart> = Sender::open(&node, &names.trial_start()).unwrap();
+    let reports: Sender<TrialReport> = Sender::open(&node, &names.trial_report()).unwrap();
+    let start = |trial| TrialStart {
+        header: Header {
+            trial,
+            attempt: 0,
+            seq: 0,
+            _reserved: 0,
+            sent_ns: ipc::now_ns(),
+        },
+        object: 0,
+        adjust: 1,
+    };
+
+    // Stopped by SIGTERM: a finished file with everything published meanwhile.
+    let finished = dir.join("finished.mcap");
+    let (mut recorder, _) = start_recorder(&prefix, &finished);
+    for t in 1..=3 {
+        starts.send(start(t)).unwrap();
+        frames.send(frame(t)).unwrap();
+    }
+    frames.send(frame(4)).unwrap();
+    Command::new("kill")
+        .args(["-TERM", &recorder.id().to_string()])
+        .status()
+        .unwrap();
+    assert_eq!(recorder.wait().unwrap().code(), Some(0));
+    let (rec, counts) = recorded_counts(&finished);
+    assert!(rec.finished);
+    assert_eq!(counts["/trial_start"], 3);
+    assert_eq!(counts["/tactile_frame"], 4);
+    assert_eq!(counts["/scene"], 4);
+    assert_eq!(counts["/trial_report"], 0);
+
+    // Killed: what was flushed (at the end of a trial) survives.
+    let killed = dir.join("killed.mcap");
+    let (mut recorder, mut lines) = start_recorder(&prefix, &killed);
+    starts.send(start(5)).unwrap();
+    frames.send(frame(5)).unwrap();
+    let mut report: TrialReport = empty_report();
+    report.header.trial = 5;
+    reports.send(report).unwrap();
+    // Three messages, flushed at the report.
+    assert_eq!(lines.next().as_deref(), Some("flushed 3"));
+    recorder.kill().unwrap();
+    recorder.wait().unwrap();
+    let (rec, counts) = recorded_counts(&killed);
+    assert!(!rec.finished);
+    assert_eq!(counts["/trial_start"], 1);
+    assert_eq!(counts["/tactile_frame"], 1);
+    assert_eq!(counts["/trial_report"], 1);
+    drop((frames, starts, reports, node));
+    let _ = ipc::remove_pipeline_files(Path::new("/dev/shm"), &prefix);
+    std::fs::remove_dir_all(&dir).unwrap();
+    let _ = std::fs::remove_dir_all(std::env::temp_dir().join(format!("tgrasp-{prefix}")));
+}
+
+/// A trial report with nothing in it.
+fn empty_report() -> TrialReport {
+    TrialReport {
+        header: Header::default(),
+        object: 0,
+        adjust: 1,
+        score: 1.0,
+        adjustments: 0,
+        lifted: 1,
+        held_through_shake: 1,
+        force_closure: 1,
+        epsilon: 0.1,
+        max_displacement_mm: f32::NAN,
+        max_rotation_deg: f32::NAN,
+        fail_reason: 0,
+        attempt_count: 0,
+        attempts: [ipc::AttemptTrace::EMPTY; ipc::MAX_ATTEMPTS],
+    }
 }

@@ -32,6 +32,10 @@ pub struct ProcessConfig {
     /// How the process waits for messages (default: block).
     #[serde(default)]
     pub idle: Idle,
+    /// The process reads the experiment config: the launcher adds `--experiment <file>`, the
+    /// one file `tgrasp experiment --config` (or `tgrasp run --experiment`) names.
+    #[serde(default)]
+    pub reads_experiment: bool,
 }
 
 /// How a process's service loop waits for messages: the same loop and code path, only the

@@ -1,7 +1,22 @@
 //! What every pipeline process's `main` does: log to stderr (level from `RUST_LOG`, default
-//! info), run, and turn an error into one line and exit code 1.
+//! info; colours only on a terminal), run, and turn an error into one line and exit code 1.
 
+use std::io::IsTerminal;
 use std::path::PathBuf;
+
+/// Set by the launcher for its children, whose stderr is a pipe to it: `1` when the
+/// launcher's own stderr is a terminal (colour the log), `0` when not (plain text).
+pub const LOG_ANSI_ENV: &str = "TGRASP_LOG_ANSI";
+
+/// Whether this process's log gets ANSI colours: as the launcher says, else when stderr is a
+/// terminal.
+pub fn log_ansi() -> bool {
+    match std::env::var(LOG_ANSI_ENV).as_deref() {
+        Ok("1") => true,
+        Ok("0") => false,
+        _ => std::io::stderr().is_terminal(),
+    }
+}
 
 /// Runs a process body under the common logging and exit-code rules.
 pub fn main<E: std::fmt::Display>(
@@ -13,6 +28,7 @@ pub fn main<E: std::fmt::Display>(
             tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
         )
         .with_writer(std::io::stderr)
+        .with_ansi(log_ansi())
         .init();
     match run() {
         Ok(()) => std::process::ExitCode::SUCCESS,

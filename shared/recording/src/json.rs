@@ -262,7 +262,10 @@ mod tests {
         let e = TactileFrame::from_json(&v, "TactileFrame").unwrap_err();
         assert_eq!(e.path, "TactileFrame.joints[3]");
         let report = TrialReport::schema();
-        assert_eq!(report["properties"]["attempts"]["items"]["title"], "tgrasp.AttemptTrace");
+        assert_eq!(
+            report["properties"]["attempts"]["items"]["title"],
+            "tgrasp.AttemptTrace"
+        );
     }
 
     #[test]
@@ -270,7 +273,11 @@ mod tests {
         for x in [0.1f32, 1.0 / 3.0, 3.402_823_5e38, 1e-38, -0.013, 123_456.79] {
             let text = x.to_json().to_string();
             let back: Value = serde_json::from_str(&text).unwrap_or(Value::Null);
-            assert_eq!(f32::from_json(&back, "x").map(f32::to_bits), Ok(x.to_bits()), "{text}");
+            assert_eq!(
+                f32::from_json(&back, "x").map(f32::to_bits),
+                Ok(x.to_bits()),
+                "{text}"
+            );
         }
         assert_eq!(f32::NAN.to_json(), Value::Null);
         assert!(f32::from_json(&Value::Null, "x").is_ok_and(f32::is_nan));

@@ -163,9 +163,7 @@ impl Message {
             Service::ObjectPose => Message::ObjectPose(Json::from_json(value, path)?),
             Service::GraspCommand => Message::GraspCommand(Json::from_json(value, path)?),
             Service::TactileFrame => Message::TactileFrame(Json::from_json(value, path)?),
-            Service::StabilityVerdict => {
-                Message::StabilityVerdict(Json::from_json(value, path)?)
-            }
+            Service::StabilityVerdict => Message::StabilityVerdict(Json::from_json(value, path)?),
             Service::Adjustment => Message::Adjustment(Json::from_json(value, path)?),
             Service::TrialReport => Message::TrialReport(Json::from_json(value, path)?),
         })

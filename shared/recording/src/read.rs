@@ -66,18 +66,17 @@ pub struct Recording {
 impl Recording {
     /// The pipeline's messages (not the scene) in file order, decoded.
     pub fn pipeline_messages(&self) -> impl Iterator<Item = Result<Message, ReadError>> + '_ {
-        self.messages
-            .iter()
-            .enumerate()
-            .filter_map(|(index, m)| {
-                let service = Service::from_topic(&m.topic)?;
-                Some(Message::from_json(service, &m.json).map_err(|e| ReadError::Message {
+        self.messages.iter().enumerate().filter_map(|(index, m)| {
+            let service = Service::from_topic(&m.topic)?;
+            Some(
+                Message::from_json(service, &m.json).map_err(|e| ReadError::Message {
                     path: PathBuf::new(),
                     index,
                     topic: m.topic.clone(),
                     why: e.to_string(),
-                }))
-            })
+                }),
+            )
+        })
     }
 }
 
@@ -90,12 +89,12 @@ pub fn read_recording(path: &Path) -> Result<Recording, ReadError> {
     let summary = mcap::Summary::read(&bytes).ok().flatten();
     let finished = summary.is_some();
     // A killed recorder's file has no end magic: scan what is there.
-    let stream = mcap::MessageStream::new_with_options(&bytes, mcap::read::Options::IgnoreEndMagic.into()).map_err(|error| {
-        ReadError::Mcap {
+    let stream =
+        mcap::MessageStream::new_with_options(&bytes, mcap::read::Options::IgnoreEndMagic.into())
+            .map_err(|error| ReadError::Mcap {
             path: path.to_path_buf(),
             error,
-        }
-    })?;
+        })?;
     let mut channels: BTreeMap<String, ChannelInfo> = BTreeMap::new();
     let mut messages = Vec::new();
     for item in stream {
@@ -122,7 +121,11 @@ pub fn read_recording(path: &Path) -> Result<Recording, ReadError> {
             .or_insert_with(|| ChannelInfo {
                 topic: topic.clone(),
                 message_encoding: m.channel.message_encoding.clone(),
-                schema_name: m.channel.schema.as_ref().map_or(String::new(), |s| s.name.clone()),
+                schema_name: m
+                    .channel
+                    .schema
+                    .as_ref()
+                    .map_or(String::new(), |s| s.name.clone()),
                 schema_encoding: m
                     .channel
                     .schema
@@ -154,14 +157,19 @@ pub fn read_recording(path: &Path) -> Result<Recording, ReadError> {
     // Channels with no messages are in the summary only.
     if let Some(s) = &summary {
         for c in s.channels.values() {
-            channels.entry(c.topic.clone()).or_insert_with(|| ChannelInfo {
-                topic: c.topic.clone(),
-                message_encoding: c.message_encoding.clone(),
-                schema_name: c.schema.as_ref().map_or(String::new(), |s| s.name.clone()),
-                schema_encoding: c.schema.as_ref().map_or(String::new(), |s| s.encoding.clone()),
-                metadata: c.metadata.clone(),
-                messages: 0,
-            });
+            channels
+                .entry(c.topic.clone())
+                .or_insert_with(|| ChannelInfo {
+                    topic: c.topic.clone(),
+                    message_encoding: c.message_encoding.clone(),
+                    schema_name: c.schema.as_ref().map_or(String::new(), |s| s.name.clone()),
+                    schema_encoding: c
+                        .schema
+                        .as_ref()
+                        .map_or(String::new(), |s| s.encoding.clone()),
+                    metadata: c.metadata.clone(),
+                    messages: 0,
+                });
         }
     }
     Ok(Recording {

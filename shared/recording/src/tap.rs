@@ -3,7 +3,7 @@
 
 use crate::message::{Message, Service};
 use ipc::{
-    Adjustment, GraspCommand, ObjectPoseEstimate, StabilityVerdict, Tap, TactileFrame,
+    Adjustment, GraspCommand, ObjectPoseEstimate, StabilityVerdict, TactileFrame, Tap,
     TransportError, TrialReport, TrialSetup, TrialStart,
 };
 
@@ -45,14 +45,54 @@ impl PipelineTap {
         let mut out = Vec::new();
         for service in Service::ALL {
             match service {
-                Service::TrialStart => out.extend(self.trial_start.drain()?.into_iter().map(Message::TrialStart)),
-                Service::TrialSetup => out.extend(self.trial_setup.drain()?.into_iter().map(Message::TrialSetup)),
-                Service::ObjectPose => out.extend(self.object_pose.drain()?.into_iter().map(Message::ObjectPose)),
-                Service::GraspCommand => out.extend(self.grasp_command.drain()?.into_iter().map(Message::GraspCommand)),
-                Service::TactileFrame => out.extend(self.tactile_frame.drain()?.into_iter().map(Message::TactileFrame)),
-                Service::StabilityVerdict => out.extend(self.stability_verdict.drain()?.into_iter().map(Message::StabilityVerdict)),
-                Service::Adjustment => out.extend(self.adjustment.drain()?.into_iter().map(Message::Adjustment)),
-                Service::TrialReport => out.extend(self.trial_report.drain()?.into_iter().map(Message::TrialReport)),
+                Service::TrialStart => out.extend(
+                    self.trial_start
+                        .drain()?
+                        .into_iter()
+                        .map(Message::TrialStart),
+                ),
+                Service::TrialSetup => out.extend(
+                    self.trial_setup
+                        .drain()?
+                        .into_iter()
+                        .map(Message::TrialSetup),
+                ),
+                Service::ObjectPose => out.extend(
+                    self.object_pose
+                        .drain()?
+                        .into_iter()
+                        .map(Message::ObjectPose),
+                ),
+                Service::GraspCommand => out.extend(
+                    self.grasp_command
+                        .drain()?
+                        .into_iter()
+                        .map(Message::GraspCommand),
+                ),
+                Service::TactileFrame => out.extend(
+                    self.tactile_frame
+                        .drain()?
+                        .into_iter()
+                        .map(Message::TactileFrame),
+                ),
+                Service::StabilityVerdict => out.extend(
+                    self.stability_verdict
+                        .drain()?
+                        .into_iter()
+                        .map(Message::StabilityVerdict),
+                ),
+                Service::Adjustment => out.extend(
+                    self.adjustment
+                        .drain()?
+                        .into_iter()
+                        .map(Message::Adjustment),
+                ),
+                Service::TrialReport => out.extend(
+                    self.trial_report
+                        .drain()?
+                        .into_iter()
+                        .map(Message::TrialReport),
+                ),
             }
         }
         Ok(out)

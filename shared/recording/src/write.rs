@@ -93,7 +93,11 @@ impl RecordingWriter {
             channels.insert(service, id);
         }
         let schema_id = writer
-            .add_schema(SCENE_SCHEMA, "jsonschema", scene_schema().to_string().as_bytes())
+            .add_schema(
+                SCENE_SCHEMA,
+                "jsonschema",
+                scene_schema().to_string().as_bytes(),
+            )
             .map_err(fail)?;
         let scene_channel = writer
             .add_channel(schema_id, SCENE_TOPIC, "json", &BTreeMap::new())
@@ -116,7 +120,13 @@ impl RecordingWriter {
         }
     }
 
-    fn put(&mut self, channel: u16, topic: String, time_ns: u64, data: &[u8]) -> Result<(), WriteError> {
+    fn put(
+        &mut self,
+        channel: u16,
+        topic: String,
+        time_ns: u64,
+        data: &[u8],
+    ) -> Result<(), WriteError> {
         self.sequence = self.sequence.wrapping_add(1);
         let header = mcap::records::MessageHeader {
             channel_id: channel,
@@ -144,10 +154,20 @@ impl RecordingWriter {
             _ => {}
         }
         let data = message.to_json().to_string();
-        self.put(self.channels[&service], service.topic(), time, data.as_bytes())?;
+        self.put(
+            self.channels[&service],
+            service.topic(),
+            time,
+            data.as_bytes(),
+        )?;
         if let Message::TactileFrame(f) = message {
             let scene = self.scene.scene(f).to_string();
-            self.put(self.scene_channel, SCENE_TOPIC.to_string(), time, scene.as_bytes())?;
+            self.put(
+                self.scene_channel,
+                SCENE_TOPIC.to_string(),
+                time,
+                scene.as_bytes(),
+            )?;
         }
         Ok(())
     }

@@ -22,7 +22,11 @@ fn frame(trial: u32, attempt: u32) -> TactileFrame {
     let mut f = TactileFrame::empty(header(trial, attempt));
     f.joints = [0.1, 1.234_567_9, 0.7, 0.3, 0.41, 1.0 / 3.0, 0.2];
     for (i, r) in f.readings.iter_mut().enumerate() {
-        *r = if i % 3 == 0 { (i as f32 / 97.0).sqrt() } else { 0.0 };
+        *r = if i % 3 == 0 {
+            (i as f32 / 97.0).sqrt()
+        } else {
+            0.0
+        };
     }
     f.contact_count = 5;
     for i in 0..5 {
@@ -92,7 +96,10 @@ fn a_finished_recording_reads_back_whole() {
         assert_eq!(c.schema_name, s.schema_name());
         assert_eq!(c.schema_encoding, "jsonschema");
         assert_eq!(c.message_encoding, "json");
-        assert_eq!(c.metadata["iceoryx2_service"], format!("somepipe/{}", s.name()));
+        assert_eq!(
+            c.metadata["iceoryx2_service"],
+            format!("somepipe/{}", s.name())
+        );
     }
     assert_eq!(rec.channels["/scene"].schema_name, "foxglove.SceneUpdate");
     let counts: Vec<(&str, u64)> = rec
@@ -134,7 +141,12 @@ fn a_finished_recording_reads_back_whole() {
     assert_eq!(first.publish_time, header(1, 0).sent_ns);
 
     // The scene: the seven links, a cube per active cell (every third cell reads), the object.
-    let scene = &rec.messages.iter().find(|m| m.topic == "/scene").unwrap().json;
+    let scene = &rec
+        .messages
+        .iter()
+        .find(|m| m.topic == "/scene")
+        .unwrap()
+        .json;
     let entities = scene["entities"].as_array().unwrap();
     assert_eq!(entities.len(), 2);
     assert_eq!(entities[0]["id"], "hand");
@@ -172,7 +184,12 @@ fn a_killed_recorder_leaves_what_it_flushed() {
     assert_eq!(rec.channels["/tactile_frame"].messages, 4);
     assert_eq!(rec.channels["/trial_setup"].messages, 2);
     // No object without the experiment's objects: the hand alone.
-    let scene = &rec.messages.iter().find(|m| m.topic == "/scene").unwrap().json;
+    let scene = &rec
+        .messages
+        .iter()
+        .find(|m| m.topic == "/scene")
+        .unwrap()
+        .json;
     assert_eq!(scene["entities"].as_array().unwrap().len(), 1);
     std::fs::remove_dir_all(&dir).unwrap();
 }

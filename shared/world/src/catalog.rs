@@ -1,5 +1,5 @@
 //! Naming an object: the SPEC strings of the command line (`cylinder:diameter=60,height=150`,
-//! `novel:mug`, `mesh:path/to.obj,scale=1000`) and the novel-object files in
+//! `novel:mug`, `mesh:path/to.obj,scale=1000,mass_g=250`) and the novel-object files in
 //! `configs/objects/`.
 
 use crate::grasp::{primitive_grasp, GraspSpec, PRIMITIVE_GRASPS};
@@ -225,19 +225,28 @@ fn bounding_box_grasp(object: &Object) -> GraspSpec {
 fn load_mesh_spec(spec: &str, body: &str) -> Result<CatalogObject, SpecError> {
     let (path, rest) = body.split_once(',').unwrap_or((body, ""));
     if path.is_empty() {
-        return Err(bad(spec, "mesh needs a path: mesh:path/to.obj[,scale=S]"));
+        return Err(bad(
+            spec,
+            "mesh needs a path: mesh:path/to.obj[,scale=S][,mass_g=M]",
+        ));
     }
     let mut fields = parse_fields(spec, rest)?;
-    let scale = match fields.remove("scale") {
-        Some(text) => text
-            .parse::<f32>()
-            .map_err(|_| bad(spec, format!("scale={text} is not a number")))?,
-        None => 1.0,
+    let mut number = |key: &str| -> Result<Option<f32>, SpecError> {
+        fields
+            .remove(key)
+            .map(|text| match text.parse::<f32>() {
+                Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+                _ => Err(bad(spec, format!("{key}={text} must be a positive number"))),
+            })
+            .transpose()
     };
+    let scale = number("scale")?.unwrap_or(1.0);
+    // Omitted: from the volume at 0.5 g/cm^3, as for an object file without mass_g.
+    let mass_kg = number("mass_g")?.map(|g| g / 1000.0);
     if let Some(extra) = fields.keys().next() {
         return Err(bad(
             spec,
-            format!("unknown field {extra:?} (expected scale)"),
+            format!("unknown field {extra:?} (expected scale, mass_g)"),
         ));
     }
     let path = PathBuf::from(path);
@@ -247,7 +256,7 @@ fn load_mesh_spec(spec: &str, body: &str) -> Result<CatalogObject, SpecError> {
             format!("mesh file {} does not exist", path.display()),
         ));
     }
-    let object = Arc::new(Object::from_obj_file(&path, scale, None)?);
+    let object = Arc::new(Object::from_obj_file(&path, scale, mass_kg)?);
     let grasp = bounding_box_grasp(&object);
     Ok(CatalogObject {
         spec: spec.to_string(),

@@ -165,5 +165,34 @@ fn obj_meshes_load_scaled_and_can_be_grasped() {
         .to_string();
     assert!(e.contains("empty.obj"), "{e}");
     assert!(error_of(&format!("mesh:{},scale=-1", path.display())).contains("scale"));
+    // Given a mass, the mesh weighs that; its shape and grasp are the same.
+    let heavy = load_object(
+        &format!("mesh:{},scale=1000,mass_g=250", path.display()),
+        &objects_dir(),
+    )
+    .unwrap();
+    assert_eq!(heavy.object.mass_kg, 0.25);
+    assert_eq!(heavy.object.aabb_max, o.aabb_max);
+    assert!(error_of(&format!("mesh:{},mass_g=0", path.display())).contains("mass_g=0"));
+    assert!(error_of(&format!("mesh:{},weight=3", path.display())).contains("weight"));
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn the_shipped_mesh_object_has_its_mass_and_can_be_grasped() {
+    let item = load_object("novel:hex_can", &objects_dir()).unwrap();
+    let o = &item.object;
+    assert_eq!(o.mass_kg, 0.3);
+    // 70 mm across the corners (y), 60.6 mm across the flats (x), 120 mm high.
+    assert!((o.aabb_max.y - 35.0).abs() < 1e-3, "{:?}", o.aabb_max);
+    assert!((o.aabb_max.x - 30.31).abs() < 1e-2, "{:?}", o.aabb_max);
+    assert!((o.aabb_max.z - 120.0).abs() < 1e-3);
+    let grasp = item.grasp(None).unwrap().to_pose().unwrap();
+    let sim = SimWorld::new(o.clone(), Default::default(), true, Default::default());
+    let out = sim.execute(&grasp.hand_in_object, grasp.spread).unwrap();
+    assert!(
+        out.tactile.contacts.len() >= 3,
+        "{}",
+        out.tactile.contacts.len()
+    );
 }

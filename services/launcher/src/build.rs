@@ -1,0 +1,88 @@
+//! Under `cargo run`, brings the pipeline's binaries beside the launcher up to date, in one
+//! build that compiles each crate once: the nested `cargo build` selects the launcher's own
+//! package and the packages of the pipeline's binaries (found with `cargo metadata`), in the
+//! launcher's profile and target folder. Those packages depend on nothing the launcher does
+//! not, with the same features, so whatever the outer `cargo run --release -p launcher`
+//! compiled is up to date in the nested build, which adds only the services. (The whole
+//! workspace, `--workspace --bins`, would unify other features, the bench's, and compile
+//! most crates a second time.)
+
+use anyhow::{bail, Context, Result};
+use std::collections::BTreeSet;
+use std::process::Command;
+
+/// The workspace packages that have these binaries.
+fn packages_of(cargo: &std::ffi::OsStr, binaries: &BTreeSet<String>) -> Result<BTreeSet<String>> {
+    let out = Command::new(cargo)
+        .args(["metadata", "--no-deps", "--format-version", "1"])
+        .output()
+        .context("running cargo metadata")?;
+    if !out.status.success() {
+        bail!(
+            "cargo metadata failed: {}",
+            String::from_utf8_lossy(&out.stderr).trim()
+        );
+    }
+    let meta: serde_json::Value = serde_json::from_slice(&out.stdout)?;
+    let mut packages = BTreeSet::new();
+    for p in meta["packages"].as_array().into_iter().flatten() {
+        let has = p["targets"].as_array().into_iter().flatten().any(|t| {
+            t["kind"]
+                .as_array()
+                .is_some_and(|k| k.iter().any(|k| k == "bin"))
+                && t["name"].as_str().is_some_and(|n| binaries.contains(n))
+        });
+        if has {
+            packages.insert(p["name"].as_str().unwrap_or_default().to_string());
+        }
+    }
+    Ok(packages)
+}
+
+/// Under `cargo run` (CARGO is set) builds `binaries` (names beside the launcher) with the
+/// launcher's package, profile and target folder; a no-op when they are up to date. Without
+/// cargo, does nothing: the binaries must be there (`find_binary` says so if not).
+pub fn build_pipeline_binaries<'a>(binaries: impl IntoIterator<Item = &'a str>) -> Result<()> {
+    let Some(cargo) = std::env::var_os("CARGO") else {
+        return Ok(());
+    };
+    let exe = std::env::current_exe().context("finding the launcher's own executable")?;
+    let Some(profile_dir) = exe.parent() else {
+        return Ok(());
+    };
+    let (Some(profile), Some(target_dir)) = (
+        profile_dir.file_name().and_then(|n| n.to_str()),
+        profile_dir.parent(),
+    ) else {
+        return Ok(());
+    };
+    let profile = if profile == "debug" { "dev" } else { profile };
+    // Paths are binaries outside the workspace: not cargo's to build.
+    let names: BTreeSet<String> = binaries
+        .into_iter()
+        .filter(|b| !b.contains('/'))
+        .map(str::to_string)
+        .collect();
+    let mut packages = packages_of(&cargo, &names)?;
+    packages.insert(env!("CARGO_PKG_NAME").to_string());
+    let mut args: Vec<String> = vec!["build".into(), "--profile".into(), profile.into()];
+    args.push("--target-dir".into());
+    args.push(target_dir.display().to_string());
+    for p in &packages {
+        args.push("-p".into());
+        args.push(p.clone());
+    }
+    args.push("--bins".into());
+    eprintln!(
+        "tgrasp: bringing the pipeline's processes up to date (cargo {})",
+        args.join(" ")
+    );
+    let status = Command::new(&cargo)
+        .args(&args)
+        .status()
+        .context("running cargo build")?;
+    if !status.success() {
+        bail!("building the pipeline's processes failed ({status})");
+    }
+    Ok(())
+}
