@@ -8,12 +8,15 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 /// How often the watcher takes what arrived: well before 16 messages of one service queue up
 /// (a trial sends a few); faster while recording, so that frames in bursts are not lost.
 const POLL_RECORDING: Duration = Duration::from_millis(5);
 const POLL_COUNTING: Duration = Duration::from_millis(20);
+/// When the job is done: quiet this long means nothing more is on its way.
+const QUIET: Duration = Duration::from_millis(100);
+const QUIET_MAX: Duration = Duration::from_secs(2);
 
 #[derive(clap::Args, Debug)]
 pub struct RecordArgs {
@@ -145,6 +148,21 @@ impl Watcher {
                 publish(&recorder);
                 std::thread::sleep(every);
             }
+            // An answer may still be on its way after the job's last message (the query of a
+            // trial without adjustment races its report): take what comes until the
+            // pipeline has been quiet for QUIET, for at most QUIET_MAX.
+            let total = |r: &Recorder| r.counts().values().sum::<u64>();
+            let (since, mut seen, mut quiet_from) =
+                (Instant::now(), total(&recorder), Instant::now());
+            while quiet_from.elapsed() < QUIET && since.elapsed() < QUIET_MAX {
+                std::thread::sleep(POLL_RECORDING);
+                recorder.poll()?;
+                if total(&recorder) != seen {
+                    seen = total(&recorder);
+                    quiet_from = Instant::now();
+                }
+            }
+            publish(&recorder);
             let written = recorder.finish()?;
             if let Some(out) = &options.record {
                 print_counts(out, &written);

@@ -633,8 +633,9 @@ fn record_writes_what_was_published_and_a_killed_recorder_leaves_its_flushed_chu
     let mut report: TrialReport = empty_report();
     report.header.trial = 5;
     reports.send(report).unwrap();
-    // Three messages, flushed at the report.
-    assert_eq!(lines.next().as_deref(), Some("flushed 3"));
+    // Three messages, flushed by the report at the latest (earlier too on a slow machine,
+    // when a second passes between two of them).
+    assert!(lines.any(|l| l == "flushed 3"));
     recorder.kill().unwrap();
     recorder.wait().unwrap();
     let (rec, counts) = recorded_counts(&killed);
