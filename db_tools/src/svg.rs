@@ -235,7 +235,10 @@ pub fn draw_patches(
         );
         for m in &meshes {
             for t in &m.triangles {
-                let pts: Vec<_> = t.iter().map(|&k| project(&m.vertices[k as usize])).collect();
+                let pts: Vec<_> = t
+                    .iter()
+                    .map(|&k| project(&m.vertices[k as usize]))
+                    .collect();
                 frame.polygon(
                     &mut out,
                     &pts,

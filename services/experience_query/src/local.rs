@@ -15,7 +15,7 @@ use local_geometry::{fit_patches, ContactPoint, FitSettings, Patch, PatchMesh, R
 use nalgebra::{Isometry3, Point3, Vector3};
 use parry3d::query::PointQuery;
 use planner::{
-    ClosedHand, CloseError, ObjectTarget, PlanningTarget, PlannerSettings, SupportPlane,
+    CloseError, ClosedHand, ObjectTarget, PlannerSettings, PlanningTarget, SupportPlane,
     SurfacePoint, TargetLoad,
 };
 use std::sync::Arc;

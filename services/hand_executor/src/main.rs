@@ -6,8 +6,8 @@ use anyhow::Result;
 use clap::Parser;
 use hand_executor::{Executor, Outgoing, SimHand};
 use ipc::{
-    Adjustment, ExplorationResult, GraspCommand, Receiver, Sender, StabilityVerdict,
-    TactileFrame, TrialReport, TrialSetup,
+    Adjustment, ExplorationResult, GraspCommand, Receiver, Sender, StabilityVerdict, TactileFrame,
+    TrialReport, TrialSetup,
 };
 use std::sync::Arc;
 use trial::LoopSettings;

@@ -41,13 +41,15 @@ const REPLAYED: [&str; 2] = ["stability", "experience_query"];
 
 /// The fields compared: what the process decided, not when.
 const VERDICT_FIELDS: [&str; 2] = ["stable", "score"];
-const ADJUSTMENT_FIELDS: [&str; 6] = [
+const ADJUSTMENT_FIELDS: [&str; 8] = [
     "decision",
     "nearest_stable_distance",
     "nearest_experience_distance",
     "position",
     "orientation",
     "spread",
+    "patch_count",
+    "patch_residual_mm",
 ];
 
 type Key = (u32, u32, u32);

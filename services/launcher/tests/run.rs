@@ -478,6 +478,8 @@ fn the_experiment_records_every_message_and_replay_checks_it() {
     assert!(rec.finished);
     let want: BTreeMap<String, u64> = [
         ("/adjustment", unstable),
+        // No exploration: experience_query does not ask for one yet.
+        ("/exploration", 0),
         ("/grasp_command", 8),
         ("/object_pose", 8),
         ("/scene", n),

@@ -258,10 +258,20 @@ fn fit(
                 .sum::<f64>()
                 / inliers.len() as f64)
                 .sqrt();
-            let mut region = [f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY];
+            let mut region = [
+                f64::INFINITY,
+                f64::NEG_INFINITY,
+                f64::INFINITY,
+                f64::NEG_INFINITY,
+            ];
             for &i in &inliers {
                 let [u, v, _] = all_local[i];
-                region = [region[0].min(u), region[1].max(u), region[2].min(v), region[3].max(v)];
+                region = [
+                    region[0].min(u),
+                    region[1].max(u),
+                    region[2].min(v),
+                    region[3].max(v),
+                ];
             }
             let mut pads: Vec<u8> = inliers.iter().map(|&i| points[i].pad).collect();
             pads.sort_unstable();

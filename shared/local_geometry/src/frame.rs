@@ -36,7 +36,11 @@ pub fn local_frame(points: &[ContactPoint]) -> Result<(Isometry3<f64>, [f64; 3])
     let (s, u) = (evd.S(), evd.U());
     // Eigenvalues come in ascending order: the normal is the first eigenvector.
     let axis = |k: usize| Vector3::new(u[(0, k)], u[(1, k)], u[(2, k)]);
-    let spread = [s[2].max(0.0).sqrt(), s[1].max(0.0).sqrt(), s[0].max(0.0).sqrt()];
+    let spread = [
+        s[2].max(0.0).sqrt(),
+        s[1].max(0.0).sqrt(),
+        s[0].max(0.0).sqrt(),
+    ];
     let mut z = axis(0);
     let mean_pad = points
         .iter()

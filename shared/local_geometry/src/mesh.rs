@@ -16,7 +16,12 @@ impl PatchMesh {
     pub fn of(patch: &Patch, margin_mm: f64, cells: usize) -> Self {
         let cells = cells.max(1);
         let [u0, u1, v0, v1] = patch.region;
-        let (u0, u1, v0, v1) = (u0 - margin_mm, u1 + margin_mm, v0 - margin_mm, v1 + margin_mm);
+        let (u0, u1, v0, v1) = (
+            u0 - margin_mm,
+            u1 + margin_mm,
+            v0 - margin_mm,
+            v1 + margin_mm,
+        );
         let mut vertices = Vec::with_capacity((cells + 1) * (cells + 1));
         for i in 0..=cells {
             for j in 0..=cells {

@@ -85,7 +85,12 @@ fn noisy_points_of_known_quadratics_give_their_coefficients() {
             patch.residual_mm
         );
         // Gaussian noise puts about 0.3% of points past 3 sigma: at most a few dropped.
-        assert!(patch.inliers >= 196, "{} of {} kept", patch.inliers, patch.points);
+        assert!(
+            patch.inliers >= 196,
+            "{} of {} kept",
+            patch.inliers,
+            patch.points
+        );
     }
 }
 
@@ -95,7 +100,11 @@ fn a_frame_of_its_own_finds_the_same_surface() {
     // principal curvatures within 2e-3 /mm, and the patch passes through the true surface.
     let frame = some_frame();
     for (seed, coefficients, kappa) in [
-        (1, [-1.0 / 60.0, 0.0, 0.0, 0.0, 0.0, 0.0], (-1.0 / 30.0, 0.0)),
+        (
+            1,
+            [-1.0 / 60.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            (-1.0 / 30.0, 0.0),
+        ),
         (2, [-0.01, 0.0, -0.01, 0.0, 0.0, 0.0], (-0.02, -0.02)),
         (3, [0.0, 0.0, 0.0, 0.0, 0.0, 0.0], (0.0, 0.0)),
     ] {
@@ -141,7 +150,11 @@ fn ten_percent_outliers_are_rejected() {
     let rejected: Vec<usize> = (0..points.len())
         .filter(|&i| !patch.inlier_mask[i])
         .collect();
-    assert_eq!(rejected, (180..200).collect::<Vec<_>>(), "exactly the outliers");
+    assert_eq!(
+        rejected,
+        (180..200).collect::<Vec<_>>(),
+        "exactly the outliers"
+    );
     assert_close(patch.quadratic.coefficients, coefficients);
     assert_eq!(patch.pads, [0], "only the inliers' pad");
 }
@@ -171,7 +184,10 @@ fn too_few_or_collinear_points_give_a_clear_error_not_a_patch() {
         })
         .collect();
     let e = fit_patch(&line, &FitSettings::default()).unwrap_err();
-    assert!(matches!(e, FitError::Collinear { spread_mm, .. } if spread_mm < 0.01), "{e}");
+    assert!(
+        matches!(e, FitError::Collinear { spread_mm, .. } if spread_mm < 0.01),
+        "{e}"
+    );
 }
 
 #[test]

@@ -8,8 +8,8 @@
 //! trial report) become `null` and read back as NaN.
 
 use ipc::{
-    Adjustment, AttemptTrace, GraspCommand, Header, ObjectPoseEstimate, StabilityVerdict,
-    TactileFrame, TrialReport, TrialSetup, TrialStart,
+    Adjustment, AttemptTrace, ExplorationResult, GraspCommand, Header, ObjectPoseEstimate,
+    StabilityVerdict, TactileFrame, TrialReport, TrialSetup, TrialStart,
 };
 use serde_json::{json, Map, Value};
 
@@ -207,15 +207,34 @@ json_struct!(StabilityVerdict, "tgrasp.StabilityVerdict", {
 
 json_struct!(Adjustment, "tgrasp.Adjustment", {
     header: Header = "trial, attempt, seq, publish time",
-    decision: u32 = "0 close enough, 1 adjust, 2 no similar experience",
+    decision: u32 = "0 close enough, 1 adjust, 2 no similar experience, 3 explore, 4 local geometry",
     nearest_stable_distance: f32 = "Eq. 1 to the nearest stable grasp (3.4e38: infinite)",
     nearest_experience_distance: f32 = "Eq. 1 to the nearest experience searched (3.4e38: infinite)",
     position: [f32; 3] = "adjustment of the hand position, hand frame, mm",
     orientation: [f32; 4] = "adjustment of the hand orientation, quaternion w, x, y, z",
     spread: f32 = "adjustment of the spread, rad",
     frame_sent_ns: u64 = "when the answered frame was sent, ns",
-    verdict_received_ns: u64 = "when the query process took the verdict, ns",
-}, padding { _pad });
+    verdict_received_ns: u64 = "when the query process took the verdict (or the exploration), ns",
+    patch_count: u32 = "local geometry: patches fitted",
+    patch_residual_mm: [f32; 4] = "local geometry: the first patch_count patches' residuals, mm",
+    local_geometry_ns: u64 = "local geometry: time to fit and plan, ns",
+}, padding { _pad, _pad2 });
+
+json_struct!(ExplorationResult, "tgrasp.ExplorationResult", {
+    header: Header = "trial, attempt, seq (of the frame explored around), publish time",
+    moves: u32 = "exploration moves made",
+    blocked_moves: u32 = "moves whose approach could not start",
+    point_count: u32 = "points in use: the first point_count of points, normals and pads",
+    spread: f32 = "the hand's spread during the exploration, rad",
+    gravity: [f32; 3] = "gravity's direction, hand frame of the grasp's goal",
+    on_table: u32 = "1 when the object stands on a table (table_point_mm, table_normal)",
+    table_point_mm: [f32; 3] = "a point of the table plane, hand frame, mm",
+    table_normal: [f32; 3] = "the table's normal into free space, hand frame",
+    exploration_ns: u64 = "how long the exploration took, ns",
+    points: [[f32; 3]; 1024] = "felt points: active cells' faces, hand frame, mm",
+    normals: [[f32; 3]; 1024] = "the pads' outward normals at the points",
+    pads: [u8; 1024] = "pad of each point: 0..=2 fingertips F1..F3, 3 the palm",
+});
 
 json_struct!(AttemptTrace, "tgrasp.AttemptTrace", {
     stable: u32 = "the verdict: 1 stable, 0 unstable, 2 none came",
@@ -228,6 +247,10 @@ json_struct!(AttemptTrace, "tgrasp.AttemptTrace", {
     spread: f32 = "its spread change, rad",
     adjusted: u32 = "1 when the adjustment fields hold the adjustment applied",
     contacts: u32 = "active tactile cells of this attempt's frame",
+    exploration_moves: u32 = "local geometry: exploration moves made",
+    patches: u32 = "local geometry: patches fitted",
+    patch_residual_mm: [f32; 4] = "local geometry: the first patches' residuals, mm",
+    local_geometry_ms: f32 = "local geometry: time to explore, fit and plan, ms",
 });
 
 json_struct!(TrialReport, "tgrasp.TrialReport", {

@@ -3,8 +3,8 @@
 
 use crate::json::{DecodeError, Json};
 use ipc::{
-    Adjustment, GraspCommand, Header, ObjectPoseEstimate, ServiceNames, StabilityVerdict,
-    TactileFrame, TrialReport, TrialSetup, TrialStart,
+    Adjustment, ExplorationResult, GraspCommand, Header, ObjectPoseEstimate, ServiceNames,
+    StabilityVerdict, TactileFrame, TrialReport, TrialSetup, TrialStart,
 };
 use serde_json::Value;
 
@@ -18,11 +18,12 @@ pub enum Service {
     TactileFrame,
     StabilityVerdict,
     Adjustment,
+    Exploration,
     TrialReport,
 }
 
 impl Service {
-    pub const ALL: [Service; 8] = [
+    pub const ALL: [Service; 9] = [
         Service::TrialStart,
         Service::TrialSetup,
         Service::ObjectPose,
@@ -30,6 +31,7 @@ impl Service {
         Service::TactileFrame,
         Service::StabilityVerdict,
         Service::Adjustment,
+        Service::Exploration,
         Service::TrialReport,
     ];
 
@@ -43,6 +45,7 @@ impl Service {
             Service::TactileFrame => names.tactile_frame(),
             Service::StabilityVerdict => names.stability_verdict(),
             Service::Adjustment => names.adjustment(),
+            Service::Exploration => names.exploration(),
             Service::TrialReport => names.trial_report(),
         }
     }
@@ -57,6 +60,7 @@ impl Service {
             Service::TactileFrame => "tactile_frame",
             Service::StabilityVerdict => "stability_verdict",
             Service::Adjustment => "adjustment",
+            Service::Exploration => "exploration",
             Service::TrialReport => "trial_report",
         }
     }
@@ -80,6 +84,7 @@ impl Service {
             Service::TactileFrame => "tgrasp.TactileFrame",
             Service::StabilityVerdict => "tgrasp.StabilityVerdict",
             Service::Adjustment => "tgrasp.Adjustment",
+            Service::Exploration => "tgrasp.ExplorationResult",
             Service::TrialReport => "tgrasp.TrialReport",
         }
     }
@@ -94,13 +99,15 @@ impl Service {
             Service::TactileFrame => TactileFrame::schema(),
             Service::StabilityVerdict => StabilityVerdict::schema(),
             Service::Adjustment => Adjustment::schema(),
+            Service::Exploration => ExplorationResult::schema(),
             Service::TrialReport => TrialReport::schema(),
         }
     }
 }
 
 /// A message of any of the pipeline's services.
-// A frame is 1.7 kB, a start 32 B: messages move a few at a time, boxing would buy nothing.
+// A frame is 1.7 kB, an exploration 25 kB, a start 32 B: messages move a few at a time,
+// boxing would buy nothing.
 #[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Message {
@@ -111,6 +118,7 @@ pub enum Message {
     TactileFrame(TactileFrame),
     StabilityVerdict(StabilityVerdict),
     Adjustment(Adjustment),
+    Exploration(ExplorationResult),
     TrialReport(TrialReport),
 }
 
@@ -124,6 +132,7 @@ impl Message {
             Message::TactileFrame(_) => Service::TactileFrame,
             Message::StabilityVerdict(_) => Service::StabilityVerdict,
             Message::Adjustment(_) => Service::Adjustment,
+            Message::Exploration(_) => Service::Exploration,
             Message::TrialReport(_) => Service::TrialReport,
         }
     }
@@ -137,6 +146,7 @@ impl Message {
             Message::TactileFrame(m) => &m.header,
             Message::StabilityVerdict(m) => &m.header,
             Message::Adjustment(m) => &m.header,
+            Message::Exploration(m) => &m.header,
             Message::TrialReport(m) => &m.header,
         }
     }
@@ -150,6 +160,7 @@ impl Message {
             Message::TactileFrame(m) => m.to_json(),
             Message::StabilityVerdict(m) => m.to_json(),
             Message::Adjustment(m) => m.to_json(),
+            Message::Exploration(m) => m.to_json(),
             Message::TrialReport(m) => m.to_json(),
         }
     }
@@ -165,6 +176,7 @@ impl Message {
             Service::TactileFrame => Message::TactileFrame(Json::from_json(value, path)?),
             Service::StabilityVerdict => Message::StabilityVerdict(Json::from_json(value, path)?),
             Service::Adjustment => Message::Adjustment(Json::from_json(value, path)?),
+            Service::Exploration => Message::Exploration(Json::from_json(value, path)?),
             Service::TrialReport => Message::TrialReport(Json::from_json(value, path)?),
         })
     }

@@ -3,8 +3,8 @@
 
 use crate::message::{Message, Service};
 use ipc::{
-    Adjustment, GraspCommand, ObjectPoseEstimate, StabilityVerdict, TactileFrame, Tap,
-    TransportError, TrialReport, TrialSetup, TrialStart,
+    Adjustment, ExplorationResult, GraspCommand, ObjectPoseEstimate, StabilityVerdict,
+    TactileFrame, Tap, TransportError, TrialReport, TrialSetup, TrialStart,
 };
 
 /// Subscribers to all of a pipeline's services.
@@ -17,6 +17,7 @@ pub struct PipelineTap {
     tactile_frame: Tap<TactileFrame>,
     stability_verdict: Tap<StabilityVerdict>,
     adjustment: Tap<Adjustment>,
+    exploration: Tap<ExplorationResult>,
     trial_report: Tap<TrialReport>,
     _node: iceoryx2::node::Node<ipc::Transport>,
 }
@@ -34,6 +35,7 @@ impl PipelineTap {
             tactile_frame: Tap::open(&node, &names.tactile_frame())?,
             stability_verdict: Tap::open(&node, &names.stability_verdict())?,
             adjustment: Tap::open(&node, &names.adjustment())?,
+            exploration: Tap::open(&node, &names.exploration())?,
             trial_report: Tap::open(&node, &names.trial_report())?,
             _node: node,
         })
@@ -86,6 +88,12 @@ impl PipelineTap {
                         .drain()?
                         .into_iter()
                         .map(Message::Adjustment),
+                ),
+                Service::Exploration => out.extend(
+                    self.exploration
+                        .drain()?
+                        .into_iter()
+                        .map(Message::Exploration),
                 ),
                 Service::TrialReport => out.extend(
                     self.trial_report

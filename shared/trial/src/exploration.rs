@@ -165,7 +165,8 @@ pub fn explore<H: Hand>(
             Err(e) => return Err(e),
         }
         let frame = hand.touch()?;
-        out.points.extend(felt_points(&frame, base, pattern.sensing_range_mm));
+        out.points
+            .extend(felt_points(&frame, base, pattern.sensing_range_mm));
         out.moves += 1;
     }
     hand.open();

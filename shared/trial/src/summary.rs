@@ -83,9 +83,7 @@ impl Ending {
             Some(AttemptDecision::Adjust)
             | Some(AttemptDecision::LocalGeometry)
             | Some(AttemptDecision::NoAnswer)
-            | None => {
-                Ending::Failed
-            }
+            | None => Ending::Failed,
         }
     }
 }

@@ -483,11 +483,21 @@ impl Object {
         if triangles.is_empty() {
             return Err(mesh_error("has no triangles".to_string()));
         }
-        if vertices.iter().any(|v| !v.coords.iter().all(|c| c.is_finite())) {
-            return Err(mesh_error("has a vertex that is not a finite number".to_string()));
+        if vertices
+            .iter()
+            .any(|v| !v.coords.iter().all(|c| c.is_finite()))
+        {
+            return Err(mesh_error(
+                "has a vertex that is not a finite number".to_string(),
+            ));
         }
-        if let Some(t) = triangles.iter().find(|t| t.iter().any(|&i| i as usize >= vertices.len())) {
-            return Err(mesh_error(format!("triangle {t:?} names a vertex that is not there")));
+        if let Some(t) = triangles
+            .iter()
+            .find(|t| t.iter().any(|&i| i as usize >= vertices.len()))
+        {
+            return Err(mesh_error(format!(
+                "triangle {t:?} names a vertex that is not there"
+            )));
         }
         let points: Vec<Vector> = vertices.iter().map(to_glam_point).collect();
         let outline = triangles
