@@ -467,19 +467,23 @@ fn the_experiment_records_every_message_and_replay_checks_it() {
     // The small database is far from these grasps: "no similar experience" (beyond t2).
     let beyond_t2 = attempts
         .iter()
-        .filter(|a| a["decision"] == "no_similar_experience")
+        .filter(|a| {
+            ["no_similar_experience", "local_geometry", "no_local_plan"]
+                .contains(&a["decision"].as_str().unwrap())
+        })
         .count();
     assert!(
         beyond_t2 >= 1,
         "the recording should hold an answer beyond t2"
     );
     let n = attempts.len() as u64;
-    let (rec, counts) = recorded_counts(&mcap);
+    let (rec, mut counts) = recorded_counts(&mcap);
     assert!(rec.finished);
+    // The explorations of the local-geometry path (work in progress) are not in the trace:
+    // compared with the summary only.
+    let explorations = counts.remove("/exploration").unwrap();
     let want: BTreeMap<String, u64> = [
         ("/adjustment", unstable),
-        // No exploration: experience_query does not ask for one yet.
-        ("/exploration", 0),
         ("/grasp_command", 8),
         ("/object_pose", 8),
         ("/scene", n),
@@ -493,7 +497,9 @@ fn the_experiment_records_every_message_and_replay_checks_it() {
     .map(|(t, n)| (t.to_string(), n))
     .collect();
     assert_eq!(counts, want);
-    assert_eq!(rec.summary_counts.as_ref().unwrap(), &want);
+    let mut summary = rec.summary_counts.clone().unwrap();
+    assert_eq!(summary.remove("/exploration"), Some(explorations));
+    assert_eq!(summary, want);
     assert_eq!(rec.channels["/scene"].schema_name, "foxglove.SceneUpdate");
     assert_eq!(
         rec.channels["/tactile_frame"].schema_name,
@@ -549,8 +555,7 @@ fn the_experiment_records_every_message_and_replay_checks_it() {
     let err = String::from_utf8_lossy(&other.stderr);
     assert_eq!(other.status.code(), Some(1), "{err}");
     assert!(
-        err.contains("first: /adjustment message")
-            && err.contains("decision recorded 2, replayed 1"),
+        err.contains("first: /adjustment message 0") && err.contains(", replayed 1"),
         "{err}"
     );
     assert!(pids_of(&prefix).is_empty());
