@@ -12,8 +12,14 @@ struct SizeResult {
     scale: u32,
     file_mb: f64,
     local_entries: usize,
-    /// Memory map + header check + structural validation + root access.
+    /// Memory map + header check + structural validation + root access
+    /// (`ExperienceDb::open_unverified`).
     zero_copy_open: Percentiles,
+    /// What a service does (`ExperienceDb::open`): the above, plus the checksum over every
+    /// byte, the build-config hash and every contact offset.
+    verified_open: Percentiles,
+    /// verified_open p50 - zero_copy_open p50, ms: the price of serving nothing damaged.
+    verify_cost_p50_ms: f64,
     /// Reading the postcard file into memory and deserialising it.
     postcard_read_and_decode: Percentiles,
     /// Deserialising postcard bytes already in memory.
@@ -113,8 +119,13 @@ pub fn run(db_path: &Path, out: &Path) -> Result<()> {
         drop(content);
         let mut entries = 0;
         let zero_copy = time(200, || {
-            let db = ExperienceDb::open(&rkyv_path).expect("the benchmark's own file opens");
+            let db =
+                ExperienceDb::open_unverified(&rkyv_path).expect("the benchmark's own file opens");
             entries = db.data().entry_count();
+        });
+        let verified = time(if factor == 1 { 30 } else { 10 }, || {
+            let db = ExperienceDb::open(&rkyv_path).expect("the benchmark's own file verifies");
+            assert_eq!(db.data().entry_count(), entries);
         });
         let decode_runs = if factor == 1 { 7 } else { 3 };
         let read_and_decode = time(decode_runs, || {
@@ -126,22 +137,26 @@ pub fn run(db_path: &Path, out: &Path) -> Result<()> {
             let d: ExperienceData = postcard::from_bytes(&encoded).expect("decode");
             assert_eq!(d.local_entries(), entries);
         });
-        let (open, read) = (
+        let (open, read, checked) = (
             report::percentiles(&zero_copy),
             report::percentiles(&read_and_decode),
+            report::percentiles(&verified),
         );
         sizes.push(SizeResult {
             scale: factor,
             file_mb: std::fs::metadata(&rkyv_path)?.len() as f64 / 1e6,
             local_entries: entries,
             zero_copy_open: open,
+            verified_open: checked,
+            verify_cost_p50_ms: (checked.p50_us - open.p50_us) / 1e3,
             postcard_read_and_decode: read,
             postcard_decode_only: report::percentiles(&decode_only),
             speedup_p50: read.p50_us / open.p50_us,
         });
         eprintln!(
-            "{factor}x: zero-copy open p50 {:.0} us, postcard read+decode p50 {:.0} us ({:.0}x)",
+            "{factor}x: zero-copy open p50 {:.0} us, verified open p50 {:.1} ms, postcard read+decode p50 {:.0} us ({:.0}x)",
             open.p50_us,
+            checked.p50_us / 1e3,
             read.p50_us,
             read.p50_us / open.p50_us
         );
@@ -154,19 +169,21 @@ pub fn run(db_path: &Path, out: &Path) -> Result<()> {
     };
     let mut md = format!(
         "### Database open: zero-copy versus deserialising\n\n{}\n\n\
-         | size | file | entries | zero-copy open p50 / p99 / max | postcard read + decode p50 | decode only p50 | speed-up (p50) |\n\
-         |---|---|---|---|---|---|---|\n",
+         | size | file | entries | zero-copy open p50 / p99 / max | verified open (what a service does) p50 / p99 | postcard read + decode p50 | decode only p50 | speed-up (p50) |\n\
+         |---|---|---|---|---|---|---|---|\n",
         report.stamp.provenance()
     );
     for s in &report.sizes {
         md += &format!(
-            "| {}x | {:.0} MB | {} | {:.0} / {:.0} / {:.0} us | {:.0} ms | {:.0} ms | {:.0}x |\n",
+            "| {}x | {:.0} MB | {} | {:.0} / {:.0} / {:.0} us | {:.1} / {:.1} ms | {:.0} ms | {:.0} ms | {:.0}x |\n",
             s.scale,
             s.file_mb,
             s.local_entries,
             s.zero_copy_open.p50_us,
             s.zero_copy_open.p99_us,
             s.zero_copy_open.max_us,
+            s.verified_open.p50_us / 1e3,
+            s.verified_open.p99_us / 1e3,
             s.postcard_read_and_decode.p50_us / 1e3,
             s.postcard_decode_only.p50_us / 1e3,
             s.speedup_p50

@@ -3,12 +3,19 @@
 //! frame with Algorithm 1. The process binary only moves messages in and out.
 //!
 //! Stateless between trials: a restarted process picks up with the next frame (DESIGN,
-//! "Trial protocol and faults"). Frames and verdicts that fail validation, or that belong to
-//! an older (trial, attempt, seq) than the latest seen, are dropped and counted.
+//! "Trial protocol and faults"). Frames and verdicts that fail validation, or frames older
+//! (attempt, seq) than the latest of their trial, are dropped and counted. Staleness is
+//! judged within a trial only, over the last few trials: a frame with a trial number from
+//! the future takes one slot and is forgotten, it cannot make every later frame "stale".
+//! Every answer is checked against the database's envelope (the largest stored
+//! adjustment) before it leaves: one outside it is dropped and counted, never sent.
 
 use experience::query::{ActualGrasp, Decision, ExperienceQuery, QuerySettings};
 use experience::ExperienceDb;
-use ipc::{Adjustment, Header, MessageError, StabilityVerdict, TactileFrame};
+use ipc::{Adjustment, AdjustmentLimits, Header, MessageError, StabilityVerdict, TactileFrame};
+
+/// Trials whose latest frame is kept (the current one, and a few late or forged ones).
+pub const RECENT_TRIALS: usize = 4;
 
 /// Why an incoming message was not used.
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -19,6 +26,8 @@ pub enum Rejected {
     Stale { trial: u32, attempt: u32, seq: u32 },
     #[error("verdict for (trial {trial}, attempt {attempt}, seq {seq}) has no matching frame")]
     NoFrame { trial: u32, attempt: u32, seq: u32 },
+    #[error("answer withheld: {0} (a damaged database or query; never sent to the hand)")]
+    Unsafe(MessageError),
 }
 
 /// A distance as the wire carries it: infinite as `f32::MAX`.
@@ -36,7 +45,10 @@ pub struct Counters {
     pub frames: u64,
     pub verdicts: u64,
     pub answered: u64,
+    /// Incoming frames and verdicts dropped.
     pub rejected: u64,
+    /// Answers withheld because they failed the envelope check.
+    pub withheld: u64,
 }
 
 fn key(h: &Header) -> (u32, u32, u32) {
@@ -48,18 +60,41 @@ fn key(h: &Header) -> (u32, u32, u32) {
 pub struct ExperienceQueryService {
     db: ExperienceDb,
     settings: QuerySettings,
-    latest: Option<TactileFrame>,
+    limits: AdjustmentLimits,
+    /// The latest frame of each of the last `RECENT_TRIALS` trials, oldest first.
+    latest: Vec<TactileFrame>,
     pub counters: Counters,
 }
 
 impl ExperienceQueryService {
+    /// The service over `db`, its answers held to the database's envelope.
     pub fn new(db: ExperienceDb, settings: QuerySettings) -> Self {
+        let e = db.data().adjustment_envelope();
+        let limits = AdjustmentLimits {
+            position_mm: e.position_mm,
+            rotation_rad: e.rotation_rad,
+            spread_rad: e.spread_rad,
+        };
+        Self::with_limits(db, settings, limits)
+    }
+
+    pub fn with_limits(
+        db: ExperienceDb,
+        settings: QuerySettings,
+        limits: AdjustmentLimits,
+    ) -> Self {
         ExperienceQueryService {
             db,
             settings,
-            latest: None,
+            limits,
+            latest: Vec::with_capacity(RECENT_TRIALS),
             counters: Counters::default(),
         }
+    }
+
+    /// The envelope answers are held to.
+    pub fn limits(&self) -> AdjustmentLimits {
+        self.limits
     }
 
     /// A tactile frame arrived (the same frames the stability process judges).
@@ -72,17 +107,25 @@ impl ExperienceQueryService {
 
     fn accept_frame(&mut self, frame: &TactileFrame) -> Result<(), Rejected> {
         frame.validate()?;
-        if let Some(latest) = &self.latest {
-            let (t, a, s) = key(&frame.header);
-            if (t, a, s) < key(&latest.header) {
-                return Err(Rejected::Stale {
-                    trial: t,
-                    attempt: a,
-                    seq: s,
-                });
+        let (t, a, s) = key(&frame.header);
+        match self.latest.iter().position(|f| f.header.trial == t) {
+            Some(i) => {
+                let l = &self.latest[i].header;
+                if (a, s) < (l.attempt, l.seq) {
+                    return Err(Rejected::Stale {
+                        trial: t,
+                        attempt: a,
+                        seq: s,
+                    });
+                }
+                self.latest.remove(i);
             }
+            None if self.latest.len() >= RECENT_TRIALS => {
+                self.latest.remove(0);
+            }
+            None => {}
         }
-        self.latest = Some(*frame);
+        self.latest.push(*frame);
         Ok(())
     }
 
@@ -97,6 +140,7 @@ impl ExperienceQueryService {
         let result = self.answer(verdict, now_ns);
         match &result {
             Ok(Some(_)) => self.counters.answered += 1,
+            Err(Rejected::Unsafe(_)) => self.counters.withheld += 1,
             Err(_) => self.counters.rejected += 1,
             Ok(None) => {}
         }
@@ -108,11 +152,12 @@ impl ExperienceQueryService {
         verdict: &StabilityVerdict,
         now_ns: u64,
     ) -> Result<Option<Adjustment>, Rejected> {
+        verdict.validate()?;
         let (trial, attempt, seq) = key(&verdict.header);
         let frame = self
             .latest
-            .as_ref()
-            .filter(|f| key(&f.header) == (trial, attempt, seq))
+            .iter()
+            .find(|f| key(&f.header) == (trial, attempt, seq))
             .ok_or(Rejected::NoFrame {
                 trial,
                 attempt,
@@ -121,7 +166,16 @@ impl ExperienceQueryService {
         if verdict.stable != 0 {
             return Ok(None);
         }
-        Ok(Some(self.adjustment_for(frame, now_ns)))
+        let answer = self.adjustment_for(frame, now_ns);
+        self.check_answer(&answer).map_err(Rejected::Unsafe)?;
+        Ok(Some(answer))
+    }
+
+    /// What every answer must pass before it is sent: a well-formed message, within the
+    /// database's envelope.
+    pub fn check_answer(&self, answer: &Adjustment) -> Result<(), MessageError> {
+        answer.validate()?;
+        self.limits.check(answer)
     }
 
     /// Algorithm 1 on one frame.

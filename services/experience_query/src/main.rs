@@ -23,11 +23,11 @@ struct Args {
 }
 
 fn run(args: &Args) -> Result<()> {
+    // Checked whole (checksum, build hash, offsets) before anything is served; the check
+    // reads every byte, which also maps the pages in before the first query.
     let db = experience::ExperienceDb::open(&args.db)?;
-    // Pages mapped in now, not faulted in by the first queries.
-    let pages = db.prefault();
-    tracing::debug!(pages, "experience database mapped in");
     let mut service = ExperienceQueryService::new(db, QuerySettings::default());
+    tracing::debug!(limits = ?service.limits(), "experience database verified");
     let (node, names) = ipc::open_node(&args.service.prefix)?;
     let frames: Receiver<TactileFrame> = Receiver::open(&node, &names.tactile_frame())?;
     let verdicts: Receiver<StabilityVerdict> = Receiver::open(&node, &names.stability_verdict())?;

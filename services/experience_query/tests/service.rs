@@ -115,3 +115,73 @@ fn bad_stale_and_unmatched_messages_are_rejected_and_counted() {
         .unwrap();
     assert_eq!(adj.decision(), Some(ipc::Decision::CloseEnough));
 }
+
+#[test]
+fn a_frame_from_the_future_does_not_wedge_the_service() {
+    let mut s = service();
+    let error = world::PoseError {
+        x_mm: 10.0,
+        y_mm: -10.0,
+        theta_deg: 10.0,
+    };
+    // A valid frame with an absurd trial number, then the real trials go on: each is
+    // answered as if the rogue frame had never come.
+    let rogue = frame_on_cylinder(header(u32::MAX, 0, 0), error);
+    s.on_frame(&rogue).unwrap();
+    for trial in 1..=6 {
+        let h = header(trial, 0, 0);
+        s.on_frame(&frame_on_cylinder(h, error)).unwrap();
+        let adj = s.on_verdict(&verdict(h, false), 0).unwrap().unwrap();
+        assert_eq!(adj.header.trial, trial);
+        assert_eq!(adj.decision(), Some(ipc::Decision::Adjust));
+    }
+    assert_eq!(s.counters.rejected, 0);
+    assert_eq!(s.counters.answered, 6);
+}
+
+#[test]
+fn an_answer_outside_the_database_envelope_is_withheld_and_counted() {
+    let s = service();
+    let limits = s.limits();
+    // The small grid's envelope: shifts of up to 10 mm and turns of up to 10 deg.
+    assert!(
+        limits.position_mm > 5.0 && limits.position_mm < 60.0,
+        "{limits:?}"
+    );
+    assert!(
+        limits.rotation_rad > 0.05 && limits.rotation_rad < 0.5,
+        "{limits:?}"
+    );
+    // The same service held to a far tighter envelope withholds the answer it gives freely.
+    let mut tight = experience_query::ExperienceQueryService::with_limits(
+        service_db(),
+        QuerySettings::default(),
+        ipc::AdjustmentLimits {
+            position_mm: 0.5,
+            ..limits
+        },
+    );
+    let h = header(1, 0, 0);
+    let error = world::PoseError {
+        x_mm: 10.0,
+        y_mm: -10.0,
+        theta_deg: 10.0,
+    };
+    tight.on_frame(&frame_on_cylinder(h, error)).unwrap();
+    let e = tight.on_verdict(&verdict(h, false), 0).unwrap_err();
+    assert!(matches!(e, Rejected::Unsafe(_)), "{e}");
+    assert!(e.to_string().contains("Adjustment.position"), "{e}");
+    assert_eq!((tight.counters.withheld, tight.counters.answered), (1, 0));
+}
+
+fn service_db() -> ExperienceDb {
+    let config = config::DbConfig::parse(CONFIG, Path::new("test.toml")).unwrap();
+    let data = experience::build(&config, CONFIG, 2, &experience::Progress::default()).unwrap();
+    static NEXT: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
+    let n = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let path = std::env::temp_dir().join(format!("tgrasp-eqdb-{}-{n}.rkyv", std::process::id()));
+    experience::write_database(&data, &path).unwrap();
+    let db = ExperienceDb::open(&path).unwrap();
+    std::fs::remove_file(&path).unwrap();
+    db
+}

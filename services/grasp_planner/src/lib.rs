@@ -55,6 +55,7 @@ impl GraspPlanner {
         estimate: &ObjectPoseEstimate,
         now_ns: u64,
     ) -> Result<GraspCommand, PlanError> {
+        estimate.validate()?;
         let grasp = self
             .grasps
             .get(estimate.object as usize)

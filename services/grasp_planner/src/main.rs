@@ -30,15 +30,23 @@ fn run(args: &Args) -> Result<()> {
         idle: args.service.idle,
         tick: None,
     };
+    let (mut planned, mut rejected) = (0u64, 0u64);
     ipc::serve(&[&poses], options, || {
         for pose in poses.drain()? {
             match planner.on_pose(&pose, ipc::now_ns()) {
-                Ok(c) => commands.send(c)?,
-                Err(e) => tracing::warn!("grasp_planner: dropped a pose estimate: {e}"),
+                Ok(c) => {
+                    commands.send(c)?;
+                    planned += 1;
+                }
+                Err(e) => {
+                    rejected += 1;
+                    tracing::warn!("grasp_planner: dropped a pose estimate: {e}");
+                }
             }
         }
         Ok(())
     })?;
+    tracing::info!(planned, rejected, "grasp_planner stopping");
     Ok(())
 }
 

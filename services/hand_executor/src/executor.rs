@@ -3,8 +3,8 @@
 //! the trial's truth (`TrialSetup`: the pose error), and only to make the simulated hand.
 
 use ipc::{
-    Adjustment, FailReason, GraspCommand, StabilityVerdict, TactileFrame, TrialReport, TrialSetup,
-    TrialStart,
+    Adjustment, AdjustmentLimits, FailReason, GraspCommand, MessageError, StabilityVerdict,
+    TactileFrame, TrialReport, TrialSetup, TrialStart,
 };
 use trial::{Hand, LoopSettings, Step, TrialLoop, TrialRecord};
 
@@ -20,11 +20,37 @@ pub enum Outgoing {
 /// Makes the hand of a trial (None: an object it does not know).
 pub type HandFactory<H> = Box<dyn FnMut(&TrialSetup) -> Option<H>>;
 
+/// Messages the executor refused, by kind: each one logged, none acted on.
+#[derive(Debug, Default, Clone, Copy, PartialEq, Eq)]
+pub struct Rejections {
+    pub setups: u64,
+    pub commands: u64,
+    pub verdicts: u64,
+    /// Adjustments that were malformed or outside the envelope: never applied.
+    pub adjustments: u64,
+}
+
+impl Rejections {
+    pub fn total(&self) -> u64 {
+        self.setups + self.commands + self.verdicts + self.adjustments
+    }
+}
+
 /// The executor: makes a hand for each trial and runs the trial loop on it.
 pub struct Executor<H: Hand> {
     make_hand: HandFactory<H>,
     pub settings: LoopSettings,
+    /// The largest adjustment the hand will make; anything larger is refused.
+    pub limits: AdjustmentLimits,
     trial: Option<TrialLoop<H>>,
+    /// The last trial that ended, so that its set-up sent again (the runner re-sends until
+    /// it hears the report) does not run it twice.
+    finished: Option<(u32, TrialReport)>,
+    pub rejected: Rejections,
+}
+
+fn refuse(what: &str, e: &MessageError) {
+    tracing::warn!("hand_executor: refused a {what}: {e}");
 }
 
 impl<H: Hand> std::fmt::Debug for Executor<H> {
@@ -55,7 +81,10 @@ impl<H: Hand> Executor<H> {
         Executor {
             make_hand: Box::new(make_hand),
             settings,
+            limits: AdjustmentLimits::HAND,
             trial: None,
+            finished: None,
+            rejected: Rejections::default(),
         }
     }
 
@@ -65,13 +94,29 @@ impl<H: Hand> Executor<H> {
             Step::Frame(f) => vec![Outgoing::Frame(f)],
             Step::Done(record) => {
                 self.trial = None;
-                vec![Outgoing::Report(record.to_report(ipc::now_ns()))]
+                let report = record.to_report(ipc::now_ns());
+                self.finished = Some((report.header.trial, report));
+                vec![Outgoing::Report(report)]
             }
         }
     }
 
-    /// A trial starts (an unfinished one is abandoned).
+    /// A trial starts (an unfinished one of another trial is abandoned). The same trial's
+    /// set-up again (the runner re-sends it until it hears the report) changes nothing while
+    /// it runs, and gets the report again once it is over.
     pub fn on_trial_setup(&mut self, setup: &TrialSetup) -> Vec<Outgoing> {
+        if let Err(e) = setup.validate() {
+            self.rejected.setups += 1;
+            refuse("trial set-up", &e);
+            return Vec::new();
+        }
+        let trial = setup.header.trial;
+        if self.trial.as_ref().is_some_and(|t| t.trial() == trial) {
+            return Vec::new();
+        }
+        if let Some((_, report)) = self.finished.filter(|(t, _)| *t == trial) {
+            return vec![Outgoing::Report(report)];
+        }
         let start = trial_start(setup);
         match (self.make_hand)(setup) {
             Some(hand) => {
@@ -89,7 +134,9 @@ impl<H: Hand> Executor<H> {
                     hold: None,
                     attempts: Vec::new(),
                 };
-                vec![Outgoing::Report(record.to_report(ipc::now_ns()))]
+                let report = record.to_report(ipc::now_ns());
+                self.finished = Some((trial, report));
+                vec![Outgoing::Report(report)]
             }
         }
     }
@@ -105,14 +152,30 @@ impl<H: Hand> Executor<H> {
     }
 
     pub fn on_command(&mut self, command: &GraspCommand) -> Vec<Outgoing> {
+        if let Err(e) = command.validate() {
+            self.rejected.commands += 1;
+            refuse("grasp command", &e);
+            return Vec::new();
+        }
         self.step(|t| t.on_command(command, ipc::now_ns()))
     }
 
     pub fn on_verdict(&mut self, verdict: &StabilityVerdict) -> Vec<Outgoing> {
+        if let Err(e) = verdict.validate() {
+            self.rejected.verdicts += 1;
+            refuse("stability verdict", &e);
+            return Vec::new();
+        }
         self.step(|t| t.on_verdict(verdict))
     }
 
+    /// An answer is applied only when well-formed and within the envelope.
     pub fn on_adjustment(&mut self, answer: &Adjustment) -> Vec<Outgoing> {
+        if let Err(e) = answer.validate().and_then(|()| self.limits.check(answer)) {
+            self.rejected.adjustments += 1;
+            refuse("adjustment", &e);
+            return Vec::new();
+        }
         self.step(|t| t.on_adjustment(answer, ipc::now_ns()))
     }
 

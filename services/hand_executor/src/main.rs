@@ -105,6 +105,7 @@ fn run(args: &Args) -> Result<()> {
         }
         Ok(())
     })?;
+    tracing::info!(rejected = ?executor.rejected, "hand_executor stopping");
     Ok(())
 }
 

@@ -27,12 +27,23 @@ fn run(args: &Args) -> Result<()> {
         idle: args.service.idle,
         tick: None,
     };
+    let (mut answered, mut rejected) = (0u64, 0u64);
     ipc::serve(&[&starts], options, || {
         for start in starts.drain()? {
-            poses.send(perception.on_trial_start(&start, ipc::now_ns()))?;
+            match start.validate() {
+                Ok(()) => {
+                    poses.send(perception.on_trial_start(&start, ipc::now_ns()))?;
+                    answered += 1;
+                }
+                Err(e) => {
+                    rejected += 1;
+                    tracing::warn!("perception: dropped a trial start: {e}");
+                }
+            }
         }
         Ok(())
     })?;
+    tracing::info!(answered, rejected, "perception stopping");
     Ok(())
 }
 

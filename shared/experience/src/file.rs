@@ -12,7 +12,9 @@
 //! sees half a file, and a mapping of the old file stays valid. Opening maps the file, checks
 //! the header, then validates the archive's structure with bytecheck: over flat arrays of
 //! numbers that costs microseconds and means no damaged file can lead to undefined
-//! behaviour. `verify` adds the checksum over every byte.
+//! behaviour. `open` also verifies the checksum over every byte, the build-config hash and
+//! the contact offsets, so that nothing damaged is served (`open_unverified` skips those,
+//! for the open benchmark).
 
 use crate::schema::{ArchivedExperienceData, ExperienceData, SCHEMA_DESCRIPTION};
 use memmap2::Mmap;
@@ -73,6 +75,13 @@ pub enum DbError {
     Inconsistent {
         path: PathBuf,
         problem: crate::reader::ShapeError,
+    },
+    /// The header's build-config hash is not the hash of the build config in the archive.
+    #[error("{path}: build-config hash mismatch (stored {stored:#018x}, computed {computed:#018x}): the file is damaged")]
+    BuildHashMismatch {
+        path: PathBuf,
+        stored: u64,
+        computed: u64,
     },
     #[error("{path}: checksum mismatch (stored {stored:#010x}, computed {computed:#010x}): the file is damaged")]
     ChecksumMismatch {
@@ -216,10 +225,11 @@ pub fn write_database(data: &ExperienceData, path: &Path) -> Result<Header, DbEr
         path: path.to_path_buf(),
         source,
     };
-    let payload = rkyv::to_bytes::<rkyv::rancor::Error>(data).map_err(|e| DbError::Corrupt {
-        path: path.to_path_buf(),
-        why: format!("cannot serialise: {e}"),
-    })?;
+    let payload =
+        rkyv::to_bytes::<rkyv::rancor::BoxedError>(data).map_err(|e| DbError::Corrupt {
+            path: path.to_path_buf(),
+            why: format!("cannot serialise: {e}"),
+        })?;
     let header = Header {
         format_version: FORMAT_VERSION,
         schema_hash: schema_hash(),
@@ -264,8 +274,22 @@ pub struct ExperienceDb {
 }
 
 impl ExperienceDb {
-    /// Maps the file, checks its header and validates the archive's structure.
+    /// Maps the file and checks all of it before anything is served: the header, the
+    /// checksum over every payload byte, the archive's structure, the build-config hash,
+    /// the counts and every contact offset. A file with any bit changed since it was written
+    /// is refused, with the same error `verify` gives. Costs one pass over the file (which
+    /// also maps every page in; bench `db-open` has the figures).
     pub fn open(path: &Path) -> Result<Self, DbError> {
+        let db = Self::open_unverified(path)?;
+        db.verify()?;
+        Ok(db)
+    }
+
+    /// Maps the file, checks its header and validates the archive's structure and shape, but
+    /// not the checksum nor the offsets: no damaged file can cause undefined behaviour, but
+    /// a changed number would be served. For the open benchmark's comparison; a service
+    /// uses [`ExperienceDb::open`].
+    pub fn open_unverified(path: &Path) -> Result<Self, DbError> {
         let io = |source| DbError::Io {
             path: path.to_path_buf(),
             source,
@@ -284,12 +308,11 @@ impl ExperienceDb {
         let file = File::open(path).map_err(io)?;
         let map = map_file(&file).map_err(io)?;
         let header = Header::parse(&map[..map.len().min(HEADER_LEN)], map.len() as u64, path)?;
-        rkyv::access::<ArchivedExperienceData, rkyv::rancor::Error>(&map[HEADER_LEN..]).map_err(
-            |e| DbError::Corrupt {
+        rkyv::access::<ArchivedExperienceData, rkyv::rancor::BoxedError>(&map[HEADER_LEN..])
+            .map_err(|e| DbError::Corrupt {
                 path: path.to_path_buf(),
-                why: e.to_string(),
-            },
-        )?;
+                why: format!("the archive's structure is invalid: {e}"),
+            })?;
         let db = ExperienceDb {
             path: path.to_path_buf(),
             map,
@@ -353,12 +376,9 @@ impl ExperienceDb {
         self.map.len().div_ceil(PAGE)
     }
 
-    /// Full check: every contact offset, and the checksum over every payload byte.
+    /// Full check: the checksum over every payload byte, the build-config hash, and every
+    /// contact offset.
     pub fn verify(&self) -> Result<(), DbError> {
-        crate::reader::check_offsets(self.data()).map_err(|problem| DbError::Inconsistent {
-            path: self.path.clone(),
-            problem,
-        })?;
         let computed = crc32fast::hash(&self.map[HEADER_LEN..]);
         if computed != self.header.checksum {
             return Err(DbError::ChecksumMismatch {
@@ -367,7 +387,18 @@ impl ExperienceDb {
                 computed,
             });
         }
-        Ok(())
+        let build_hash = fnv1a(self.data().build_config.as_bytes());
+        if build_hash != self.header.build_hash {
+            return Err(DbError::BuildHashMismatch {
+                path: self.path.clone(),
+                stored: self.header.build_hash,
+                computed: build_hash,
+            });
+        }
+        crate::reader::check_offsets(self.data()).map_err(|problem| DbError::Inconsistent {
+            path: self.path.clone(),
+            problem,
+        })
     }
 }
 

@@ -9,5 +9,5 @@ pub mod schema;
 
 pub use build::{build, build_reporting, BuildError, Progress};
 pub use file::{write_database, DbError, ExperienceDb, Header};
-pub use reader::ShapeError;
+pub use reader::{AdjustmentEnvelope, ShapeError};
 pub use schema::{ArchivedExperienceData, ExperienceData};

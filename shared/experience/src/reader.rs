@@ -6,6 +6,14 @@ use crate::schema::{
 };
 use rkyv::Archived;
 
+/// The largest stored adjustment: |position| mm, rotation angle rad, |spread| rad.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct AdjustmentEnvelope {
+    pub position_mm: f32,
+    pub rotation_rad: f32,
+    pub spread_rad: f32,
+}
+
 /// An archived f32 (little-endian; free to read on little-endian machines).
 pub type F32 = Archived<f32>;
 
@@ -304,6 +312,23 @@ impl ArchivedExperienceData {
 
     pub fn entry_adjustment(&self, j: usize) -> [f32; ADJUSTMENT_LEN] {
         std::array::from_fn(|k| self.local_adjustments[j * ADJUSTMENT_LEN + k].to_native())
+    }
+
+    /// The largest adjustment stored: a query's answer is a weighted average of stored
+    /// adjustments, so it is never larger (up to rounding). What leaves the experience query
+    /// is checked against this envelope. O(entries): computed once at start.
+    pub fn adjustment_envelope(&self) -> AdjustmentEnvelope {
+        let mut e = AdjustmentEnvelope::default();
+        for a in self.local_adjustments.chunks_exact(ADJUSTMENT_LEN) {
+            let a: [f32; ADJUSTMENT_LEN] = std::array::from_fn(|k| a[k].to_native());
+            let position = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
+            let v = (a[4] * a[4] + a[5] * a[5] + a[6] * a[6]).sqrt();
+            let rotation = 2.0 * v.atan2(a[3].abs());
+            e.position_mm = e.position_mm.max(position);
+            e.rotation_rad = e.rotation_rad.max(rotation);
+            e.spread_rad = e.spread_rad.max(a[7].abs());
+        }
+        e
     }
 
     pub fn entry_perturbation(&self, j: usize) -> [f32; PERTURBATION_LEN] {

@@ -31,11 +31,12 @@ fn scratch(tag: &str) -> PathBuf {
     ))
 }
 
-/// Opens (and if that works, verifies) a file with these bytes.
+/// Opens a file with these bytes (`open` verifies the checksum, the build hash and the
+/// offsets itself).
 fn open_bytes(tag: &str, bytes: &[u8]) -> Result<ExperienceDb, DbError> {
     let path = scratch(tag);
     std::fs::write(&path, bytes).unwrap();
-    let result = ExperienceDb::open(&path).and_then(|db| db.verify().map(|()| db));
+    let result = ExperienceDb::open(&path);
     std::fs::remove_file(&path).unwrap();
     result
 }
@@ -103,29 +104,66 @@ fn checksum_mismatch() {
 }
 
 #[test]
-fn bit_flips_inside_the_archive_are_caught() {
-    // Every byte of the payload, flipped in turn (strided to keep the test quick): open
-    // refuses the structural ones, verify's checksum the rest.
+fn one_bit_flipped_anywhere_in_the_payload_is_refused_at_open() {
+    // Every byte of the payload, one bit of it flipped (the bit turns with the byte): `open`
+    // refuses every one with the checksum error `verify` gives (CRC-32 catches every
+    // single-bit error), and the unverified open would have served some of them.
     let good = good_bytes();
-    let mut caught = 0;
-    for i in (experience::file::HEADER_LEN..good.len()).step_by(37) {
+    let mut refused = 0;
+    let mut served_unverified = 0;
+    let path = scratch("flip");
+    for i in experience::file::HEADER_LEN..good.len() {
         let mut b = good.to_vec();
-        b[i] ^= 0x10;
-        let m = message("flip", &b);
-        assert!(
-            m.contains("checksum mismatch") || m.contains("damaged"),
-            "{m}"
-        );
-        caught += 1;
+        b[i] ^= 1 << (i % 8);
+        std::fs::write(&path, &b).unwrap();
+        let m = ExperienceDb::open(&path).unwrap_err().to_string();
+        assert!(m.contains("checksum mismatch") && !m.contains('\n'), "{m}");
+        refused += 1;
+        served_unverified += ExperienceDb::open_unverified(&path).is_ok() as usize;
     }
-    assert!(caught > 50);
+    std::fs::remove_file(&path).unwrap();
+    assert_eq!(refused, good.len() - experience::file::HEADER_LEN);
+    assert!(
+        served_unverified > refused / 2,
+        "most flips are structurally valid: only the checksum sees them ({served_unverified} of {refused})"
+    );
 }
 
-/// Writes `data` and opens it (and if that works, verifies it).
+#[test]
+fn a_flipped_build_config_hash_is_refused() {
+    let mut b = good_bytes().to_vec();
+    b[24] ^= 0x01;
+    let m = message("build-hash", &b);
+    assert!(m.contains("build-config hash mismatch"), "{m}");
+}
+
+#[test]
+fn rkyv_errors_say_what_is_wrong() {
+    // A payload whose checksum is right but whose archive is not: the structural error
+    // names what bytecheck found, not "failed without error information".
+    let good = good_bytes();
+    let mut b = good.to_vec();
+    let n = b.len();
+    for v in &mut b[n - 8..] {
+        *v = 0xff;
+    }
+    let crc = crc32fast::hash(&b[experience::file::HEADER_LEN..]);
+    b[56..60].copy_from_slice(&crc.to_le_bytes());
+    let path = scratch("rkyv");
+    std::fs::write(&path, &b).unwrap();
+    let m = ExperienceDb::open_unverified(&path)
+        .unwrap_err()
+        .to_string();
+    std::fs::remove_file(&path).unwrap();
+    assert!(m.contains("structure is invalid"), "{m}");
+    assert!(!m.contains("without error information"), "{m}");
+}
+
+/// Writes `data` and opens it.
 fn open_data(tag: &str, data: &experience::ExperienceData) -> Result<ExperienceDb, DbError> {
     let path = scratch(tag);
     experience::write_database(data, &path).unwrap();
-    let result = ExperienceDb::open(&path).and_then(|db| db.verify().map(|()| db));
+    let result = ExperienceDb::open(&path);
     std::fs::remove_file(&path).unwrap();
     result
 }
@@ -171,7 +209,23 @@ fn inconsistent_arrays_say_which_array_and_how() {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(200))]
+    #![proptest_config(ProptestConfig::with_cases(10_000))]
+    #[test]
+    fn arbitrary_bytes_are_refused_with_one_line(
+        bytes in prop::collection::vec(any::<u8>(), 0..512),
+        header in any::<bool>(),
+    ) {
+        // Arbitrary bytes, half of them behind a real header (so that the reader gets past
+        // the magic and the version): never a panic, never served, one line naming the file.
+        let mut b = if header { good_bytes()[..64].to_vec() } else { Vec::new() };
+        b.extend_from_slice(&bytes);
+        let e = open_bytes("arbitrary", &b).map(|_| ()).unwrap_err().to_string();
+        prop_assert!(e.contains("-arbitrary-") && !e.contains('\n'), "{}", e);
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(2_000))]
     #[test]
     fn random_corruption_never_panics(flips in prop::collection::vec((any::<usize>(), any::<u8>()), 1..20), cut in any::<usize>()) {
         let mut b = good_bytes().to_vec();

@@ -530,10 +530,225 @@ impl Adjustment {
     }
 }
 
+/// Largest |position| a pose in the pipeline's messages may have, mm: the workspace of a hand
+/// on an arm over a table is well under this; anything beyond is a damaged or forged number.
+pub const MAX_POSITION_MM: f32 = 10_000.0;
+/// Largest object index a trial may name (an experiment's list is far shorter; the receiver
+/// checks its own list as well).
+pub const MAX_OBJECTS: u32 = 1024;
+/// Largest injected pose error a trial set-up may carry: mm in x and y, rad in theta.
+pub const MAX_POSE_ERROR: [f32; 3] = [1000.0, 1000.0, std::f32::consts::PI];
+
+fn bounded(
+    message: &'static str,
+    field: &'static str,
+    values: &[f32],
+    limit: f32,
+    range: &'static str,
+) -> Result<(), MessageError> {
+    finite(message, field, values)?;
+    match values.iter().find(|v| v.abs() > limit) {
+        Some(&v) => Err(MessageError::OutOfRange {
+            message,
+            field,
+            value: v as f64,
+            range,
+        }),
+        None => Ok(()),
+    }
+}
+
+fn flag(message: &'static str, field: &'static str, value: u32) -> Result<(), MessageError> {
+    if value > 1 {
+        return Err(MessageError::OutOfRange {
+            message,
+            field,
+            value: value as f64,
+            range: "0 or 1",
+        });
+    }
+    Ok(())
+}
+
+fn object_index(message: &'static str, object: u32) -> Result<(), MessageError> {
+    if object >= MAX_OBJECTS {
+        return Err(MessageError::OutOfRange {
+            message,
+            field: "object",
+            value: object as f64,
+            range: "0..1024",
+        });
+    }
+    Ok(())
+}
+
+/// A pose `[x, y, z, qw, qx, qy, qz]`: a finite position within reach, a unit quaternion.
+fn pose(message: &'static str, field: &'static str, p: &[f32; 7]) -> Result<(), MessageError> {
+    bounded(
+        message,
+        field,
+        &p[..3],
+        MAX_POSITION_MM,
+        "|x|, |y|, |z| <= 10000 mm",
+    )?;
+    unit_quaternion(message, field, &p[3..])
+}
+
+impl TrialStart {
+    pub fn validate(&self) -> Result<(), MessageError> {
+        object_index("TrialStart", self.object)?;
+        flag("TrialStart", "adjust", self.adjust)
+    }
+}
+
+impl TrialSetup {
+    pub fn validate(&self) -> Result<(), MessageError> {
+        const M: &str = "TrialSetup";
+        object_index(M, self.object)?;
+        flag(M, "adjust", self.adjust)?;
+        finite(M, "pose_error", &self.pose_error)?;
+        for (v, limit) in self.pose_error.iter().zip(MAX_POSE_ERROR) {
+            if v.abs() > limit {
+                return Err(MessageError::OutOfRange {
+                    message: M,
+                    field: "pose_error",
+                    value: *v as f64,
+                    range: "|x|, |y| <= 1000 mm, |theta| <= pi",
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+impl ObjectPoseEstimate {
+    pub fn validate(&self) -> Result<(), MessageError> {
+        object_index("ObjectPoseEstimate", self.object)?;
+        pose("ObjectPoseEstimate", "pose", &self.pose)
+    }
+}
+
+impl StabilityVerdict {
+    pub fn validate(&self) -> Result<(), MessageError> {
+        flag("StabilityVerdict", "stable", self.stable)?;
+        finite("StabilityVerdict", "score", &[self.score])
+    }
+}
+
 impl GraspCommand {
     pub fn validate(&self) -> Result<(), MessageError> {
-        finite("GraspCommand", "hand_pose", &self.hand_pose)?;
-        unit_quaternion("GraspCommand", "hand_pose", &self.hand_pose[3..])?;
-        finite("GraspCommand", "spread", &[self.spread])
+        pose("GraspCommand", "hand_pose", &self.hand_pose)?;
+        bounded(
+            "GraspCommand",
+            "spread",
+            &[self.spread],
+            std::f32::consts::PI,
+            "|spread| <= pi rad",
+        )
+    }
+}
+
+impl TrialReport {
+    pub fn validate(&self) -> Result<(), MessageError> {
+        const M: &str = "TrialReport";
+        object_index(M, self.object)?;
+        flag(M, "adjust", self.adjust)?;
+        if !(0.0..=1.0).contains(&self.score) {
+            return Err(MessageError::OutOfRange {
+                message: M,
+                field: "score",
+                value: self.score as f64,
+                range: "0..=1",
+            });
+        }
+        if self.reason().is_none() {
+            return Err(MessageError::OutOfRange {
+                message: M,
+                field: "fail_reason",
+                value: self.fail_reason as f64,
+                range: "a FailReason (0..=10)",
+            });
+        }
+        if self.attempt_count as usize > MAX_ATTEMPTS || self.adjustments as usize >= MAX_ATTEMPTS {
+            return Err(MessageError::OutOfRange {
+                message: M,
+                field: "attempt_count",
+                value: self.attempt_count.max(self.adjustments) as f64,
+                range: "0..=8",
+            });
+        }
+        Ok(())
+    }
+}
+
+/// The largest adjustment a database can give: its synthesised adjustments are weighted
+/// averages of the stored ones, so none is larger than the largest stored (plus rounding).
+/// Anything beyond came from a damaged database or a forged message and must never reach
+/// the hand.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AdjustmentLimits {
+    /// Largest |position|, mm.
+    pub position_mm: f32,
+    /// Largest rotation angle, rad.
+    pub rotation_rad: f32,
+    /// Largest |spread change|, rad.
+    pub spread_rad: f32,
+}
+
+impl AdjustmentLimits {
+    /// The envelope without a database at hand (the hand executor's default): ten times the
+    /// paper's perturbation grid (+-30 mm, +-20 deg, +-5 deg spread) in position, and the
+    /// joint's range in angle. Still stops a damaged number from throwing the hand.
+    pub const HAND: AdjustmentLimits = AdjustmentLimits {
+        position_mm: 300.0,
+        rotation_rad: std::f32::consts::FRAC_PI_2,
+        spread_rad: std::f32::consts::FRAC_PI_2,
+    };
+
+    /// Rounding allowed over the envelope (the eigenvector average, f32 arithmetic).
+    const SLACK: f32 = 1e-3;
+
+    /// The rotation angle of a unit quaternion `[w, x, y, z]`, rad.
+    pub fn rotation_angle(q: &[f32; 4]) -> f32 {
+        let v = (q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).sqrt();
+        2.0 * v.atan2(q[0].abs())
+    }
+
+    /// Checks an adjustment (already `validate`d) against the envelope.
+    pub fn check(&self, a: &Adjustment) -> Result<(), MessageError> {
+        const M: &str = "Adjustment";
+        let out = |field, value: f32, range| {
+            Err(MessageError::OutOfRange {
+                message: M,
+                field,
+                value: value as f64,
+                range,
+            })
+        };
+        let p = a.position;
+        let norm = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt();
+        if !(norm <= self.position_mm * (1.0 + Self::SLACK) + Self::SLACK) {
+            return out(
+                "position",
+                norm,
+                "|position| within the database's largest adjustment",
+            );
+        }
+        let angle = Self::rotation_angle(&a.orientation);
+        if !(angle <= self.rotation_rad * (1.0 + Self::SLACK) + Self::SLACK) {
+            return out(
+                "orientation",
+                angle,
+                "rotation within the database's largest adjustment",
+            );
+        }
+        if !(a.spread.abs() <= self.spread_rad * (1.0 + Self::SLACK) + Self::SLACK) {
+            return out(
+                "spread",
+                a.spread,
+                "|spread| within the database's largest adjustment",
+            );
+        }
+        Ok(())
     }
 }
