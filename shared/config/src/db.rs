@@ -5,6 +5,150 @@ use serde::{Deserialize, Serialize};
 use std::path::Path;
 use world::{Primitive, WorldSettings};
 
+/// Most local entries (grid points times models) a database may hold.
+pub const MAX_ENTRIES: u64 = 100_000_000;
+
+/// Largest |bound| of a range (mm or degrees).
+pub const MAX_GRID_VALUE: f32 = 1000.0;
+
+/// `value` within `lo..=hi`, or the error naming the field.
+fn within(
+    path: &Path,
+    field: &str,
+    value: f64,
+    lo: f64,
+    hi: f64,
+    why: &str,
+) -> Result<(), ConfigError> {
+    if value.is_finite() && (lo..=hi).contains(&value) {
+        return Ok(());
+    }
+    Err(ConfigError::Invalid {
+        path: path.to_path_buf(),
+        field: field.to_string(),
+        value: value.to_string(),
+        why: why.to_string(),
+    })
+}
+
+/// The simulation settings of `[world]`, each within where the simulation means something.
+fn check_world(w: &WorldSettings, path: &Path) -> Result<(), ConfigError> {
+    let (c, t, q) = (&w.closure, &w.tactile, &w.quality);
+    let f = |name: &str| format!("world.{name}");
+    within(
+        path,
+        &f("closure.contact_tolerance_mm"),
+        c.contact_tolerance_mm as f64,
+        1e-4,
+        10.0,
+        "must be 0.0001 to 10 mm",
+    )?;
+    within(
+        path,
+        &f("closure.min_step_deg"),
+        c.min_step_deg as f64,
+        1e-3,
+        10.0,
+        "must be 0.001 to 10 degrees",
+    )?;
+    within(
+        path,
+        &f("closure.approach_backoff_mm"),
+        c.approach_backoff_mm as f64,
+        0.0,
+        1000.0,
+        "must be 0 to 1000 mm",
+    )?;
+    within(
+        path,
+        &f("closure.adjustment_backoff_mm"),
+        c.adjustment_backoff_mm as f64,
+        0.0,
+        1000.0,
+        "must be 0 to 1000 mm",
+    )?;
+    within(
+        path,
+        &f("closure.bisection_steps"),
+        c.bisection_steps as f64,
+        0.0,
+        64.0,
+        "must be 0 to 64",
+    )?;
+    within(
+        path,
+        &f("tactile.active_distance_mm"),
+        t.active_distance_mm as f64,
+        1e-3,
+        20.0,
+        "must be 0.001 to 20 mm",
+    )?;
+    within(
+        path,
+        &f("quality.friction"),
+        q.friction as f64,
+        1e-3,
+        5.0,
+        "a friction coefficient of 0.001 to 5",
+    )?;
+    within(
+        path,
+        &f("quality.cone_edges"),
+        q.cone_edges as f64,
+        3.0,
+        64.0,
+        "must be 3 to 64 edges",
+    )?;
+    within(
+        path,
+        &f("quality.torsional_radius_mm"),
+        q.torsional_radius_mm as f64,
+        0.0,
+        50.0,
+        "must be 0 to 50 mm",
+    )?;
+    within(
+        path,
+        &f("quality.finger_force_limit_n"),
+        q.finger_force_limit_n as f64,
+        1e-3,
+        1000.0,
+        "must be 0.001 to 1000 N",
+    )?;
+    within(
+        path,
+        &f("quality.palm_force_limit_n"),
+        q.palm_force_limit_n as f64,
+        1e-3,
+        1000.0,
+        "must be 0.001 to 1000 N",
+    )?;
+    within(
+        path,
+        &f("quality.shake_deg"),
+        q.shake_deg as f64,
+        0.0,
+        180.0,
+        "must be 0 to 180 degrees",
+    )?;
+    within(
+        path,
+        &f("quality.shake_steps"),
+        q.shake_steps as f64,
+        1.0,
+        1000.0,
+        "must be 1 to 1000",
+    )?;
+    within(
+        path,
+        &f("quality.force_closure_min_epsilon"),
+        q.force_closure_min_epsilon,
+        0.0,
+        1.0,
+        "must be 0 to 1",
+    )
+}
+
 /// An inclusive range of values: `{ from = 30, to = 100, step = 5 }`.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -39,6 +183,9 @@ impl Range {
         }
         if self.to < self.from {
             return Err(invalid("to must not be below from"));
+        }
+        if self.from.abs() > MAX_GRID_VALUE || self.to.abs() > MAX_GRID_VALUE {
+            return Err(invalid("every bound must be within +-1000"));
         }
         if (self.to - self.from) / self.step > 10_000.0 {
             return Err(invalid("more than 10 000 values"));
@@ -194,24 +341,41 @@ impl DbConfig {
             ("primitives.ellipsoid_a_mm", p.ellipsoid_a_mm),
             ("primitives.ellipsoid_c_mm", p.ellipsoid_c_mm),
         ] {
-            if !(v.is_finite() && v > 0.0) {
+            if !(v.is_finite() && v > 0.0 && v <= MAX_GRID_VALUE) {
                 return Err(ConfigError::Invalid {
                     path: path.to_path_buf(),
                     field: field.to_string(),
                     value: v.to_string(),
-                    why: "must be a positive number of mm".to_string(),
+                    why: "must be more than 0 and at most 1000 mm".to_string(),
                 });
             }
         }
+        check_world(&self.world, path)?;
         self.grid.x_mm.check(path, "grid.x_mm")?;
         self.grid.y_mm.check(path, "grid.y_mm")?;
         self.grid.theta_deg.check(path, "grid.theta_deg")?;
-        if self.grid.spread_deg.is_empty() || self.grid.spread_deg.iter().any(|s| !s.is_finite()) {
+        if self.grid.spread_deg.is_empty()
+            || self.grid.spread_deg.len() > 100
+            || self
+                .grid
+                .spread_deg
+                .iter()
+                .any(|s| !(s.is_finite() && s.abs() <= 180.0))
+        {
             return Err(ConfigError::Invalid {
                 path: path.to_path_buf(),
                 field: "grid.spread_deg".to_string(),
                 value: format!("{:?}", self.grid.spread_deg),
-                why: "needs at least one finite offset".to_string(),
+                why: "needs 1 to 100 offsets, each within +-180 degrees".to_string(),
+            });
+        }
+        let entries = self.grid.len() as u64 * self.primitives.models().len() as u64;
+        if entries > MAX_ENTRIES {
+            return Err(ConfigError::Invalid {
+                path: path.to_path_buf(),
+                field: "grid".to_string(),
+                value: format!("{entries} entries"),
+                why: "at most 100 000 000 local entries (the file's offsets are u32)".to_string(),
             });
         }
         for name in &self.stable_grasps.candidates {

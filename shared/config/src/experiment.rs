@@ -4,6 +4,18 @@ use crate::ConfigError;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
+/// Most objects an experiment may list (the pipeline's messages carry the index; see
+/// `ipc::MAX_OBJECTS`).
+pub const MAX_OBJECTS: usize = 1024;
+/// Most pose errors per object.
+pub const MAX_TRIALS_PER_OBJECT: usize = 100_000;
+/// The per-trial cap on adjustments can be at most 7: a trial report traces 8 attempts.
+pub const MAX_ADJUSTMENTS: usize = 7;
+/// Largest pose-error range in x and y, mm: four times the paper's, still on the table.
+pub const MAX_POSE_ERROR_MM: f32 = 200.0;
+/// Largest pose-error range in theta, degrees.
+pub const MAX_POSE_ERROR_DEG: f32 = 180.0;
+
 /// Pose errors are drawn uniformly from [-x, x] mm, [-y, y] mm, [-theta, theta] deg.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -75,21 +87,50 @@ impl ExperimentConfig {
         if self.objects.is_empty() {
             return Err(invalid("objects", "[]".into(), "needs at least one object"));
         }
-        if self.trials_per_object == 0 {
+        if self.objects.len() > MAX_OBJECTS {
+            return Err(invalid(
+                "objects",
+                format!("{} objects", self.objects.len()),
+                "at most 1024 objects",
+            ));
+        }
+        if !(1..=MAX_TRIALS_PER_OBJECT).contains(&self.trials_per_object) {
             return Err(invalid(
                 "trials_per_object",
-                "0".into(),
-                "must be at least 1",
+                self.trials_per_object.to_string(),
+                "must be 1 to 100000",
+            ));
+        }
+        if self.max_adjustments > MAX_ADJUSTMENTS {
+            return Err(invalid(
+                "max_adjustments",
+                self.max_adjustments.to_string(),
+                "must be 0 to 7 (a trial report traces 8 attempts)",
             ));
         }
         let r = &self.pose_error;
-        for (field, v) in [
-            ("pose_error.x_mm", r.x_mm),
-            ("pose_error.y_mm", r.y_mm),
-            ("pose_error.theta_deg", r.theta_deg),
+        for (field, v, max, why) in [
+            (
+                "pose_error.x_mm",
+                r.x_mm,
+                MAX_POSE_ERROR_MM,
+                "must be 0 to 200 mm",
+            ),
+            (
+                "pose_error.y_mm",
+                r.y_mm,
+                MAX_POSE_ERROR_MM,
+                "must be 0 to 200 mm",
+            ),
+            (
+                "pose_error.theta_deg",
+                r.theta_deg,
+                MAX_POSE_ERROR_DEG,
+                "must be 0 to 180 degrees",
+            ),
         ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(invalid(field, v.to_string(), "must be a number >= 0"));
+            if !(v.is_finite() && (0.0..=max).contains(&v)) {
+                return Err(invalid(field, v.to_string(), why));
             }
         }
         self.score

@@ -6,9 +6,124 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
 
+/// A `restart` or `idle` table that does not fit its kind: serde cannot deny unknown keys
+/// inside an internally tagged enum, so each table is read flat and checked here.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{0}")]
+pub struct TableError(String);
+
+/// `restart = { policy = ..., max = ..., backoff_ms = ... }` as written.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RestartTable {
+    policy: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    max: Option<u32>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    backoff_ms: Option<u64>,
+}
+
+impl TryFrom<RestartTable> for Restart {
+    type Error = TableError;
+
+    fn try_from(t: RestartTable) -> Result<Self, TableError> {
+        match (t.policy.as_str(), t.max, t.backoff_ms) {
+            ("never", None, None) => Ok(Restart::Never),
+            ("never", _, _) => Err(TableError(
+                "policy = \"never\" takes no max or backoff_ms".into(),
+            )),
+            ("on-failure", Some(max), Some(backoff_ms)) => {
+                Ok(Restart::OnFailure { max, backoff_ms })
+            }
+            ("on-failure", _, _) => Err(TableError(
+                "policy = \"on-failure\" needs max and backoff_ms".into(),
+            )),
+            (other, _, _) => Err(TableError(format!(
+                "unknown restart policy {other:?}; expected \"never\" or \"on-failure\""
+            ))),
+        }
+    }
+}
+
+impl From<Restart> for RestartTable {
+    fn from(r: Restart) -> Self {
+        match r {
+            Restart::Never => RestartTable {
+                policy: "never".into(),
+                max: None,
+                backoff_ms: None,
+            },
+            Restart::OnFailure { max, backoff_ms } => RestartTable {
+                policy: "on-failure".into(),
+                max: Some(max),
+                backoff_ms: Some(backoff_ms),
+            },
+        }
+    }
+}
+
+/// `idle = { strategy = ..., spin_us = ... }` as written.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct IdleTable {
+    strategy: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    spin_us: Option<u64>,
+}
+
+impl TryFrom<IdleTable> for Idle {
+    type Error = TableError;
+
+    fn try_from(t: IdleTable) -> Result<Self, TableError> {
+        match (t.strategy.as_str(), t.spin_us) {
+            ("block", None) => Ok(Idle::Block),
+            ("busy-poll", None) => Ok(Idle::BusyPoll),
+            ("spin-then-block", Some(spin_us)) => Ok(Idle::SpinThenBlock { spin_us }),
+            ("spin-then-block", None) => Err(TableError(
+                "strategy = \"spin-then-block\" needs spin_us".into(),
+            )),
+            ("block" | "busy-poll", Some(_)) => Err(TableError(format!(
+                "strategy = {:?} takes no spin_us",
+                t.strategy
+            ))),
+            (other, _) => Err(TableError(format!(
+                "unknown idle strategy {other:?}; expected \"block\", \"spin-then-block\" or \"busy-poll\""
+            ))),
+        }
+    }
+}
+
+impl From<Idle> for IdleTable {
+    fn from(i: Idle) -> Self {
+        match i {
+            Idle::Block => IdleTable {
+                strategy: "block".into(),
+                spin_us: None,
+            },
+            Idle::SpinThenBlock { spin_us } => IdleTable {
+                strategy: "spin-then-block".into(),
+                spin_us: Some(spin_us),
+            },
+            Idle::BusyPoll => IdleTable {
+                strategy: "busy-poll".into(),
+                spin_us: None,
+            },
+        }
+    }
+}
+
+/// Longest `ready_timeout_s`, s: a process that needs longer is broken.
+pub const MAX_READY_TIMEOUT_S: f64 = 3600.0;
+/// Longest `stop_grace_s`, s.
+pub const MAX_STOP_GRACE_S: f64 = 600.0;
+/// Most restarts a policy may allow.
+pub const MAX_RESTARTS: u32 = 1000;
+/// Longest first back-off, ms (it doubles per restart, capped at 2^16 times).
+pub const MAX_BACKOFF_MS: u64 = 60_000;
+
 /// What the launcher does when a process exits on its own.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "policy", rename_all = "kebab-case", deny_unknown_fields)]
+#[serde(try_from = "RestartTable", into = "RestartTable")]
 pub enum Restart {
     /// Leave it down (the pipeline stops).
     Never,
@@ -37,7 +152,7 @@ pub struct ProcessConfig {
 /// How a process's service loop waits for messages: the same loop and code path, only the
 /// waiting differs. The launcher passes it as `--idle <Idle::to_arg>`.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(tag = "strategy", rename_all = "kebab-case", deny_unknown_fields)]
+#[serde(try_from = "IdleTable", into = "IdleTable")]
 pub enum Idle {
     /// Sleep in the kernel until a message's notification wakes the process: no CPU while
     /// idle, a wake-up's latency per message.
@@ -117,16 +232,22 @@ impl PipelineConfig {
                 "letters, digits, '_', '-' or '.'",
             ));
         }
-        for (field, v) in [
-            ("ready_timeout_s", self.ready_timeout_s),
-            ("stop_grace_s", self.stop_grace_s),
+        for (field, v, max, why) in [
+            (
+                "ready_timeout_s",
+                self.ready_timeout_s,
+                MAX_READY_TIMEOUT_S,
+                "must be more than 0 and at most 3600 seconds",
+            ),
+            (
+                "stop_grace_s",
+                self.stop_grace_s,
+                MAX_STOP_GRACE_S,
+                "must be more than 0 and at most 600 seconds",
+            ),
         ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(invalid(
-                    field.into(),
-                    v.to_string(),
-                    "must be a positive number of seconds",
-                ));
+            if !(v.is_finite() && v > 0.0 && v <= max) {
+                return Err(invalid(field.into(), v.to_string(), why));
             }
         }
         if self.processes.is_empty() {
@@ -155,11 +276,34 @@ impl PipelineConfig {
                     ));
                 }
             }
-            if let Restart::OnFailure { max: 0, .. } = p.restart {
+            if let Restart::OnFailure { max, backoff_ms } = p.restart {
+                if max == 0 {
+                    return Err(invalid(
+                        format!("processes.{name}.restart.max"),
+                        "0".into(),
+                        "use policy = \"never\" for no restarts",
+                    ));
+                }
+                if max > MAX_RESTARTS {
+                    return Err(invalid(
+                        format!("processes.{name}.restart.max"),
+                        max.to_string(),
+                        "must be 1 to 1000",
+                    ));
+                }
+                if backoff_ms > MAX_BACKOFF_MS {
+                    return Err(invalid(
+                        format!("processes.{name}.restart.backoff_ms"),
+                        backoff_ms.to_string(),
+                        "must be 0 to 60000 ms",
+                    ));
+                }
+            }
+            if p.binary.is_empty() {
                 return Err(invalid(
-                    format!("processes.{name}.restart.max"),
-                    "0".into(),
-                    "use policy = \"never\" for no restarts",
+                    format!("processes.{name}.binary"),
+                    "\"\"".into(),
+                    "needs a binary name or path",
                 ));
             }
         }

@@ -107,8 +107,50 @@ fn bad_pipeline_configs_give_one_clear_error_each() {
     assert!(e.contains("restart.max"), "{e}");
     let e = err(good.replace("ready_timeout_s = 30.0", "ready_timeout_s = -1.0"));
     assert!(e.contains("ready_timeout_s"), "{e}");
-    let e = err(good.replace("policy = \"never\"", "policy = \"sometimes\""));
-    assert!(e.contains("sometimes") || e.contains("policy"), "{e}");
+    let e = err(good.replacen("policy = \"on-failure\"", "policy = \"sometimes\"", 1));
+    assert!(e.contains("unknown restart policy \"sometimes\""), "{e}");
+    // Unknown keys inside the inline tables are refused too, naming the key.
+    let e = err(good.replacen("backoff_ms = 200 }", "backoff_ms = 200, colour = 1 }", 1));
+    assert!(e.contains("colour") && e.contains("pipeline.toml"), "{e}");
+    let e = err(good.replacen(
+        "idle = { strategy = \"block\" }",
+        "idle = { strategy = \"block\", spin = 5 }",
+        1,
+    ));
+    assert!(e.contains("spin") && e.contains("pipeline.toml"), "{e}");
+    let e = err(good.replacen(
+        "idle = { strategy = \"block\" }",
+        "idle = { strategy = \"block\", spin_us = 5 }",
+        1,
+    ));
+    assert!(e.contains("takes no spin_us"), "{e}");
+    // Values that parse but would panic a Duration or overflow a back-off are out of range.
+    for (from, to, field) in [
+        ("stop_grace_s = 3.0", "stop_grace_s = 1e300", "stop_grace_s"),
+        (
+            "ready_timeout_s = 30.0",
+            "ready_timeout_s = 1e300",
+            "ready_timeout_s",
+        ),
+        (
+            "ready_timeout_s = 30.0",
+            "ready_timeout_s = nan",
+            "ready_timeout_s",
+        ),
+        ("max = 5", "max = 4000000000", "restart.max"),
+        (
+            "backoff_ms = 200",
+            "backoff_ms = 18446744073709551615",
+            "restart.backoff_ms",
+        ),
+    ] {
+        let e = err(good.replacen(from, to, 1));
+        assert!(
+            e.contains(field) && e.contains("pipeline.toml"),
+            "{from} -> {to}: {e}"
+        );
+        assert!(!e.contains('\n'), "one line: {e}");
+    }
     let with_idle = |idle: &str| {
         good.replace(
             "idle = { strategy = \"block\" }\nbinary = \"stability\"",
@@ -145,4 +187,145 @@ fn idle_strategies_parse_per_process_and_default_to_block() {
     let c = config::PipelineConfig::parse(plain, Path::new("p.toml")).unwrap();
     assert_eq!(c.processes["a"].idle, config::Idle::Block);
     assert_eq!(config::Idle::BusyPoll.to_arg(), "busy-poll");
+}
+
+#[test]
+fn out_of_range_values_are_errors_naming_file_field_and_value() {
+    let exp = std::fs::read_to_string(shipped("experiment.toml")).unwrap();
+    let p = Path::new("exp.toml");
+    for (from, to, field) in [
+        ("x_mm = 30.0", "x_mm = 3e38", "pose_error.x_mm"),
+        (
+            "theta_deg = 20.0",
+            "theta_deg = 1e9",
+            "pose_error.theta_deg",
+        ),
+        (
+            "max_adjustments = 5",
+            "max_adjustments = 8",
+            "max_adjustments",
+        ),
+        (
+            "trials_per_object = 10",
+            "trials_per_object = 100000000",
+            "trials_per_object",
+        ),
+    ] {
+        let e = ExperimentConfig::parse(&exp.replacen(from, to, 1), p)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("exp.toml") && e.contains(field) && !e.contains('\n'),
+            "{to}: {e}"
+        );
+    }
+    let db = std::fs::read_to_string(shipped("db.toml")).unwrap();
+    let p = Path::new("db.toml");
+    for (from, to, field) in [
+        (
+            "friction = 0.5",
+            "friction = -0.5",
+            "world.quality.friction",
+        ),
+        (
+            "friction = 0.5",
+            "friction = 1e30",
+            "world.quality.friction",
+        ),
+        (
+            "box_height_mm = 150.0",
+            "box_height_mm = 1e30",
+            "primitives.box_height_mm",
+        ),
+        (
+            "spread_deg = [-5.0, 0.0, 5.0]",
+            "spread_deg = [-5.0, 1e9]",
+            "grid.spread_deg",
+        ),
+        (
+            "x_mm = { from = -30, to = 30, step = 5 }",
+            "x_mm = { from = -3e30, to = 30, step = 5 }",
+            "grid.x_mm",
+        ),
+    ] {
+        let e = DbConfig::parse(&db.replacen(from, to, 1), p)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("db.toml") && e.contains(field) && !e.contains('\n'),
+            "{to}: {e}"
+        );
+    }
+    let e = DbConfig::parse(&db.replacen("friction = 0.5", "friction = -0.5", 1), p)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("-0.5"), "{e}");
+}
+
+mod mutated {
+    use super::shipped;
+    use proptest::prelude::*;
+    use std::path::Path;
+
+    /// A shipped config with one number replaced by an arbitrary one, a key renamed, or a
+    /// line dropped: it parses and validates, or it is one error line naming the file.
+    fn mutate(text: &str, line: usize, how: u8, number: f64) -> String {
+        let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+        let i = line % lines.len();
+        match how % 4 {
+            0 => {
+                if let Some(eq) = lines[i].find('=') {
+                    lines[i] = format!("{} = {number:e}", &lines[i][..eq].trim_end());
+                }
+            }
+            1 => {
+                if let Some(eq) = lines[i].find('=') {
+                    lines[i] = format!("{}x{}", &lines[i][..eq].trim_end(), &lines[i][eq..]);
+                }
+            }
+            2 => {
+                lines.remove(i);
+            }
+            _ => {
+                lines[i] = lines[i].replace(|c: char| c.is_ascii_digit(), "9");
+            }
+        }
+        lines.join("\n")
+    }
+
+    fn check(e: String, name: &str) -> Result<(), TestCaseError> {
+        prop_assert!(e.contains(name), "error does not name the file: {}", e);
+        Ok(())
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(10_000))]
+        #[test]
+        fn mutated_configs_parse_or_give_a_clear_error(
+            line in any::<usize>(), how in any::<u8>(), which in 0u8..3,
+            number in prop_oneof![any::<f64>(), -1e3f64..1e3, Just(f64::NAN), Just(1e300)],
+        ) {
+            let (file, name) = match which {
+                0 => ("pipeline.toml", "p.toml"),
+                1 => ("experiment.toml", "e.toml"),
+                _ => ("db.toml", "d.toml"),
+            };
+            let text = mutate(&std::fs::read_to_string(shipped(file)).unwrap(), line, how, number);
+            let p = Path::new(name);
+            let result = match which {
+                0 => config::PipelineConfig::parse(&text, p).map(|c| {
+                    // What the launcher does with it must not panic either.
+                    let _ = std::time::Duration::from_secs_f64(c.ready_timeout_s);
+                    let _ = std::time::Duration::from_secs_f64(c.stop_grace_s);
+                }),
+                1 => config::ExperimentConfig::parse(&text, p).map(|_| ()),
+                _ => config::DbConfig::parse(&text, p).map(|c| {
+                    let _ = (c.primitives.models().len(), c.grid.len());
+                }),
+            };
+            if let Err(e) = result {
+                check(e.to_string(), name)?;
+            }
+        }
+    }
 }
