@@ -95,6 +95,22 @@ fn load_results(log: &Path) -> Result<Vec<TrialResult>> {
     Ok(results)
 }
 
+/// Reasons that say nothing about the grasp, only that the pipeline was disturbed (a
+/// process restarting, a message lost): a resumed run does such trials again.
+pub fn is_transient(reason: Option<&str>) -> bool {
+    reason.is_some_and(|r| r == FailReason::Timeout.name() || r == FailReason::NoReport.name())
+}
+
+/// The last result of each trial, in trial order (a trial redone after a transient failure
+/// has two lines in `trials.jsonl`; the later one counts).
+pub fn latest_per_trial(results: &[TrialResult]) -> Vec<TrialResult> {
+    let mut by_trial = std::collections::BTreeMap::new();
+    for r in results {
+        by_trial.insert(r.plan.trial, r.clone());
+    }
+    by_trial.into_values().collect()
+}
+
 /// The trials of an experiment: per object, `trials_per_object` errors, each with and
 /// without adjustment (the same errors for both).
 pub fn plan(config: &ExperimentConfig) -> Vec<PlannedTrial> {
@@ -126,14 +142,25 @@ pub fn plan(config: &ExperimentConfig) -> Vec<PlannedTrial> {
 pub struct Driver {
     config: ExperimentConfig,
     todo: Vec<PlannedTrial>,
-    in_flight: Option<(PlannedTrial, Instant)>,
+    /// The trial running, when it started, and when its start was last sent.
+    in_flight: Option<(PlannedTrial, Instant, Instant)>,
     results: Vec<TrialResult>,
+    /// Reports refused as malformed.
+    pub rejected_reports: u64,
+    /// Times a trial's start was sent again.
+    pub resends: u64,
     log: PathBuf,
     setups: Sender<TrialSetup>,
     starts: Sender<TrialStart>,
     reports: Receiver<TrialReport>,
     _node: iceoryx2::node::Node<ipc::Transport>,
     pub trial_timeout: Duration,
+    /// A trial with no report this long after its start was sent gets it sent again (a
+    /// start or an estimate or a command lost while a process restarted, or an executor
+    /// that restarted and knows nothing of the trial). Re-sends are idempotent: the
+    /// executor ignores a set-up of the trial it runs, and answers one of the trial it just
+    /// finished with the report again.
+    pub resend_after: Duration,
 }
 
 impl Driver {
@@ -142,7 +169,12 @@ impl Driver {
         let log = out.join("trials.jsonl");
         let results = load_results(&log)?;
         let planned = plan(&config);
-        let done: Vec<PlannedTrial> = results.iter().map(|r| r.plan).collect();
+        // Trials that failed for a transient reason are done again.
+        let done: Vec<PlannedTrial> = latest_per_trial(&results)
+            .iter()
+            .filter(|r| !is_transient(r.outcome.reason.as_deref()))
+            .map(|r| r.plan)
+            .collect();
         let todo: Vec<PlannedTrial> = planned
             .into_iter()
             .filter(|p| !done.contains(p))
@@ -151,7 +183,7 @@ impl Driver {
         if !results.is_empty() {
             eprintln!(
                 "tgrasp: resuming: {} trials done, {} to go",
-                results.len(),
+                done.len(),
                 todo.len()
             );
         }
@@ -167,6 +199,9 @@ impl Driver {
             results,
             log,
             trial_timeout: Duration::from_secs(120),
+            resend_after: Duration::from_secs(10),
+            rejected_reports: 0,
+            resends: 0,
         })
     }
 
@@ -185,16 +220,37 @@ impl Driver {
         Ok(())
     }
 
-    /// Advances: records a report, starts the next trial. True when every trial is done.
+    /// Advances: records a report, re-sends an overdue start, starts the next trial. True
+    /// when every trial is done.
     pub fn step(&mut self) -> Result<bool> {
         for report in self.reports.drain()? {
-            if let Some((plan, _)) = self
+            if let Err(e) = report.validate() {
+                self.rejected_reports += 1;
+                eprintln!("tgrasp: refused a trial report: {e}");
+                continue;
+            }
+            if let Some((plan, _, _)) = self
                 .in_flight
-                .filter(|(p, _)| p.trial == report.header.trial)
+                .filter(|(p, _, _)| p.trial == report.header.trial)
             {
+                if report.object != plan.object || (report.adjust != 0) != plan.adjust {
+                    self.rejected_reports += 1;
+                    eprintln!(
+                        "tgrasp: refused a report of trial {}: object {} adjust {} is not the plan's",
+                        plan.trial, report.object, report.adjust
+                    );
+                    continue;
+                }
                 self.in_flight = None;
                 let object_name = self.config.objects[plan.object as usize].clone();
                 let trace = TrialTrace::of_report(&report);
+                if let Some(reason) = report.reason().filter(|r| *r == FailReason::Timeout) {
+                    eprintln!(
+                        "tgrasp: trial {} failed: {} (no verdict or answer after every retry); a resumed run does it again",
+                        plan.trial,
+                        reason.name()
+                    );
+                }
                 self.record(TrialResult::new(
                     plan,
                     object_name,
@@ -208,12 +264,12 @@ impl Driver {
                 );
             }
         }
-        if let Some((plan, since)) = self.in_flight {
+        if let Some((plan, since, sent)) = self.in_flight {
             if since.elapsed() > self.trial_timeout {
                 self.in_flight = None;
                 eprintln!(
-                    "tgrasp: trial {} gave no report within {:?}: recorded as no_report",
-                    plan.trial, self.trial_timeout
+                    "tgrasp: trial {} failed: no_report within {:?} ({} re-sends); a resumed run does it again",
+                    plan.trial, self.trial_timeout, self.resends
                 );
                 let object_name = self.config.objects[plan.object as usize].clone();
                 self.record(TrialResult::new(
@@ -234,41 +290,58 @@ impl Driver {
                         },
                     },
                 ))?;
+            } else if sent.elapsed() > self.resend_after {
+                self.resends += 1;
+                eprintln!(
+                    "tgrasp: trial {}: no report {:?} after its start: sending it again",
+                    plan.trial,
+                    sent.elapsed()
+                );
+                self.send_start(&plan)?;
+                self.in_flight = Some((plan, since, Instant::now()));
             }
         }
         if self.in_flight.is_none() {
             let Some(plan) = self.todo.pop() else {
                 return Ok(true);
             };
-            let [x, y, t] = plan.pose_error;
-            let header = Header {
-                trial: plan.trial,
-                attempt: 0,
-                seq: 0,
-                _reserved: 0,
-                sent_ns: ipc::now_ns(),
-            };
-            // The set-up first: the executor must know the trial before the planner's
-            // command (which the start sets off) reaches it.
-            self.setups.send(TrialSetup {
-                header,
-                object: plan.object,
-                adjust: plan.adjust as u32,
-                pose_error: [x, y, t.to_radians()],
-                _reserved: 0,
-            })?;
-            self.starts.send(TrialStart {
-                header,
-                object: plan.object,
-                adjust: plan.adjust as u32,
-            })?;
-            self.in_flight = Some((plan, Instant::now()));
+            self.send_start(&plan)?;
+            let now = Instant::now();
+            self.in_flight = Some((plan, now, now));
         }
         Ok(false)
     }
 
-    pub fn results(&self) -> &[TrialResult] {
-        &self.results
+    /// Sends a trial's set-up (to the executor) and start (to perception and the planner).
+    fn send_start(&self, plan: &PlannedTrial) -> Result<()> {
+        let [x, y, t] = plan.pose_error;
+        let header = Header {
+            trial: plan.trial,
+            attempt: 0,
+            seq: 0,
+            _reserved: 0,
+            sent_ns: ipc::now_ns(),
+        };
+        // The set-up first: the executor must know the trial before the planner's
+        // command (which the start sets off) reaches it.
+        self.setups.send(TrialSetup {
+            header,
+            object: plan.object,
+            adjust: plan.adjust as u32,
+            pose_error: [x, y, t.to_radians()],
+            _reserved: 0,
+        })?;
+        self.starts.send(TrialStart {
+            header,
+            object: plan.object,
+            adjust: plan.adjust as u32,
+        })?;
+        Ok(())
+    }
+
+    /// The results, the last of each trial.
+    pub fn results(&self) -> Vec<TrialResult> {
+        latest_per_trial(&self.results)
     }
 
     pub fn config(&self) -> &ExperimentConfig {

@@ -4,6 +4,7 @@
 //! all (SIGTERM, grace period, SIGKILL), removes the pipeline's shared-memory files and exits 0.
 
 mod experiment;
+mod lifetime;
 mod tables;
 
 use anyhow::{bail, Context, Result};
@@ -78,11 +79,14 @@ fn start(
     prefix: &str,
     timeout: Duration,
 ) -> Result<Child> {
-    let mut child = Command::new(exe)
+    let mut command = Command::new(exe);
+    command
         .args(&process.args)
         .args(["--prefix", prefix, "--idle", &process.idle.to_arg()])
         .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
+        .stderr(Stdio::piped());
+    lifetime::bind_to_launcher(&mut command);
+    let mut child = command
         .spawn()
         .with_context(|| format!("starting {name} ({})", exe.display()))?;
     if let Some(err) = child.stderr.take() {
@@ -116,9 +120,7 @@ fn start(
 
 fn stop_all(running: &mut [Running], grace: Duration) {
     for r in running.iter().rev() {
-        let _ = Command::new("kill")
-            .args(["-TERM", &r.child.id().to_string()])
-            .status();
+        lifetime::terminate(r.child.id());
     }
     let until = Instant::now() + grace;
     for r in running.iter_mut().rev() {
@@ -178,13 +180,25 @@ fn build_database(db_config: &Path, path: &Path) -> Result<()> {
 
 fn experiment(config: &Path, pipeline: &Path, db_config: &Path, out: &Path) -> Result<()> {
     let experiment = config::ExperimentConfig::load(config)?;
+    // Every object is loaded (and its grasp checked) before any process starts.
+    let objects_dir = world::default_objects_dir();
+    for (i, spec) in experiment.objects.iter().enumerate() {
+        world::load_object(spec, &objects_dir)
+            .and_then(|item| item.grasp(None).map(|_| ()))
+            .with_context(|| format!("config {}: objects[{i}] = {spec:?}", config.display()))?;
+    }
     let pipeline_config = PipelineConfig::load(pipeline)?;
     if let Some(db) = database_path(&pipeline_config) {
         // Missing, or written by an older build (the format changed since): build it anew.
-        let outdated = matches!(
-            experience::ExperienceDb::open(&db),
-            Err(experience::file::DbError::OlderVersion { .. })
-        );
+        // Damaged: refused here, before anything starts (experience_query would refuse it).
+        let opened = experience::ExperienceDb::open(&db);
+        let outdated = matches!(opened, Err(experience::file::DbError::OlderVersion { .. }));
+        match opened {
+            Ok(_) | Err(experience::file::DbError::OlderVersion { .. }) => {}
+            Err(experience::file::DbError::Io { source, .. })
+                if source.kind() == std::io::ErrorKind::NotFound => {}
+            Err(e) => return Err(e.into()),
+        }
         if outdated {
             eprintln!(
                 "tgrasp: {} has an older format: rebuilding it",
@@ -222,8 +236,9 @@ fn experiment(config: &Path, pipeline: &Path, db_config: &Path, out: &Path) -> R
             driver.remaining()
         );
     }
-    tables::write_table1(driver.results(), driver.config(), out)?;
-    tables::write_breakdown(driver.results(), driver.config(), out)?;
+    let results = driver.results();
+    tables::write_table1(&results, driver.config(), out)?;
+    tables::write_breakdown(&results, driver.config(), out)?;
     eprintln!(
         "tgrasp: wrote {}/table1.md, table1.json, fig7.svg, breakdown.md, breakdown.json and trials.jsonl",
         out.display()
@@ -233,6 +248,28 @@ fn experiment(config: &Path, pipeline: &Path, db_config: &Path, out: &Path) -> R
 
 fn run(config_path: &Path) -> Result<()> {
     run_with(config_path, &mut |_| Ok(false))
+}
+
+/// The running children and what stopping them takes. Dropping it stops them (SIGTERM,
+/// grace, SIGKILL) and removes the pipeline's shared memory: on every way out of `run_with`,
+/// an error or a panic included.
+struct Pipeline {
+    running: Vec<Running>,
+    grace: Duration,
+    prefix: String,
+    /// The launcher's own node: it creates the management segment before any child starts,
+    /// so that the launcher can make it private.
+    node: Option<iceoryx2::node::Node<ipc::Transport>>,
+}
+
+impl Drop for Pipeline {
+    fn drop(&mut self) {
+        stop_all(&mut self.running, self.grace);
+        self.node = None;
+        if let Err(e) = ipc::remove_pipeline_files(Path::new("/dev/shm"), &self.prefix) {
+            eprintln!("tgrasp: removing the shared memory of {}: {e}", self.prefix);
+        }
+    }
 }
 
 /// Starts the pipeline, calls `job` (with the prefix) on every supervision round until it
@@ -250,35 +287,46 @@ fn run_with(config_path: &Path, job: &mut dyn FnMut(&str) -> Result<bool>) -> Re
     let stop = Arc::new(AtomicBool::new(false));
     signal_hook::flag::register(signal_hook::consts::SIGTERM, Arc::clone(&stop))?;
     signal_hook::flag::register(signal_hook::consts::SIGINT, Arc::clone(&stop))?;
-    let shm = Path::new("/dev/shm");
-    let stale = ipc::remove_pipeline_files(shm, &config.prefix)?;
-    if !stale.is_empty() {
+    // Files of a pipeline that died (nodes whose process is gone) are removed; a live
+    // pipeline of this prefix is an error, and other prefixes' files are never touched.
+    let cleanup = ipc::claim_pipeline(&config.prefix)?;
+    if cleanup.dead_nodes > 0 || !cleanup.files.is_empty() {
         eprintln!(
-            "tgrasp: removed {} stale shared-memory files of prefix {}",
-            stale.len(),
-            config.prefix
+            "tgrasp: cleaned up after a pipeline {} that died: {} dead nodes, {} files",
+            config.prefix,
+            cleanup.dead_nodes,
+            cleanup.files.len()
         );
     }
+    lifetime::private_files();
+    let mut pipeline = Pipeline {
+        running: Vec::new(),
+        grace: Duration::from_secs_f64(config.stop_grace_s),
+        prefix: config.prefix.clone(),
+        node: Some(ipc::open_node(&config.prefix)?.0),
+    };
+    ipc::make_files_private(Path::new("/dev/shm"), &config.prefix)?;
     let timeout = Duration::from_secs_f64(config.ready_timeout_s);
-    let mut running: Vec<Running> = Vec::new();
     for (name, exe) in &binaries {
-        match start(name, exe, &config.processes[name], &config.prefix, timeout) {
-            Ok(child) => running.push(Running {
-                name: name.clone(),
-                child,
-                restarts: 0,
-            }),
-            Err(e) => {
-                stop_all(&mut running, Duration::from_secs_f64(config.stop_grace_s));
-                return Err(e);
-            }
+        if stop.load(Ordering::Relaxed) {
+            return Ok(());
         }
+        let child = start(name, exe, &config.processes[name], &config.prefix, timeout)?;
+        pipeline.running.push(Running {
+            name: name.clone(),
+            child,
+            restarts: 0,
+        });
     }
     println!("pipeline ready");
-    let result = supervise(&config, &binaries, &mut running, &stop, timeout, job);
-    stop_all(&mut running, Duration::from_secs_f64(config.stop_grace_s));
-    ipc::remove_pipeline_files(shm, &config.prefix)?;
-    result
+    supervise(
+        &config,
+        &binaries,
+        &mut pipeline.running,
+        &stop,
+        timeout,
+        job,
+    )
 }
 
 /// Waits for a signal; restarts a process that exits, per its policy.
@@ -299,6 +347,11 @@ fn supervise(
             let Some(status) = r.child.try_wait()? else {
                 continue;
             };
+            // A child that ended because a stop was asked for (the launcher's own SIGTERM
+            // or SIGINT reached the child too, say) is not restarted.
+            if stop.load(Ordering::Relaxed) {
+                return Ok(());
+            }
             let name = r.name.clone();
             let policy = config.processes[&name].restart;
             let restarts = r.restarts;

@@ -14,6 +14,10 @@ pub use channel::{open_node, Receiver, Sender, TransportError};
 pub use messages::*;
 pub use names::{PrefixError, ServiceNames};
 pub use node::{
-    leftover_files, pipeline_config, remove_pipeline_files, PipelineConfigError, Transport,
+    claim_pipeline, file_prefix, leftover_files, make_files_private, pipeline_config,
+    remove_pipeline_files, ClaimError, Cleanup, PipelineConfigError, Transport,
 };
-pub use serve::{serve, serve_until, IdleStrategy, Inbox, ServeOptions, ServiceArgs};
+pub use serve::{
+    install_signal_handling, serve, serve_until, stop_requested, IdleStrategy, Inbox, ServeOptions,
+    ServiceArgs,
+};

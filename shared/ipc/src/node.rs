@@ -1,7 +1,12 @@
-//! iceoryx2 configuration of one pipeline: its shared-memory files are named after the
-//! pipeline's prefix, so that a pipeline (or a test) can find and clean up what is its own.
+//! iceoryx2 configuration of one pipeline: its files are named after the pipeline's prefix,
+//! so that a pipeline (or a test) can find and clean up what is its own, and nothing else.
+//!
+//! The file prefix is `iox2_<n>-<prefix>_`, `n` the prefix's length: no pipeline's file
+//! prefix is the start of another's (`iox2_3-qa4_` and `iox2_5-qa4_b_` differ at the length),
+//! so the files of pipeline `qa4` are never mistaken for those of a running `qa4_b`.
 
-use iceoryx2::prelude::{Config, FileName, SemanticString};
+use iceoryx2::prelude::{CallbackProgression, Config, FileName, SemanticString};
+use std::path::Path;
 
 /// The iceoryx2 transport the pipeline uses: inter-process shared memory.
 pub type Transport = iceoryx2::service::ipc::Service;
@@ -9,16 +14,21 @@ pub type Transport = iceoryx2::service::ipc::Service;
 /// A pipeline prefix that iceoryx2 cannot use for its files.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum PipelineConfigError {
-    /// `iox2_<prefix>_` is not a valid file name: use a shorter prefix of letters, digits,
-    /// '_', '-' or '.'.
+    /// `iox2_<n>-<prefix>_` is not a valid file name: use a shorter prefix of letters,
+    /// digits, '_', '-' or '.'.
     #[error("iceoryx2 file prefix {name:?}: {why}; use a short prefix of letters, digits, '_', '-' or '.'")]
     FilePrefix { name: String, why: String },
 }
 
-/// An iceoryx2 config whose files in /dev/shm all start with `iox2_<prefix>_`.
+/// The start of every file name of pipeline `prefix`.
+pub fn file_prefix(prefix: &str) -> String {
+    format!("iox2_{}-{prefix}_", prefix.len())
+}
+
+/// An iceoryx2 config whose files all start with [`file_prefix`].
 pub fn pipeline_config(prefix: &str) -> Result<Config, PipelineConfigError> {
     let mut config = Config::default();
-    let name = format!("iox2_{prefix}_");
+    let name = file_prefix(prefix);
     config.global.prefix =
         FileName::new(name.as_bytes()).map_err(|e| PipelineConfigError::FilePrefix {
             why: format!("{e:?}"),
@@ -27,9 +37,109 @@ pub fn pipeline_config(prefix: &str) -> Result<Config, PipelineConfigError> {
     Ok(config)
 }
 
+/// Why the shared memory of a pipeline cannot be claimed.
+#[derive(Debug, thiserror::Error)]
+pub enum ClaimError {
+    #[error("pipeline {prefix}: {bad}")]
+    Config {
+        prefix: String,
+        bad: PipelineConfigError,
+    },
+    /// Another pipeline of the same prefix runs: its files are not ours to remove.
+    #[error("pipeline {prefix} is already running ({alive} live iceoryx2 nodes): stop it, or use another prefix")]
+    InUse { prefix: String, alive: usize },
+    #[error("pipeline {prefix}: listing its iceoryx2 nodes: {why}")]
+    List { prefix: String, why: String },
+    #[error("pipeline {prefix}: removing its stale files: {source}")]
+    Remove {
+        prefix: String,
+        source: std::io::Error,
+    },
+}
+
+/// What the start-up cleanup found and removed.
+#[derive(Debug, Default, Clone, PartialEq, Eq)]
+pub struct Cleanup {
+    /// Dead nodes of this pipeline whose resources iceoryx2 removed.
+    pub dead_nodes: usize,
+    /// Files of this pipeline left after that (no live node holds them), removed.
+    pub files: Vec<String>,
+}
+
+/// Start-up cleanup of pipeline `prefix`: refuses when any node of exactly this prefix is
+/// alive (a running pipeline), removes the resources of its dead nodes with iceoryx2's own
+/// dead-node cleanup, then the files of this prefix that no node holds any more (iceoryx2
+/// keeps its management segment after the last node). Never touches another prefix's files.
+pub fn claim_pipeline(prefix: &str) -> Result<Cleanup, ClaimError> {
+    let config = pipeline_config(prefix).map_err(|bad| ClaimError::Config {
+        prefix: prefix.to_string(),
+        bad,
+    })?;
+    let mut alive = 0usize;
+    let mut dead = Vec::new();
+    iceoryx2::node::Node::<Transport>::list(&config, |state| {
+        use iceoryx2::node::NodeState;
+        match state {
+            NodeState::Alive(_) => alive += 1,
+            NodeState::Dead(view) => dead.push(view),
+            NodeState::Inaccessible(_) | NodeState::Undefined(_) => {}
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| ClaimError::List {
+        prefix: prefix.to_string(),
+        why: format!("{e:?}"),
+    })?;
+    if alive > 0 {
+        return Err(ClaimError::InUse {
+            prefix: prefix.to_string(),
+            alive,
+        });
+    }
+    let mut cleanup = Cleanup {
+        dead_nodes: 0,
+        files: Vec::new(),
+    };
+    for view in dead {
+        if view
+            .blocking_remove_stale_resources(std::time::Duration::from_secs(1))
+            .is_ok()
+        {
+            cleanup.dead_nodes += 1;
+        }
+    }
+    let remove = |dir: &Path| -> Result<Vec<String>, ClaimError> {
+        remove_pipeline_files(dir, prefix).map_err(|source| ClaimError::Remove {
+            prefix: prefix.to_string(),
+            source,
+        })
+    };
+    cleanup.files = remove(Path::new("/dev/shm"))?;
+    Ok(cleanup)
+}
+
+/// Makes the pipeline's shared-memory files readable and writable by their owner alone.
+/// iceoryx2 0.10 creates its management segment (`..._global_mgmt...`) world-writable
+/// (`enable_global_access(true)` in `node/global_management_segment.rs`, applied with a
+/// chmod, so a umask does not help); every other file is created owner-only. The launcher
+/// calls this once its own node exists, before any other process starts.
+pub fn make_files_private(dir: &Path, prefix: &str) -> std::io::Result<FileNames> {
+    use std::os::unix::fs::PermissionsExt;
+    let mut changed = Vec::new();
+    for name in leftover_files(dir, prefix) {
+        let path = dir.join(&name);
+        let mode = std::fs::metadata(&path)?.permissions().mode();
+        if mode & 0o077 != 0 {
+            std::fs::set_permissions(&path, std::fs::Permissions::from_mode(mode & 0o700))?;
+            changed.push(name);
+        }
+    }
+    Ok(changed)
+}
+
 /// Shared-memory files of a pipeline left in `dir` (normally /dev/shm).
 pub fn leftover_files(dir: &std::path::Path, prefix: &str) -> Vec<String> {
-    let start = format!("iox2_{prefix}_");
+    let start = file_prefix(prefix);
     std::fs::read_dir(dir)
         .into_iter()
         .flatten()

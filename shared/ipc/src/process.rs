@@ -3,11 +3,15 @@
 
 use std::path::PathBuf;
 
-/// Runs a process body under the common logging and exit-code rules.
+/// Runs a process body under the common logging and exit-code rules. Signal handling is
+/// installed first, before the body opens anything: SIGTERM or SIGINT at any point, even
+/// before the service loop starts, ends the process with exit code 0 once the body sees it
+/// (`serve` does) and has dropped its iceoryx2 ports, which removes their files.
 pub fn main<E: std::fmt::Display>(
     name: &str,
     run: impl FnOnce() -> Result<(), E>,
 ) -> std::process::ExitCode {
+    crate::serve::install_signal_handling();
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
@@ -16,6 +20,8 @@ pub fn main<E: std::fmt::Display>(
         .init();
     match run() {
         Ok(()) => std::process::ExitCode::SUCCESS,
+        // Asked to stop while starting (a receiver still opening, say): an orderly stop.
+        Err(_) if crate::serve::stop_requested() => std::process::ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("{name}: error: {e:#}");
             std::process::ExitCode::FAILURE

@@ -15,7 +15,36 @@ use iceoryx2::port::listener::Listener;
 use iceoryx2::prelude::{CallbackProgression, WaitSetBuilder};
 use iceoryx2_bb_posix::signal::SignalHandler;
 use std::fmt::Debug;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
+
+/// Set once SIGTERM or SIGINT came: iceoryx2's signal handler forgets a signal once asked
+/// (and a later signal of another kind overwrites it), so the answer is kept here.
+static STOP: AtomicBool = AtomicBool::new(false);
+
+/// Installs the process's SIGTERM and SIGINT handling (iceoryx2's signal handler: it records
+/// the signal instead of dying). A pipeline process calls this first, before it opens
+/// anything, so that a signal at any point is an orderly stop with exit code 0.
+pub fn install_signal_handling() {
+    stop_requested();
+}
+
+/// Whether SIGTERM or SIGINT came (ever, in this process).
+pub fn stop_requested() -> bool {
+    if STOP.load(Ordering::Relaxed) {
+        return true;
+    }
+    if SignalHandler::termination_requested() {
+        STOP.store(true, Ordering::Relaxed);
+        return true;
+    }
+    false
+}
+
+/// Longest a blocked loop sleeps before it looks for a stop request itself: a signal that
+/// lands between the last look and the system call that blocks does not wake the process,
+/// so the wait is bounded. Ten wake-ups a second cost nothing measurable.
+pub const STOP_CHECK: Duration = Duration::from_millis(100);
 
 /// How the service loop waits between messages.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -127,11 +156,18 @@ pub fn serve_until(
     if options.idle == IdleStrategy::Block && inboxes.len() == 1 && options.tick.is_none() {
         use iceoryx2::port::listener::ListenerWaitError;
         loop {
-            match inboxes[0].listener().blocking_wait(|_| {}) {
+            if stop_requested() {
+                return Ok(());
+            }
+            match inboxes[0].listener().timed_wait(|_| {}, STOP_CHECK) {
                 Ok(_) | Err(ListenerWaitError::InterruptSignal) => {}
                 Err(e) => return Err(fail("waiting for messages", &e)),
             }
-            if SignalHandler::termination_requested() || !step()? {
+            if stop_requested() {
+                return Ok(());
+            }
+            // A time-out with nothing pending is no message: wait again.
+            if inboxes[0].has_pending()? && !step()? {
                 return Ok(());
             }
         }
@@ -175,13 +211,16 @@ pub fn serve_until(
     // Blocks until a notification, a tick or a signal: false on a signal.
     let block = || -> Result<bool, TransportError> {
         use iceoryx2::waitset::WaitSetRunResult;
+        if stop_requested() {
+            return Ok(false);
+        }
         let result = waitset
-            .wait_and_process_once(|_| CallbackProgression::Continue)
+            .wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, STOP_CHECK)
             .map_err(|e| fail("waiting for messages", &e))?;
-        Ok(!matches!(
-            result,
-            WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt
-        ))
+        if matches!(result, WaitSetRunResult::TerminationRequest) {
+            STOP.store(true, Ordering::Relaxed);
+        }
+        Ok(!stop_requested())
     };
     // Polling loops read the clock only when there is a tick to keep.
     let mut next_tick = options.tick.map(|t| Instant::now() + t);
@@ -200,7 +239,7 @@ pub fn serve_until(
     let mut polls = 0u32;
     let mut signal_came = || {
         polls = polls.wrapping_add(1);
-        polls.is_multiple_of(1024) && SignalHandler::termination_requested()
+        polls.is_multiple_of(1024) && stop_requested()
     };
     match options.idle {
         IdleStrategy::Block => loop {
