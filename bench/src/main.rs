@@ -15,6 +15,7 @@ mod pipeline;
 mod plot;
 mod query_latency;
 mod report;
+mod soak;
 
 use clap::{Parser, Subcommand};
 use std::path::{Path, PathBuf};
@@ -129,6 +130,15 @@ enum Part {
         #[arg(long)]
         check: bool,
     },
+    /// A long run through the launched pipeline: each process's resident memory and open
+    /// descriptors, and the shared-memory files, near the start and at the end.
+    Soak {
+        #[command(flatten)]
+        common: Common,
+        /// Trials to run (the experiment's objects, with and without adjustment).
+        #[arg(long, default_value_t = 2000)]
+        trials: usize,
+    },
     /// The echo side of `hop` and `sweep` (started by them).
     #[command(hide = true)]
     Echo {
@@ -168,7 +178,7 @@ fn main() -> anyhow::Result<()> {
     let cli = Cli::parse();
     if matches!(
         cli.part,
-        Part::All { .. } | Part::E2e { .. } | Part::Pipeline { .. }
+        Part::All { .. } | Part::E2e { .. } | Part::Pipeline { .. } | Part::Soak { .. }
     ) {
         // These start the pipeline's processes: under `cargo run`, bring them up to date.
         ipc::process::build_sibling_binaries()?;
@@ -192,6 +202,12 @@ fn main() -> anyhow::Result<()> {
             trials_per_object,
         } => pipeline::run(&pipeline, &experiment, &common.out, trials_per_object),
         Part::DbOpen { common } => db_open::run(&common.db, &common.out),
+        Part::Soak { common, trials } => soak::run(
+            Path::new("configs/pipeline.toml"),
+            Path::new("configs/experiment.toml"),
+            &common.out,
+            trials,
+        ),
         Part::Query {
             common,
             queries,

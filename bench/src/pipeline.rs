@@ -24,7 +24,7 @@ fn strategies() -> [Idle; 3] {
 
 /// A copy of the pipeline config with every process under `idle` and its own prefix, written
 /// to a scratch file.
-fn pipeline_with(base: &Path, idle: Idle, scratch: &Path) -> Result<(PathBuf, String)> {
+pub(crate) fn pipeline_with(base: &Path, idle: Idle, scratch: &Path) -> Result<(PathBuf, String)> {
     let mut config = PipelineConfig::load(base)?;
     let prefix = ipc::testing::unique_prefix("bench_pipeline");
     config.prefix = prefix.clone();
@@ -37,12 +37,12 @@ fn pipeline_with(base: &Path, idle: Idle, scratch: &Path) -> Result<(PathBuf, St
 }
 
 /// The launcher binary beside this one.
-fn launcher() -> Result<PathBuf> {
+pub(crate) fn launcher() -> Result<PathBuf> {
     Ok(ipc::process::sibling_binary("tgrasp")?)
 }
 
 /// Child process ids of `pid` (the launcher's pipeline processes).
-fn children(pid: u32) -> Vec<u32> {
+pub(crate) fn children(pid: u32) -> Vec<u32> {
     std::fs::read_to_string(format!("/proc/{pid}/task/{pid}/children"))
         .unwrap_or_default()
         .split_whitespace()
@@ -50,7 +50,7 @@ fn children(pid: u32) -> Vec<u32> {
         .collect()
 }
 
-fn process_name(pid: u32) -> String {
+pub(crate) fn process_name(pid: u32) -> String {
     std::fs::read_to_string(format!("/proc/{pid}/comm"))
         .map(|s| s.trim().to_string())
         .unwrap_or_default()

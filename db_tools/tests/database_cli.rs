@@ -89,6 +89,22 @@ fn bad_files_exit_1_with_a_one_line_error() {
     // the structure), verify always does.
     let r = tgrasp_db(&["verify", flipped.to_str().unwrap()]);
     assert_eq!(r.status.code(), Some(1));
+    // `query` opens the database as a service does, checksum included: the flipped bit is
+    // refused before any answer (it once answered y = 5.6e19 mm with exit 0).
+    let r = tgrasp_db(&[
+        "query",
+        "--db",
+        flipped.to_str().unwrap(),
+        "--object",
+        "cylinder:diameter=60,height=150",
+        "--pose-error",
+        "10,0,0",
+    ]);
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(1), "{err}");
+    assert!(err.contains("checksum mismatch"), "{err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "one line: {err}");
+    assert!(r.stdout.is_empty());
     let dir = std::env::temp_dir();
     refuses("verify", &dir, "is a directory");
     for p in [truncated, magic, version, checksum, flipped, empty] {

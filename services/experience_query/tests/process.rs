@@ -100,3 +100,35 @@ fn answers_an_unstable_frame_across_processes_and_stops_cleanly() {
     ipc::remove_pipeline_files(shm, &prefix).unwrap();
     std::fs::remove_file(&db).unwrap();
 }
+
+#[test]
+fn a_database_with_one_bit_flipped_is_refused_at_start() {
+    // One flipped bit in an adjustment's bytes (deep in the payload, where only the checksum
+    // sees it): the process says so in one line and exits 1, it never prints `ready`.
+    let prefix = ipc::testing::unique_prefix("experience_query_flip");
+    let db = std::env::temp_dir().join(format!("{prefix}.rkyv"));
+    let config = config::DbConfig::parse(CONFIG, Path::new("test.toml")).unwrap();
+    let data = experience::build(&config, CONFIG, 2, &experience::Progress::default()).unwrap();
+    experience::write_database(&data, &db).unwrap();
+    let mut bytes = std::fs::read(&db).unwrap();
+    let at = bytes.len() / 2;
+    bytes[at] ^= 0x20;
+    std::fs::write(&db, &bytes).unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_experience_query"))
+        .args(["--db", db.to_str().unwrap(), "--prefix", &prefix])
+        .output()
+        .unwrap();
+    std::fs::remove_file(&db).unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(String::from_utf8_lossy(&out.stdout).is_empty());
+    let lines: Vec<&str> = stderr.lines().collect();
+    assert_eq!(lines.len(), 1, "{stderr}");
+    assert!(
+        lines[0].starts_with("experience_query: error: ")
+            && lines[0].contains(db.file_name().unwrap().to_str().unwrap())
+            && lines[0].contains("checksum mismatch"),
+        "{stderr}"
+    );
+    assert!(ipc::leftover_files(Path::new("/dev/shm"), &prefix).is_empty());
+}

@@ -149,6 +149,8 @@ pub struct Driver {
     pub rejected_reports: u64,
     /// Times a trial's start was sent again.
     pub resends: u64,
+    /// Trials done again in this run after a transient failure (once each).
+    redone: Vec<u32>,
     log: PathBuf,
     setups: Sender<TrialSetup>,
     starts: Sender<TrialStart>,
@@ -199,7 +201,8 @@ impl Driver {
             results,
             log,
             trial_timeout: Duration::from_secs(120),
-            resend_after: Duration::from_secs(10),
+            resend_after: Duration::from_secs(5),
+            redone: Vec::new(),
             rejected_reports: 0,
             resends: 0,
         })
@@ -209,7 +212,23 @@ impl Driver {
         self.todo.len() + self.in_flight.is_some() as usize
     }
 
+    /// Records a result; a transient failure (timeout, no report: the pipeline was
+    /// disturbed, the grasp says nothing) is done again once in this run, and again by a
+    /// resumed run if it fails again.
     fn record(&mut self, result: TrialResult) -> Result<()> {
+        let plan = result.plan;
+        if is_transient(result.outcome.reason.as_deref()) && !self.redone.contains(&plan.trial) {
+            self.redone.push(plan.trial);
+            self.todo.push(plan);
+            eprintln!(
+                "tgrasp: trial {} will be done again (transient failure)",
+                plan.trial
+            );
+        }
+        self.append(result)
+    }
+
+    fn append(&mut self, result: TrialResult) -> Result<()> {
         let mut f = std::fs::OpenOptions::new()
             .create(true)
             .append(true)

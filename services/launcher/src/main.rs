@@ -71,6 +71,11 @@ struct Running {
     restarts: u32,
 }
 
+/// The threads that forward the children's stderr: joined once the children are gone, so
+/// that their last lines (the counters they log when stopping) are not lost.
+static LOG_THREADS: std::sync::Mutex<Vec<std::thread::JoinHandle<()>>> =
+    std::sync::Mutex::new(Vec::new());
+
 /// Starts one process, forwards its stderr with a `[name]` prefix, waits for `ready`.
 fn start(
     name: &str,
@@ -91,11 +96,14 @@ fn start(
         .with_context(|| format!("starting {name} ({})", exe.display()))?;
     if let Some(err) = child.stderr.take() {
         let tag = name.to_string();
-        std::thread::spawn(move || {
+        let thread = std::thread::spawn(move || {
             for line in BufReader::new(err).lines().map_while(Result::ok) {
                 eprintln!("[{tag}] {line}");
             }
         });
+        if let Ok(mut threads) = LOG_THREADS.lock() {
+            threads.push(thread);
+        }
     }
     let out = child.stdout.take().context("no stdout")?;
     let (tx, rx) = std::sync::mpsc::channel();
@@ -265,6 +273,14 @@ struct Pipeline {
 impl Drop for Pipeline {
     fn drop(&mut self) {
         stop_all(&mut self.running, self.grace);
+        // Every child is reaped: its stderr is closed, so each forwarding thread ends soon.
+        let threads = LOG_THREADS
+            .lock()
+            .map(|mut t| std::mem::take(&mut *t))
+            .unwrap_or_default();
+        for t in threads {
+            let _ = t.join();
+        }
         self.node = None;
         if let Err(e) = ipc::remove_pipeline_files(Path::new("/dev/shm"), &self.prefix) {
             eprintln!("tgrasp: removing the shared memory of {}: {e}", self.prefix);

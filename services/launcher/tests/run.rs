@@ -59,7 +59,7 @@ restart = {{ policy = "on-failure", max = 3, backoff_ms = 50 }}
 binary = "hand_executor"
 args = ["--experiment", "{experiment}", "--objects-dir", "{objects}"]
 depends_on = ["experience_query", "stability", "perception", "grasp_planner"]
-restart = {{ policy = "never" }}
+restart = {{ policy = "on-failure", max = 3, backoff_ms = 50 }}
 "#
     );
     let path = dir.join("pipeline.toml");
@@ -353,5 +353,389 @@ fn the_experiment_writes_table_and_figure_and_resumes() {
     );
     assert!(pids_of(&prefix).is_empty());
     assert!(ipc::leftover_files(Path::new("/dev/shm"), &prefix).is_empty());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Files of the pipeline left anywhere iceoryx2 keeps them: shared memory and its folder.
+fn files_left(prefix: &str) -> Vec<String> {
+    let mut left = ipc::leftover_files(Path::new("/dev/shm"), prefix);
+    let start = ipc::file_prefix(prefix);
+    for dir in [
+        "/tmp/iceoryx2",
+        "/tmp/iceoryx2/nodes",
+        "/tmp/iceoryx2/services",
+    ] {
+        left.extend(
+            std::fs::read_dir(dir)
+                .into_iter()
+                .flatten()
+                .flatten()
+                .map(|e| e.file_name().to_string_lossy().into_owned())
+                .filter(|n| n.starts_with(&start)),
+        );
+    }
+    left
+}
+
+/// Starts `tgrasp run` in a process group of its own (as a shell starts a job), waits for
+/// `pipeline ready`; stderr goes to `log`.
+fn launch(config: &Path, log: &Path) -> std::process::Child {
+    use std::os::unix::process::CommandExt;
+    let mut launcher = tgrasp()
+        .args(["run", "--config", config.to_str().unwrap()])
+        .stdout(Stdio::piped())
+        .stderr(std::fs::File::create(log).unwrap())
+        .process_group(0)
+        .spawn()
+        .unwrap();
+    let mut lines = BufReader::new(launcher.stdout.take().unwrap()).lines();
+    assert_eq!(lines.next().unwrap().unwrap(), "pipeline ready");
+    launcher
+}
+
+/// Waits until no process of the pipeline runs (they end on their own: the kernel's
+/// parent-death signal), at most 10 s.
+fn wait_all_gone(prefix: &str) {
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while !pids_of(prefix).is_empty() {
+        assert!(Instant::now() < deadline, "left: {:?}", pids_of(prefix));
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+#[test]
+fn sigterm_ctrl_c_and_sigkill_of_the_launcher_leave_no_process_and_no_file() {
+    let prefix = ipc::testing::unique_prefix("launcher_sig");
+    let (dir, config) = setup(&prefix);
+    let log = dir.join("launcher.log");
+    // SIGTERM to the launcher, then Ctrl-C as a terminal sends it (SIGINT to the whole
+    // foreground group): exit 0, every child stopped, not restarted, nothing left.
+    for signal in ["-TERM", "-INT"] {
+        let mut launcher = launch(&config, &log);
+        assert_eq!(pids_of(&prefix).len(), 5);
+        let target = if signal == "-INT" {
+            format!("-{}", launcher.id())
+        } else {
+            launcher.id().to_string()
+        };
+        Command::new("kill")
+            .args([signal, "--", &target])
+            .status()
+            .unwrap();
+        let code = launcher.wait().unwrap().code();
+        let err = std::fs::read_to_string(&log).unwrap();
+        assert_eq!(code, Some(0), "{signal}: {err}");
+        assert!(!err.contains("restart"), "{signal}: {err}");
+        assert!(
+            pids_of(&prefix).is_empty(),
+            "{signal}: {:?}",
+            pids_of(&prefix)
+        );
+        assert_eq!(files_left(&prefix), Vec::<String>::new(), "{signal}");
+    }
+    // SIGKILL of the launcher alone: the children end with it; the launcher's own node
+    // is left behind as dead, and the next start removes it.
+    let mut launcher = launch(&config, &log);
+    let children = pids_of(&prefix);
+    assert_eq!(children.len(), 5);
+    launcher.kill().unwrap();
+    launcher.wait().unwrap();
+    wait_all_gone(&prefix);
+    let mut again = launch(&config, &log);
+    assert!(std::fs::read_to_string(&log)
+        .unwrap()
+        .contains("cleaned up after a pipeline"));
+    Command::new("kill")
+        .args(["-TERM", &again.id().to_string()])
+        .status()
+        .unwrap();
+    assert_eq!(again.wait().unwrap().code(), Some(0));
+    assert!(pids_of(&prefix).is_empty());
+    assert_eq!(files_left(&prefix), Vec::<String>::new());
+    // Shared memory is private to the user while the pipeline runs, the management
+    // segment included.
+    let launcher = launch(&config, &log);
+    use std::os::unix::fs::PermissionsExt;
+    let files = ipc::leftover_files(Path::new("/dev/shm"), &prefix);
+    assert!(
+        files.iter().any(|f| f.ends_with("global_mgmt")),
+        "{files:?}"
+    );
+    for f in &files {
+        let mode = std::fs::metadata(Path::new("/dev/shm").join(f))
+            .unwrap()
+            .permissions()
+            .mode();
+        assert_eq!(mode & 0o077, 0, "{f}: {mode:o}");
+    }
+    // A second launcher of the same prefix refuses, and removes nothing of the first.
+    let out = tgrasp()
+        .args(["run", "--config", config.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("already running"));
+    assert_eq!(ipc::leftover_files(Path::new("/dev/shm"), &prefix), files);
+    Command::new("kill")
+        .args(["-TERM", &launcher.id().to_string()])
+        .status()
+        .unwrap();
+    let mut launcher = launcher;
+    assert_eq!(launcher.wait().unwrap().code(), Some(0));
+    assert_eq!(files_left(&prefix), Vec::<String>::new());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// A log without its colour codes.
+fn plain(text: &str) -> String {
+    let mut out = String::new();
+    let mut chars = text.chars();
+    while let Some(c) = chars.next() {
+        if c == '\u{1b}' {
+            for c in chars.by_ref() {
+                if c == 'm' {
+                    break;
+                }
+            }
+        } else {
+            out.push(c);
+        }
+    }
+    out
+}
+
+#[test]
+fn a_rogue_publisher_is_refused_and_counted_and_the_real_trials_are_unaffected() {
+    use ipc::{Adjustment, GraspCommand, ObjectPoseEstimate, StabilityVerdict, TactileFrame};
+    let prefix = ipc::testing::unique_prefix("launcher_rogue");
+    let (dir, config) = setup(&prefix);
+    let log = dir.join("launcher.log");
+    let mut launcher = launch(&config, &log);
+    let runner = Runner::new(&prefix);
+    let (node, names) = ipc::open_node(&prefix).unwrap();
+    let h = |trial| Header {
+        trial,
+        attempt: 0,
+        seq: 0,
+        _reserved: 0,
+        sent_ns: ipc::now_ns(),
+    };
+    // Every message type, malformed: out-of-range ids and flags, NaN, absurd magnitudes.
+    let starts: Sender<TrialStart> = Sender::open(&node, &names.trial_start()).unwrap();
+    starts
+        .send(TrialStart {
+            header: h(900),
+            object: 5000,
+            adjust: 7,
+        })
+        .unwrap();
+    runner
+        .setups
+        .send(TrialSetup {
+            header: h(901),
+            object: 0,
+            adjust: 1,
+            pose_error: [f32::NAN, 0.0, 0.0],
+            _reserved: 0,
+        })
+        .unwrap();
+    let poses: Sender<ObjectPoseEstimate> = Sender::open(&node, &names.object_pose()).unwrap();
+    for pose in [
+        [f32::NAN, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 3.0, 0.0, 0.0, 0.0],
+    ] {
+        poses
+            .send(ObjectPoseEstimate {
+                header: h(902),
+                object: 0,
+                _reserved: 0,
+                pose,
+                _pad: 0,
+            })
+            .unwrap();
+    }
+    let commands: Sender<GraspCommand> = Sender::open(&node, &names.grasp_command()).unwrap();
+    commands
+        .send(GraspCommand {
+            header: h(903),
+            hand_pose: [1e30, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+            spread: 0.0,
+        })
+        .unwrap();
+    let frames: Sender<TactileFrame> = Sender::open(&node, &names.tactile_frame()).unwrap();
+    let mut too_many = TactileFrame::empty(h(904));
+    too_many.contact_count = 200;
+    let mut nan = TactileFrame::empty(h(905));
+    nan.readings[7] = f32::NAN;
+    frames.send(too_many).unwrap();
+    frames.send(nan).unwrap();
+    let verdicts: Sender<StabilityVerdict> =
+        Sender::open(&node, &names.stability_verdict()).unwrap();
+    verdicts
+        .send(StabilityVerdict {
+            header: h(906),
+            stable: 9,
+            score: f32::NAN,
+            frame_sent_ns: 0,
+            frame_received_ns: 0,
+        })
+        .unwrap();
+    let answers: Sender<Adjustment> = Sender::open(&node, &names.adjustment()).unwrap();
+    let adjustment = Adjustment {
+        header: h(907),
+        decision: ipc::Decision::Adjust as u32,
+        nearest_stable_distance: 1.0,
+        nearest_experience_distance: 1.0,
+        _pad: 0,
+        position: [0.0, 5.6e19, 0.0],
+        orientation: [1.0, 0.0, 0.0, 0.0],
+        spread: 0.0,
+        frame_sent_ns: 0,
+        verdict_received_ns: 0,
+    };
+    answers.send(adjustment).unwrap();
+    answers
+        .send(Adjustment {
+            decision: 9,
+            position: [0.0; 3],
+            ..adjustment
+        })
+        .unwrap();
+    // A valid frame from the future: it must not make the real trials' frames "stale".
+    let mut future = TactileFrame::empty(h(u32::MAX));
+    future.contact_count = 0;
+    frames.send(future).unwrap();
+    // The real trials after all that: the same reports as in-process.
+    trial(&runner, &dir, 1);
+    trial(&runner, &dir, 2);
+    drop((
+        runner, starts, poses, commands, frames, verdicts, answers, node,
+    ));
+    Command::new("kill")
+        .args(["-TERM", &launcher.id().to_string()])
+        .status()
+        .unwrap();
+    assert_eq!(launcher.wait().unwrap().code(), Some(0));
+    let err = plain(&std::fs::read_to_string(&log).unwrap());
+    let stopping = |who: &str| -> String {
+        err.lines()
+            .find(|l| l.starts_with(&format!("[{who}]")) && l.contains("stopping"))
+            .unwrap_or_else(|| panic!("no stopping line of {who}: {err}"))
+            .to_string()
+    };
+    assert!(stopping("perception").contains("rejected=1"), "{err}");
+    assert!(stopping("grasp_planner").contains("rejected=2"), "{err}");
+    assert!(stopping("stability").contains("rejected=2"), "{err}");
+    let eq = stopping("experience_query");
+    assert!(
+        eq.contains("rejected: 3") && eq.contains("withheld: 0"),
+        "{eq}"
+    );
+    let ex = stopping("hand_executor");
+    assert!(
+        ex.contains("setups: 1, commands: 1, verdicts: 1, adjustments: 2"),
+        "{ex}"
+    );
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(pids_of(&prefix).is_empty());
+    assert_eq!(files_left(&prefix), Vec::<String>::new());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// The last line of each trial in a results file, by trial.
+fn results_by_trial(path: &Path) -> std::collections::BTreeMap<u64, serde_json::Value> {
+    std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap())
+        .map(|v| (v["plan"]["trial"].as_u64().unwrap(), v))
+        .collect()
+}
+
+#[test]
+fn every_process_killed_once_mid_run_gives_the_same_results() {
+    let prefix = ipc::testing::unique_prefix("launcher_kill");
+    let (dir, pipeline) = setup(&prefix);
+    let experiment = dir.join("experiment.toml");
+    std::fs::write(&experiment, "objects = [\"cylinder:diameter=60,height=150\", \"box:width=60,depth=50,height=150\"]\ntrials_per_object = 2\nseed = 5\nmax_adjustments = 2\n[pose_error]\nx_mm = 10.0\ny_mm = 10.0\ntheta_deg = 10.0\n").unwrap();
+    let run = |out: &Path, log: &Path| {
+        tgrasp()
+            .args([
+                "experiment",
+                "--config",
+                experiment.to_str().unwrap(),
+                "--pipeline",
+                pipeline.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+            ])
+            .stdout(Stdio::null())
+            .stderr(std::fs::File::create(log).unwrap())
+            .spawn()
+            .unwrap()
+    };
+    let calm = dir.join("calm");
+    let log = dir.join("calm.log");
+    let status = run(&calm, &log).wait().unwrap();
+    assert!(
+        status.success(),
+        "{}",
+        std::fs::read_to_string(&log).unwrap()
+    );
+    let want = results_by_trial(&calm.join("trials.jsonl"));
+    assert_eq!(want.len(), 8);
+
+    // The same experiment, each process SIGKILLed once while it runs, the executor too.
+    let hurt = dir.join("hurt");
+    let log = dir.join("hurt.log");
+    let mut launcher = run(&hurt, &log);
+    let victims = [
+        "experience_query",
+        "stability",
+        "perception",
+        "grasp_planner",
+        "hand_executor",
+    ];
+    let mut killed = 0;
+    let deadline = Instant::now() + Duration::from_secs(240);
+    let status = loop {
+        if let Some(status) = launcher.try_wait().unwrap() {
+            break status;
+        }
+        assert!(Instant::now() < deadline, "the experiment did not end");
+        let done =
+            std::fs::read_to_string(hurt.join("trials.jsonl")).map_or(0, |t| t.lines().count());
+        if killed < victims.len() && done > killed {
+            let pids = pids_of(&format!("{} .*--prefix {prefix} --idle", victims[killed]));
+            if let [pid] = pids[..] {
+                Command::new("kill")
+                    .args(["-KILL", &pid.to_string()])
+                    .status()
+                    .unwrap();
+                killed += 1;
+            }
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let err = std::fs::read_to_string(&log).unwrap();
+    assert!(status.success(), "{err}");
+    assert_eq!(killed, 5, "{err}");
+    for v in victims {
+        assert!(
+            err.contains(&format!("tgrasp: {v} exited")),
+            "{v} not restarted: {err}"
+        );
+    }
+    let got = results_by_trial(&hurt.join("trials.jsonl"));
+    assert_eq!(got.len(), want.len(), "{err}");
+    for (trial, w) in &want {
+        assert_eq!(&got[trial], w, "trial {trial}: {err}");
+    }
+    assert_eq!(
+        std::fs::read_to_string(calm.join("table1.md")).unwrap(),
+        std::fs::read_to_string(hurt.join("table1.md")).unwrap()
+    );
+    assert!(pids_of(&prefix).is_empty());
+    assert_eq!(files_left(&prefix), Vec::<String>::new());
     std::fs::remove_dir_all(&dir).unwrap();
 }

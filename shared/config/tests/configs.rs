@@ -52,7 +52,14 @@ fn pipeline_config_loads_and_orders_processes_by_dependency() {
     assert_eq!(p.processes.len(), 5);
     let order = p.start_order().unwrap();
     assert_eq!(order.last().map(String::as_str), Some("hand_executor"));
-    assert_eq!(p.processes["hand_executor"].restart, config::Restart::Never);
+    // A restarted executor gets the trial's start again from the runner.
+    assert_eq!(
+        p.processes["hand_executor"].restart,
+        config::Restart::OnFailure {
+            max: 5,
+            backoff_ms: 200
+        }
+    );
 }
 
 #[test]

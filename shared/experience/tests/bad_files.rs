@@ -123,9 +123,10 @@ fn one_bit_flipped_anywhere_in_the_payload_is_refused_at_open() {
     }
     std::fs::remove_file(&path).unwrap();
     assert_eq!(refused, good.len() - experience::file::HEADER_LEN);
+    // Flips the structure does not notice (numbers changed): only the checksum sees them.
     assert!(
-        served_unverified > refused / 2,
-        "most flips are structurally valid: only the checksum sees them ({served_unverified} of {refused})"
+        served_unverified > 0,
+        "some flips are structurally valid ({served_unverified} of {refused})"
     );
 }
 

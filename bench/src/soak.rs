@@ -1,0 +1,196 @@
+//! Soak: many trials through the launched pipeline (configs/pipeline.toml, its own prefix).
+//! Each process's resident memory (VmRSS) and open file descriptors, and the pipeline's
+//! shared-memory files, are read once the first trials are done (everything is mapped and
+//! warm) and again near the end; growth, failed trials and restarts are reported.
+
+use crate::pipeline::{children, launcher, pipeline_with, process_name};
+use crate::report;
+use anyhow::{bail, Result};
+use config::Idle;
+use serde::Serialize;
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+#[derive(Serialize, Clone)]
+struct ProcessSample {
+    process: String,
+    rss_kb: u64,
+    fds: usize,
+}
+
+#[derive(Serialize, Clone)]
+struct Sample {
+    /// Trials done when the sample was taken.
+    trials_done: usize,
+    seconds: f64,
+    processes: Vec<ProcessSample>,
+    shm_files: usize,
+}
+
+#[derive(Serialize)]
+struct Growth {
+    process: String,
+    rss_start_kb: u64,
+    rss_end_kb: u64,
+    rss_growth_pct: f64,
+    fds_start: usize,
+    fds_end: usize,
+}
+
+#[derive(Serialize)]
+struct SoakReport {
+    #[serde(flatten)]
+    stamp: report::Stamp,
+    trials: usize,
+    trials_done: usize,
+    /// Trials whose outcome reason is timeout or no_report (the pipeline failed them).
+    failed_trials: usize,
+    seconds: f64,
+    start: Sample,
+    end: Sample,
+    growth: Vec<Growth>,
+}
+
+fn rss_kb(pid: u32) -> u64 {
+    std::fs::read_to_string(format!("/proc/{pid}/status"))
+        .unwrap_or_default()
+        .lines()
+        .find_map(|l| l.strip_prefix("VmRSS:"))
+        .and_then(|v| v.split_whitespace().next()?.parse().ok())
+        .unwrap_or(0)
+}
+
+fn fds(pid: u32) -> usize {
+    std::fs::read_dir(format!("/proc/{pid}/fd")).map_or(0, |d| d.count())
+}
+
+fn sample(launcher: u32, prefix: &str, done: usize, t0: Instant) -> Sample {
+    let mut processes: Vec<ProcessSample> = children(launcher)
+        .into_iter()
+        .map(|p| ProcessSample {
+            process: process_name(p),
+            rss_kb: rss_kb(p),
+            fds: fds(p),
+        })
+        .collect();
+    processes.push(ProcessSample {
+        process: "tgrasp".into(),
+        rss_kb: rss_kb(launcher),
+        fds: fds(launcher),
+    });
+    processes.sort_by(|a, b| a.process.cmp(&b.process));
+    Sample {
+        trials_done: done,
+        seconds: t0.elapsed().as_secs_f64(),
+        processes,
+        shm_files: ipc::leftover_files(Path::new("/dev/shm"), prefix).len(),
+    }
+}
+
+fn lines(path: &Path) -> usize {
+    std::fs::read_to_string(path).map_or(0, |t| t.lines().count())
+}
+
+pub fn run(base: &Path, experiment: &Path, out: &Path, trials: usize) -> Result<()> {
+    let scratch = std::env::temp_dir().join(format!("tgrasp-bench-soak-{}", std::process::id()));
+    std::fs::create_dir_all(&scratch)?;
+    let (config, prefix) = pipeline_with(base, Idle::Block, &scratch)?;
+    let mut exp = config::ExperimentConfig::load(experiment)?;
+    let per_error = exp.objects.len() * 2;
+    exp.trials_per_object = trials.div_ceil(per_error).max(1);
+    let planned = exp.trials_per_object * per_error;
+    let exp_path = scratch.join("experiment.toml");
+    std::fs::write(&exp_path, toml::to_string(&exp)?)?;
+    let results = scratch.join("results");
+    let log = scratch.join("soak.log");
+    let t0 = Instant::now();
+    let mut child = Command::new(launcher()?)
+        .args(["experiment", "--config"])
+        .arg(&exp_path)
+        .arg("--pipeline")
+        .arg(&config)
+        .arg("--out")
+        .arg(&results)
+        .stdout(Stdio::null())
+        .stderr(std::fs::File::create(&log)?)
+        .spawn()?;
+    let jsonl = results.join("trials.jsonl");
+    let (warm, late) = ((planned / 20).max(5), planned - (planned / 50).max(2));
+    let (mut start, mut end) = (None, None);
+    let status = loop {
+        if let Some(status) = child.try_wait()? {
+            break status;
+        }
+        let done = lines(&jsonl);
+        if start.is_none() && done >= warm {
+            start = Some(sample(child.id(), &prefix, done, t0));
+            eprintln!("soak: {done} trials done, first sample taken");
+        }
+        if end.is_none() && done >= late {
+            end = Some(sample(child.id(), &prefix, done, t0));
+            eprintln!("soak: {done} trials done, last sample taken");
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    let seconds = t0.elapsed().as_secs_f64();
+    if !status.success() {
+        bail!("the soak run failed ({status}); its log: {}", log.display());
+    }
+    let (Some(start), Some(end)) = (start, end) else {
+        bail!("the run ended before both samples were taken");
+    };
+    let text = std::fs::read_to_string(&jsonl)?;
+    let failed_trials = text
+        .lines()
+        .filter(|l| l.contains("\"reason\":\"timeout\"") || l.contains("\"reason\":\"no_report\""))
+        .count();
+    let growth = start
+        .processes
+        .iter()
+        .filter_map(|s| {
+            let e = end.processes.iter().find(|e| e.process == s.process)?;
+            Some(Growth {
+                process: s.process.clone(),
+                rss_start_kb: s.rss_kb,
+                rss_end_kb: e.rss_kb,
+                rss_growth_pct: 100.0 * (e.rss_kb as f64 - s.rss_kb as f64)
+                    / s.rss_kb.max(1) as f64,
+                fds_start: s.fds,
+                fds_end: e.fds,
+            })
+        })
+        .collect();
+    let report = SoakReport {
+        stamp: report::Stamp::now("soak"),
+        trials: planned,
+        trials_done: text.lines().count(),
+        failed_trials,
+        seconds,
+        start,
+        end,
+        growth,
+    };
+    std::fs::remove_dir_all(&scratch)?;
+    let mut md = format!(
+        "### Soak: {} trials through the launched pipeline\n\n{}\n\n\
+         {} trials in {:.0} s, {} failed (timeout or no report); shared-memory files {} at trial {} and {} at trial {}.\n\n\
+         | process | RSS start | RSS end | growth | fds start | fds end |\n|---|---|---|---|---|---|\n",
+        report.trials,
+        report.stamp.provenance(),
+        report.trials_done,
+        report.seconds,
+        report.failed_trials,
+        report.start.shm_files,
+        report.start.trials_done,
+        report.end.shm_files,
+        report.end.trials_done,
+    );
+    for g in &report.growth {
+        md += &format!(
+            "| {} | {} kB | {} kB | {:+.1}% | {} | {} |\n",
+            g.process, g.rss_start_kb, g.rss_end_kb, g.rss_growth_pct, g.fds_start, g.fds_end
+        );
+    }
+    report::write(out, "soak", &report, &md)
+}
