@@ -34,10 +34,9 @@ struct Args {
 }
 
 fn run(args: &Args) -> Result<()> {
+    // Checked whole (checksum, build hash, offsets) before anything is served; the check
+    // reads every byte, which also maps the pages in before the first query.
     let db = experience::ExperienceDb::open(&args.db)?;
-    // Pages mapped in now, not faulted in by the first queries.
-    let pages = db.prefault();
-    tracing::debug!(pages, "experience database mapped in");
     for (flag, t) in [("--t1", args.t1), ("--t2", args.t2)] {
         if !(t.is_finite() && t >= 0.0) {
             anyhow::bail!("{flag} {t}: must be a finite number >= 0 (Eq. 1 distance)");
@@ -50,6 +49,7 @@ fn run(args: &Args) -> Result<()> {
     };
     let local = (!args.no_local_geometry).then(Default::default);
     let mut service = ExperienceQueryService::new(db, settings).with_local_geometry(local);
+    tracing::debug!(limits = ?service.limits(), "experience database verified");
     let (node, names) = ipc::open_node(&args.service.prefix)?;
     let frames: Receiver<TactileFrame> = Receiver::open(&node, &names.tactile_frame())?;
     let verdicts: Receiver<StabilityVerdict> = Receiver::open(&node, &names.stability_verdict())?;

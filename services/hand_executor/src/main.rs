@@ -115,6 +115,7 @@ fn run(args: &Args) -> Result<()> {
         }
         Ok(())
     })?;
+    tracing::info!(rejected = ?executor.rejected, "hand_executor stopping");
     Ok(())
 }
 

@@ -5,6 +5,7 @@
 
 mod build;
 mod experiment;
+mod lifetime;
 mod record;
 mod replay;
 mod status;
@@ -90,6 +91,11 @@ struct Running {
     restarts: u32,
 }
 
+/// The threads that forward the children's stderr: joined once the children are gone, so
+/// that their last lines (the counters they log when stopping) are not lost.
+static LOG_THREADS: std::sync::Mutex<Vec<std::thread::JoinHandle<()>>> =
+    std::sync::Mutex::new(Vec::new());
+
 /// Starts one process, forwards its stderr with a `[name]` prefix, waits for `ready`.
 fn start(
     name: &str,
@@ -115,18 +121,21 @@ fn start(
             "0"
         },
     );
+    command.stdout(Stdio::piped()).stderr(Stdio::piped());
+    lifetime::bind_to_launcher(&mut command);
     let mut child = command
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
         .spawn()
         .with_context(|| format!("starting {name} ({})", exe.display()))?;
     if let Some(err) = child.stderr.take() {
         let tag = name.to_string();
-        std::thread::spawn(move || {
+        let thread = std::thread::spawn(move || {
             for line in BufReader::new(err).lines().map_while(Result::ok) {
                 eprintln!("[{tag}] {line}");
             }
         });
+        if let Ok(mut threads) = LOG_THREADS.lock() {
+            threads.push(thread);
+        }
     }
     let out = child.stdout.take().context("no stdout")?;
     let (tx, rx) = std::sync::mpsc::channel();
@@ -151,9 +160,7 @@ fn start(
 
 fn stop_all(running: &mut [Running], grace: Duration) {
     for r in running.iter().rev() {
-        let _ = Command::new("kill")
-            .args(["-TERM", &r.child.id().to_string()])
-            .status();
+        lifetime::terminate(r.child.id());
     }
     let until = Instant::now() + grace;
     for r in running.iter_mut().rev() {
@@ -219,13 +226,25 @@ fn experiment(
     record: Option<PathBuf>,
 ) -> Result<()> {
     let experiment = config::ExperimentConfig::load(config)?;
+    // Every object is loaded (and its grasp checked) before any process starts.
+    let objects_dir = world::default_objects_dir();
+    for (i, spec) in experiment.objects.iter().enumerate() {
+        world::load_object(spec, &objects_dir)
+            .and_then(|item| item.grasp(None).map(|_| ()))
+            .with_context(|| format!("config {}: objects[{i}] = {spec:?}", config.display()))?;
+    }
     let pipeline_config = PipelineConfig::load(pipeline)?;
     if let Some(db) = database_path(&pipeline_config) {
         // Missing, or written by an older build (the format changed since): build it anew.
-        let outdated = matches!(
-            experience::ExperienceDb::open(&db),
-            Err(experience::file::DbError::OlderVersion { .. })
-        );
+        // Damaged: refused here, before anything starts (experience_query would refuse it).
+        let opened = experience::ExperienceDb::open(&db);
+        let outdated = matches!(opened, Err(experience::file::DbError::OlderVersion { .. }));
+        match opened {
+            Ok(_) | Err(experience::file::DbError::OlderVersion { .. }) => {}
+            Err(experience::file::DbError::Io { source, .. })
+                if source.kind() == std::io::ErrorKind::NotFound => {}
+            Err(e) => return Err(e.into()),
+        }
         if outdated {
             eprintln!(
                 "tgrasp: {} has an older format: rebuilding it",
@@ -267,13 +286,44 @@ fn experiment(
             driver.remaining()
         );
     }
-    tables::write_table1(driver.results(), driver.config(), out)?;
-    tables::write_breakdown(driver.results(), driver.config(), out)?;
+    let results = driver.results();
+    tables::write_table1(&results, driver.config(), out)?;
+    tables::write_breakdown(&results, driver.config(), out)?;
     eprintln!(
         "tgrasp: wrote {}/table1.md, table1.json, fig7.svg, breakdown.md, breakdown.json and trials.jsonl",
         out.display()
     );
     Ok(())
+}
+
+/// The running children and what stopping them takes. Dropping it stops them (SIGTERM,
+/// grace, SIGKILL) and removes the pipeline's shared memory: on every way out of `run_with`,
+/// an error or a panic included.
+struct Pipeline {
+    running: Vec<Running>,
+    grace: Duration,
+    prefix: String,
+    /// The launcher's own node: it creates the management segment before any child starts,
+    /// so that the launcher can make it private.
+    node: Option<iceoryx2::node::Node<ipc::Transport>>,
+}
+
+impl Drop for Pipeline {
+    fn drop(&mut self) {
+        stop_all(&mut self.running, self.grace);
+        // Every child is reaped: its stderr is closed, so each forwarding thread ends soon.
+        let threads = LOG_THREADS
+            .lock()
+            .map(|mut t| std::mem::take(&mut *t))
+            .unwrap_or_default();
+        for t in threads {
+            let _ = t.join();
+        }
+        self.node = None;
+        if let Err(e) = ipc::remove_pipeline_files(Path::new("/dev/shm"), &self.prefix) {
+            eprintln!("tgrasp: removing the shared memory of {}: {e}", self.prefix);
+        }
+    }
 }
 
 /// What a pipeline run is given besides its config.
@@ -304,59 +354,62 @@ fn run_with(
     let stop = Arc::new(AtomicBool::new(false));
     signal_hook::flag::register(signal_hook::consts::SIGTERM, Arc::clone(&stop))?;
     signal_hook::flag::register(signal_hook::consts::SIGINT, Arc::clone(&stop))?;
-    let shm = Path::new("/dev/shm");
-    let stale = ipc::remove_pipeline_files(shm, &config.prefix)?;
-    if !stale.is_empty() {
+    // Files of a pipeline that died (nodes whose process is gone) are removed; a live
+    // pipeline of this prefix is an error, and other prefixes' files are never touched.
+    let cleanup = ipc::claim_pipeline(&config.prefix)?;
+    if cleanup.dead_nodes > 0 || !cleanup.files.is_empty() {
         eprintln!(
-            "tgrasp: removed {} stale shared-memory files of prefix {}",
-            stale.len(),
-            config.prefix
+            "tgrasp: cleaned up after a pipeline {} that died: {} dead nodes, {} files",
+            config.prefix,
+            cleanup.dead_nodes,
+            cleanup.files.len()
         );
     }
+    lifetime::private_files();
+    // Dropped on every way out (an error or a panic included): the children are stopped and
+    // the shared memory removed.
+    let mut pipeline = Pipeline {
+        running: Vec::new(),
+        grace: Duration::from_secs_f64(config.stop_grace_s),
+        prefix: config.prefix.clone(),
+        node: Some(ipc::open_node(&config.prefix)?.0),
+    };
+    ipc::make_files_private(Path::new("/dev/shm"), &config.prefix)?;
     let timeout = Duration::from_secs_f64(config.ready_timeout_s);
-    let mut running: Vec<Running> = Vec::new();
     let mut status = status::StatusFile::new(&config.prefix, config_path);
     status.update("starting", &running_view(&[]), &BTreeMap::new());
     for (name, exe) in &binaries {
-        match start(
+        if stop.load(Ordering::Relaxed) {
+            return Ok(());
+        }
+        let child = start(
             name,
             exe,
             &config.processes[name],
             options,
             &config.prefix,
             timeout,
-        ) {
-            Ok(child) => {
-                running.push(Running {
-                    name: name.clone(),
-                    child,
-                    restarts: 0,
-                });
-                status.update("starting", &running_view(&running), &BTreeMap::new());
-            }
-            Err(e) => {
-                stop_all(&mut running, Duration::from_secs_f64(config.stop_grace_s));
-                status.update("stopped", &running_view(&running), &BTreeMap::new());
-                return Err(e);
-            }
-        }
+        )?;
+        pipeline.running.push(Running {
+            name: name.clone(),
+            child,
+            restarts: 0,
+        });
+        status.update(
+            "starting",
+            &running_view(&pipeline.running),
+            &BTreeMap::new(),
+        );
     }
     // Watching every service before the job sends anything: the counts of `tgrasp status`,
     // and the recording when asked for.
-    let watcher = match record::Watcher::start(&config.prefix, options) {
-        Ok(w) => w,
-        Err(e) => {
-            stop_all(&mut running, Duration::from_secs_f64(config.stop_grace_s));
-            status.update("stopped", &running_view(&running), &BTreeMap::new());
-            return Err(e);
-        }
-    };
+    let watcher = record::Watcher::start(&config.prefix, options)?;
     println!("pipeline ready");
     let result = supervise(
         &config,
         options,
         &binaries,
-        &mut running,
+        &mut pipeline.running,
         &stop,
         timeout,
         &mut |running: &[Running]| {
@@ -365,12 +418,11 @@ fn run_with(
         job,
     );
     let counts = watcher.counts();
-    status.update("stopping", &running_view(&running), &counts);
+    status.update("stopping", &running_view(&pipeline.running), &counts);
     // The watcher first: it takes what is still queued while the senders are there.
     let recorded = watcher.stop();
-    stop_all(&mut running, Duration::from_secs_f64(config.stop_grace_s));
-    status.update("stopped", &running_view(&running), &counts);
-    ipc::remove_pipeline_files(shm, &config.prefix)?;
+    drop(pipeline);
+    status.update("stopped", &[], &counts);
     result?;
     recorded
 }
@@ -410,6 +462,11 @@ fn supervise(
             let Some(status) = r.child.try_wait()? else {
                 continue;
             };
+            // A child that ended because a stop was asked for (the launcher's own SIGTERM
+            // or SIGINT reached the child too, say) is not restarted.
+            if stop.load(Ordering::Relaxed) {
+                return Ok(());
+            }
             let name = r.name.clone();
             let policy = config.processes[&name].restart;
             let restarts = r.restarts;
