@@ -4,6 +4,7 @@
 mod adjust;
 mod agreement;
 mod database;
+mod mesh;
 mod plan;
 mod probe;
 mod svg;
@@ -47,6 +48,9 @@ enum Command {
     /// pose, spread and closure; guarded closure and quasi-static analysis): the best K that
     /// hold, in the object frame.
     Plan(plan::PlanArgs),
+    /// Write one of the project's own test meshes (a bottle of revolution, a torus, a bent
+    /// box) as a Wavefront OBJ file in mm.
+    Mesh(mesh::MeshArgs),
 }
 
 fn main() -> ExitCode {
@@ -66,6 +70,7 @@ fn main() -> ExitCode {
         Command::EvalAdjust(args) => adjust::eval_adjust(&args),
         Command::Agreement(args) => agreement::run(&args),
         Command::Plan(args) => plan::run(&args),
+        Command::Mesh(args) => mesh::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

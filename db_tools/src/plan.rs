@@ -78,8 +78,9 @@ pub fn run(args: &PlanArgs) -> Result<()> {
         table,
         world_settings.closure,
     );
-    let plan =
-        planner::plan(&target, &settings).with_context(|| format!("planning on {}", item.spec))?;
+    let plan = target
+        .plan(&settings)
+        .with_context(|| format!("planning on {}", item.spec))?;
     if let Some(path) = &args.svg {
         let best = &plan.grasps[0];
         let sim = SimWorld::new(
@@ -124,11 +125,11 @@ pub fn run(args: &PlanArgs) -> Result<()> {
             if table { "on" } else { "off" }
         );
         println!(
-            "search        {:.0} ms, {} chains, {} closures, {} in force closure; first grasp at {:.0} ms{}",
+            "search        {:.0} ms, {} chains, {} closures ({} on the convex stand-in); first grasp at {:.0} ms{}",
             plan.planning_ms,
             plan.chains,
             plan.closures,
-            plan.force_closures,
+            plan.screening_closures,
             plan.first_grasp_ms,
             if plan.budget_reached { " (budget reached)" } else { "" }
         );

@@ -18,5 +18,6 @@ pub use hull::{origin_depth, Wrench};
 pub use resist::{resist_wrench, ResistOutcome};
 pub use select::spread_out;
 pub use wrench::{
-    analyse_grasp, contact_wrenches, force_group, GraspAnalysis, ObjectContact, QualitySettings,
+    analyse_grasp, analyse_grasp_if_holds, contact_wrenches, force_group, GraspAnalysis,
+    ObjectContact, QualitySettings,
 };

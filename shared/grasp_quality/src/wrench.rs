@@ -146,43 +146,112 @@ pub fn analyse_grasp(
     gravity_in_hand: &Vector3<f32>,
     settings: &QualitySettings,
 ) -> GraspAnalysis {
-    let wrenches = contact_wrenches(contacts, centre_of_mass, max_radius_mm, settings);
-    let points: Vec<Wrench> = wrenches.iter().map(|(_, w)| *w).collect();
-    let epsilon = origin_depth(&points);
-    let force_closure = epsilon > settings.force_closure_min_epsilon;
+    let problem = HoldProblem::new(contacts, centre_of_mass, max_radius_mm, mass_kg, settings);
+    let epsilon = origin_depth(&problem.points);
+    let lift = problem.lift(gravity_in_hand);
+    let shake = problem.shake(gravity_in_hand, settings);
+    problem.analysis(epsilon, lift, shake, settings)
+}
 
-    let groups: Vec<usize> = wrenches
-        .iter()
-        .map(|(i, _)| force_group(contacts[*i].link))
-        .collect();
-    let limits = [
-        settings.palm_force_limit_n as f64,
-        settings.finger_force_limit_n as f64,
-        settings.finger_force_limit_n as f64,
-        settings.finger_force_limit_n as f64,
-    ];
-    let weight = gravity_in_hand.cast::<f64>().normalize() * (mass_kg as f64 * 9.81);
-    let hold = |gravity: Vector3<f64>| -> ResistOutcome {
-        let external = Wrench::from_column_slice(&[gravity.x, gravity.y, gravity.z, 0.0, 0.0, 0.0]);
-        resist_wrench(&points, &groups, &limits, &external)
-    };
-    let lift = hold(weight);
-    let mut shake_force: Option<f64> = Some(0.0);
-    let steps = settings.shake_steps.max(2);
-    for s in 0..steps {
-        let angle = (-1.0 + 2.0 * s as f64 / (steps - 1) as f64) * settings.shake_deg as f64;
-        let wrist = Rotation3::from_axis_angle(&Vector3::z_axis(), angle.to_radians());
-        match (hold(wrist * weight).total_force_n, shake_force) {
-            (Some(f), Some(worst)) => shake_force = Some(worst.max(f)),
-            _ => shake_force = None,
+/// The same analysis, cheapest part first, stopping at the first failure: the lift program
+/// (one LP), the shake programs, then the epsilon (a 6-D hull, the dearest part). Some only
+/// for a grasp that holds through lift and shake in force closure, and then equal to
+/// `analyse_grasp`'s. A planner screening many closures calls this.
+pub fn analyse_grasp_if_holds(
+    contacts: &[ObjectContact],
+    centre_of_mass: &Point3<f32>,
+    max_radius_mm: f32,
+    mass_kg: f32,
+    gravity_in_hand: &Vector3<f32>,
+    settings: &QualitySettings,
+) -> Option<GraspAnalysis> {
+    let problem = HoldProblem::new(contacts, centre_of_mass, max_radius_mm, mass_kg, settings);
+    let lift = problem.lift(gravity_in_hand);
+    lift.total_force_n?;
+    let shake = problem.shake(gravity_in_hand, settings);
+    shake?;
+    let epsilon = origin_depth(&problem.points);
+    let analysis = problem.analysis(epsilon, lift, shake, settings);
+    analysis.force_closure.then_some(analysis)
+}
+
+/// The wrenches of a grasp with their force-limit groups, and the weight to hold.
+struct HoldProblem {
+    points: Vec<Wrench>,
+    groups: Vec<usize>,
+    limits: [f64; 4],
+    weight_n: f64,
+}
+
+impl HoldProblem {
+    fn new(
+        contacts: &[ObjectContact],
+        centre_of_mass: &Point3<f32>,
+        max_radius_mm: f32,
+        mass_kg: f32,
+        settings: &QualitySettings,
+    ) -> Self {
+        let wrenches = contact_wrenches(contacts, centre_of_mass, max_radius_mm, settings);
+        HoldProblem {
+            points: wrenches.iter().map(|(_, w)| *w).collect(),
+            groups: wrenches
+                .iter()
+                .map(|(i, _)| force_group(contacts[*i].link))
+                .collect(),
+            limits: [
+                settings.palm_force_limit_n as f64,
+                settings.finger_force_limit_n as f64,
+                settings.finger_force_limit_n as f64,
+                settings.finger_force_limit_n as f64,
+            ],
+            weight_n: mass_kg as f64 * 9.81,
         }
     }
-    GraspAnalysis {
-        epsilon,
-        force_closure,
-        lift_ok: lift.total_force_n.is_some(),
-        shake_ok: lift.total_force_n.is_some() && shake_force.is_some(),
-        lift_force_n: lift.total_force_n,
-        shake_force_n: shake_force,
+
+    fn hold(&self, gravity: Vector3<f64>) -> ResistOutcome {
+        let external = Wrench::from_column_slice(&[gravity.x, gravity.y, gravity.z, 0.0, 0.0, 0.0]);
+        resist_wrench(&self.points, &self.groups, &self.limits, &external)
+    }
+
+    fn weight(&self, gravity_in_hand: &Vector3<f32>) -> Vector3<f64> {
+        gravity_in_hand.cast::<f64>().normalize() * self.weight_n
+    }
+
+    fn lift(&self, gravity_in_hand: &Vector3<f32>) -> ResistOutcome {
+        self.hold(self.weight(gravity_in_hand))
+    }
+
+    /// The largest total normal force over the shake's wrist angles; None when one cannot
+    /// be held.
+    fn shake(&self, gravity_in_hand: &Vector3<f32>, settings: &QualitySettings) -> Option<f64> {
+        let weight = self.weight(gravity_in_hand);
+        let mut shake_force: Option<f64> = Some(0.0);
+        let steps = settings.shake_steps.max(2);
+        for s in 0..steps {
+            let angle = (-1.0 + 2.0 * s as f64 / (steps - 1) as f64) * settings.shake_deg as f64;
+            let wrist = Rotation3::from_axis_angle(&Vector3::z_axis(), angle.to_radians());
+            match (self.hold(wrist * weight).total_force_n, shake_force) {
+                (Some(f), Some(worst)) => shake_force = Some(worst.max(f)),
+                _ => shake_force = None,
+            }
+        }
+        shake_force
+    }
+
+    fn analysis(
+        &self,
+        epsilon: f64,
+        lift: ResistOutcome,
+        shake_force: Option<f64>,
+        settings: &QualitySettings,
+    ) -> GraspAnalysis {
+        GraspAnalysis {
+            epsilon,
+            force_closure: epsilon > settings.force_closure_min_epsilon,
+            lift_ok: lift.total_force_n.is_some(),
+            shake_ok: lift.total_force_n.is_some() && shake_force.is_some(),
+            lift_force_n: lift.total_force_n,
+            shake_force_n: shake_force,
+        }
     }
 }

@@ -269,3 +269,38 @@ fn hyperplane(points: &[Wrench], vertices: &[u32; DIM]) -> Option<(Wrench, f64)>
     normal /= norm;
     Some((normal, normal.dot(&origin)))
 }
+
+#[test]
+fn the_early_out_analysis_agrees_with_the_full_one() {
+    use grasp_quality::analyse_grasp_if_holds;
+    let settings = QualitySettings::default();
+    let pinch = [
+        face_contact(LinkId::Distal(Finger::F1), 30.0, 0.0, 0.0, [1.0, 0.0, 0.0]),
+        face_contact(
+            LinkId::Distal(Finger::F3),
+            -30.0,
+            0.0,
+            0.0,
+            [-1.0, 0.0, 0.0],
+        ),
+        face_contact(LinkId::Palm, 0.0, -30.0, 0.0, [0.0, -1.0, 0.0]),
+    ];
+    // Gravity along the pinch's line, the weight held by friction, light and heavy.
+    let down = Vector3::new(0.0, 0.0, -1.0);
+    let mut held = 0;
+    for (contacts, mass) in [(&pinch[..], 0.2), (&pinch[..], 5.0), (&pinch[..1], 0.2)] {
+        let full = analyse_grasp(contacts, &Point3::origin(), 52.0, mass, &down, &settings);
+        let quick =
+            analyse_grasp_if_holds(contacts, &Point3::origin(), 52.0, mass, &down, &settings);
+        let holds = full.force_closure && full.lift_ok && full.shake_ok;
+        assert_eq!(quick.is_some(), holds, "mass {mass}: {full:?}");
+        if let Some(q) = quick {
+            assert_eq!(q, full);
+            held += 1;
+        }
+    }
+    assert_eq!(
+        held, 1,
+        "the light pinch holds, the heavy one and the single touch do not"
+    );
+}

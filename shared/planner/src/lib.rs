@@ -18,5 +18,5 @@ pub mod target;
 pub use eigengrasp::Posture;
 pub use energy::{ContactEnergy, HandState};
 pub use object_target::ObjectTarget;
-pub use search::{plan, Plan, PlanError, PlannedGrasp, PlannerSettings};
+pub use search::{plan, plan_screened, Plan, PlanError, PlannedGrasp, PlannerSettings};
 pub use target::{CloseError, ClosedHand, PlanningTarget, SupportPlane, SurfacePoint, TargetLoad};

@@ -40,6 +40,22 @@ impl ObjectTarget {
         }
     }
 
+    /// The same target with a mesh replaced by its convex decomposition, for screening
+    /// (`plan_screened`); None when the object has no mesh.
+    pub fn convex_stand_in(&self) -> Option<ObjectTarget> {
+        let object = self.scene.object.convex_stand_in()?;
+        Some(ObjectTarget {
+            scene: Scene::new(Arc::new(object), self.scene.object_pose, self.scene.table),
+            simulator: self.simulator.clone(),
+        })
+    }
+
+    /// Plans on this object, screening on its convex stand-in when it is a mesh.
+    pub fn plan(&self, settings: &crate::PlannerSettings) -> Result<crate::Plan, crate::PlanError> {
+        let stand_in = self.convex_stand_in();
+        crate::plan_screened(self, stand_in.as_ref(), settings)
+    }
+
     pub fn scene(&self) -> &Scene {
         &self.scene
     }

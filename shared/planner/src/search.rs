@@ -9,10 +9,9 @@
 
 use crate::eigengrasp::Posture;
 use crate::energy::{ContactEnergy, HandState};
+use crate::target::ClosedHand;
 use crate::target::PlanningTarget;
-use grasp_quality::{
-    analyse_grasp, contact_wrenches, origin_depth, GraspAnalysis, QualitySettings, Wrench,
-};
+use grasp_quality::{analyse_grasp_if_holds, GraspAnalysis, QualitySettings};
 use hand::HandJoints;
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
@@ -80,10 +79,10 @@ pub struct PlannedGrasp {
 pub struct Plan {
     /// The best distinct grasps, highest epsilon first (at most `top_k`, at least one).
     pub grasps: Vec<PlannedGrasp>,
-    /// Guarded closures run.
+    /// Guarded closures run, on the target and on its stand-in.
     pub closures: usize,
-    /// Closures that reached the lift and shake programs (force closure).
-    pub force_closures: usize,
+    /// Of those, on the stand-in (screening).
+    pub screening_closures: usize,
     /// Annealing chains run.
     pub chains: usize,
     /// Wall time of the search, ms.
@@ -97,13 +96,11 @@ pub struct Plan {
 /// A search that could not give a grasp.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum PlanError {
-    #[error("no grasp found: {closures} guarded closures over {chains} annealing chains in {planning_ms:.0} ms, {force_closures} in force closure, none holding through lift and shake (best epsilon {best_epsilon:.4})")]
+    #[error("no grasp found: {closures} guarded closures over {chains} annealing chains in {planning_ms:.0} ms, none in force closure holding through lift and shake")]
     NoGraspFound {
         closures: usize,
-        force_closures: usize,
         chains: usize,
         planning_ms: f64,
-        best_epsilon: f64,
     },
     #[error("planner setting {field} = {value}: {why}")]
     BadSetting {
@@ -130,8 +127,9 @@ const SAME_SPREAD_RAD: f32 = 0.15;
 /// The closure's goal lies this far past the palm's surface point, so the approach ends at
 /// contact rather than in the air, mm.
 const APPROACH_OVERSHOOT_MM: f32 = 10.0;
-/// The palm starts a chain this far off the surface, mm.
-const START_STANDOFF_MM: f32 = 2.0;
+/// The palm starts a chain this far off the surface, mm: the first of these whose approach
+/// the support does not block.
+const START_STANDOFFS_MM: [f32; 5] = [2.0, 20.0, 40.0, 70.0, 100.0];
 
 fn gaussian(rng: &mut ChaCha8Rng) -> f32 {
     // Box-Muller.
@@ -206,21 +204,58 @@ impl PlannerSettings {
 }
 
 /// One search on one target.
-struct Search<'a, T: PlanningTarget + ?Sized> {
+struct Search<'a, T: PlanningTarget + ?Sized, S: PlanningTarget + ?Sized> {
     target: &'a T,
+    /// A faster stand-in whose closures screen candidates before the target's.
+    screen: Option<&'a S>,
     settings: PlannerSettings,
     energy: ContactEnergy<'a, T>,
     rng: ChaCha8Rng,
     started: Instant,
     found: Vec<PlannedGrasp>,
     closures: usize,
-    force_closures: usize,
-    best_epsilon: f64,
+    screening_closures: usize,
     first_grasp_ms: Option<f64>,
     budget_reached: bool,
 }
 
-impl<T: PlanningTarget + ?Sized> Search<'_, T> {
+/// The analysis of a closed hand on a target, when the closure is usable (not stopped by the
+/// support, its approach clear of it, two links or more touching, every contact allowed) and
+/// the grasp holds: force closure, lift and shake.
+fn holding<T: PlanningTarget + ?Sized, U: PlanningTarget + ?Sized>(
+    target: &T,
+    energy: &ContactEnergy<'_, U>,
+    closed: &ClosedHand,
+    spread: f32,
+    quality: &QualitySettings,
+) -> Option<GraspAnalysis> {
+    if closed.stopped_by_support || energy.approach_blocked(&closed.hand_pose, spread) {
+        return None;
+    }
+    let mut links: Vec<usize> = closed.contacts.iter().map(|c| c.link.index()).collect();
+    links.dedup();
+    if links.len() < 2
+        || !closed
+            .contacts
+            .iter()
+            .all(|c| target.allowed(&(closed.hand_pose * c.position)))
+    {
+        return None;
+    }
+    // Everything in the hand frame, as the analysis takes it.
+    let load = target.load();
+    let to_hand = closed.hand_pose.inverse();
+    analyse_grasp_if_holds(
+        &closed.contacts,
+        &(to_hand * load.centre_of_mass),
+        load.max_radius_mm,
+        load.mass_kg,
+        &(to_hand.rotation * load.gravity),
+        quality,
+    )
+}
+
+impl<T: PlanningTarget + ?Sized, S: PlanningTarget + ?Sized> Search<'_, T, S> {
     fn elapsed_ms(&self) -> f64 {
         self.started.elapsed().as_secs_f64() * 1e3
     }
@@ -253,16 +288,20 @@ impl<T: PlanningTarget + ?Sized> Search<'_, T> {
             if !self.target.allowed(&surface.point) {
                 continue;
             }
-            let state = HandState {
-                pose: Isometry3::from_parts(
-                    Translation3::from(surface.point.coords + surface.normal * START_STANDOFF_MM),
-                    frame_with_z(&-surface.normal, roll),
-                ),
-                posture: Posture { spread, closure },
-            };
-            let e = self.energy.energy(&state);
-            if e.is_finite() {
-                return Some((state, e));
+            // Farther off when the open hand would cross the support: a low object is
+            // reached by the fingertips, the palm held above it.
+            for standoff in START_STANDOFFS_MM {
+                let state = HandState {
+                    pose: Isometry3::from_parts(
+                        Translation3::from(surface.point.coords + surface.normal * standoff),
+                        frame_with_z(&-surface.normal, roll),
+                    ),
+                    posture: Posture { spread, closure },
+                };
+                let e = self.energy.energy(&state);
+                if e.is_finite() {
+                    return Some((state, e));
+                }
             }
         }
         None
@@ -310,56 +349,24 @@ impl<T: PlanningTarget + ?Sized> Search<'_, T> {
         best
     }
 
-    /// Closes the hand from an annealed state and analyses what it holds; the grasp when it
-    /// is force closure and holds through lift and shake.
+    /// Closes the hand from an annealed state and analyses what it holds (first on the
+    /// stand-in, if any); the grasp when it is force closure and holds through lift and shake.
     fn check(&mut self, energy: f32, state: &HandState) -> Option<PlannedGrasp> {
         let palm = self.energy.palm_distance(&state.pose).unwrap_or(0.0);
         let depth = palm.max(0.0) + APPROACH_OVERSHOOT_MM;
         let goal = state.pose * Translation3::new(0.0, 0.0, depth);
         let spread = state.posture.spread;
+        let quality = self.settings.quality;
+        if let Some(screen) = self.screen {
+            self.closures += 1;
+            self.screening_closures += 1;
+            let closed = screen.close_hand(&goal, spread).ok()?;
+            holding(screen, &self.energy, &closed, spread, &quality)?;
+        }
         self.closures += 1;
         let closed = self.target.close_hand(&goal, spread).ok()?;
-        if closed.stopped_by_support
-            || self.energy.approach_blocked(&closed.hand_pose, spread)
-            || closed.contacts.is_empty()
-            || !closed
-                .contacts
-                .iter()
-                .all(|c| self.target.allowed(&(closed.hand_pose * c.position)))
-        {
-            return None;
-        }
-        let mut links: Vec<usize> = closed.contacts.iter().map(|c| c.link.index()).collect();
-        links.dedup();
-        if links.len() < 2 {
-            return None;
-        }
-        // Everything in the hand frame, as the analysis takes it.
-        let load = self.target.load();
-        let to_hand = closed.hand_pose.inverse();
-        let com = to_hand * load.centre_of_mass;
-        let quality = &self.settings.quality;
-        let wrenches: Vec<Wrench> =
-            contact_wrenches(&closed.contacts, &com, load.max_radius_mm, quality)
-                .into_iter()
-                .map(|(_, w)| w)
-                .collect();
-        let epsilon = origin_depth(&wrenches);
-        self.best_epsilon = self.best_epsilon.max(epsilon);
-        if epsilon <= quality.force_closure_min_epsilon {
-            return None;
-        }
-        self.force_closures += 1;
-        let gravity = to_hand.rotation * load.gravity;
-        let analysis = analyse_grasp(
-            &closed.contacts,
-            &com,
-            load.max_radius_mm,
-            load.mass_kg,
-            &gravity,
-            quality,
-        );
-        (analysis.force_closure && analysis.lift_ok && analysis.shake_ok).then_some(PlannedGrasp {
+        let analysis = holding(self.target, &self.energy, &closed, spread, &quality)?;
+        Some(PlannedGrasp {
             hand_pose: closed.hand_pose,
             spread,
             joints: closed.joints,
@@ -407,7 +414,7 @@ impl<T: PlanningTarget + ?Sized> Search<'_, T> {
             Some(first_grasp_ms) if !grasps.is_empty() => Ok(Plan {
                 grasps,
                 closures: self.closures,
-                force_closures: self.force_closures,
+                screening_closures: self.screening_closures,
                 chains,
                 planning_ms,
                 first_grasp_ms,
@@ -415,10 +422,8 @@ impl<T: PlanningTarget + ?Sized> Search<'_, T> {
             }),
             _ => Err(PlanError::NoGraspFound {
                 closures: self.closures,
-                force_closures: self.force_closures,
                 chains,
                 planning_ms,
-                best_epsilon: self.best_epsilon,
             }),
         }
     }
@@ -447,17 +452,28 @@ pub fn plan<T: PlanningTarget + ?Sized>(
     target: &T,
     settings: &PlannerSettings,
 ) -> Result<Plan, PlanError> {
+    plan_screened::<T, T>(target, None, settings)
+}
+
+/// Plans on `target`, screening each candidate first by a closure on `screen` (a faster
+/// stand-in of the same surface, e.g. a mesh's convex decomposition): only candidates that
+/// hold there are closed on the target. The grasps are the target's.
+pub fn plan_screened<T: PlanningTarget + ?Sized, S: PlanningTarget + ?Sized>(
+    target: &T,
+    screen: Option<&S>,
+    settings: &PlannerSettings,
+) -> Result<Plan, PlanError> {
     settings.validate()?;
     let search = Search {
         target,
+        screen,
         settings: *settings,
         energy: ContactEnergy::new(target, settings.approach_backoff_mm),
         rng: ChaCha8Rng::seed_from_u64(settings.seed),
         started: Instant::now(),
         found: Vec::new(),
         closures: 0,
-        force_closures: 0,
-        best_epsilon: f64::NEG_INFINITY,
+        screening_closures: 0,
         first_grasp_ms: None,
         budget_reached: false,
     };

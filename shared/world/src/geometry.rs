@@ -11,10 +11,18 @@ use parry3d::math::{Pose, Vector};
 use parry3d::query::{Contact, PointProjection};
 use parry3d::shape::{Shape, SharedShape};
 
+/// Distances up to this are exact; beyond it a mesh part answers with the distance to its
+/// convex hull, a lower bound that costs a few microseconds where the mesh costs tens to
+/// hundreds, mm. Every caller either steps by the clearance (a lower bound is safe) or
+/// compares it with a contact or sensing distance, all under 1 mm.
+pub const EXACT_WITHIN_MM: f32 = 3.0;
+
 /// Parts in the object frame.
 #[derive(Clone)]
 pub struct ObjectShape {
     parts: Vec<(Pose, SharedShape)>,
+    /// The convex hull of each mesh part (None for convex parts).
+    hulls: Vec<Option<SharedShape>>,
 }
 
 impl std::fmt::Debug for ObjectShape {
@@ -25,7 +33,14 @@ impl std::fmt::Debug for ObjectShape {
 
 impl ObjectShape {
     pub fn new(parts: Vec<(Pose, SharedShape)>) -> Self {
-        ObjectShape { parts }
+        let hulls = parts
+            .iter()
+            .map(|(_, s)| {
+                s.as_trimesh()
+                    .and_then(|mesh| SharedShape::convex_hull(mesh.vertices()))
+            })
+            .collect();
+        ObjectShape { parts, hulls }
     }
 
     pub fn parts(&self) -> &[(Pose, SharedShape)] {
@@ -49,18 +64,32 @@ impl ObjectShape {
         parts.fold(first, |a, b| a.merged(&b))
     }
 
-    /// Distance from `shape` at `pose` to the object at `object_pose` (0 when they overlap).
+    /// Distance from `shape` at `pose` to the object at `object_pose` (0 when they overlap):
+    /// exact up to `EXACT_WITHIN_MM`, a lower bound beyond.
     pub fn distance(&self, object_pose: &Pose, shape: &dyn Shape, pose: &Pose) -> f32 {
         let shape_aabb = shape.compute_aabb(pose);
         let mut best = f32::MAX;
-        for (local, part) in &self.parts {
+        let between = |a: &dyn Shape, pose_a: &Pose| {
+            parry3d::query::distance(pose, shape, pose_a, a)
+                .map(|d| d.distance)
+                .unwrap_or(0.0)
+        };
+        for ((local, part), hull) in self.parts.iter().zip(&self.hulls) {
             let part_pose = *object_pose * *local;
             if aabb_gap(&part.compute_aabb(&part_pose), &shape_aabb) >= best {
                 continue;
             }
-            let d = parry3d::query::distance(pose, shape, &part_pose, part.as_ref())
-                .map(|d| d.distance)
-                .unwrap_or(0.0);
+            let d = match hull {
+                Some(hull) => {
+                    let lower = between(hull.as_ref(), &part_pose);
+                    if lower > EXACT_WITHIN_MM {
+                        lower
+                    } else {
+                        between(part.as_ref(), &part_pose)
+                    }
+                }
+                None => between(part.as_ref(), &part_pose),
+            };
             best = best.min(d);
         }
         best

@@ -600,3 +600,24 @@ impl PoseError {
         )
     }
 }
+
+impl Object {
+    /// The same object with a mesh replaced by its convex decomposition (`dynamic_parts`):
+    /// a stand-in that answers distance queries in microseconds where the mesh takes tens to
+    /// hundreds (a planner screens candidate grasps on it, then checks the best on the mesh).
+    /// None for an object of convex parts, which is fast already.
+    pub fn convex_stand_in(&self) -> Option<Object> {
+        let has_mesh = self
+            .shape
+            .parts()
+            .iter()
+            .any(|(_, s)| s.as_trimesh().is_some());
+        has_mesh.then(|| Object {
+            name: format!("{} (convex stand-in)", self.name),
+            shape: ObjectShape::new(self.dynamic_parts().to_vec()),
+            dynamic: self.dynamic.clone(),
+            outline: self.outline.clone(),
+            ..*self
+        })
+    }
+}
