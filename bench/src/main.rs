@@ -5,13 +5,14 @@
 //! a 2-core machine); bench/README.md shows the latest tables.
 //!
 //!     cargo run --release -p bench -- all [--out bench/results]
-//!     cargo run --release -p bench -- hop | sweep | e2e | pipeline | db-open | query | physics
+//!     cargo run --release -p bench -- hop | sweep | e2e | pipeline | db-open | query | physics | plan
 
 mod db_open;
 mod e2e;
 mod hop;
 mod physics;
 mod pipeline;
+mod plan;
 mod plot;
 mod query_latency;
 mod report;
@@ -118,6 +119,12 @@ enum Part {
         #[arg(long, default_value_t = 10)]
         trials_per_object: usize,
     },
+    /// The eigengrasp planner on one core: time to the first grasp that holds and to the end
+    /// of the search, per novel object and project mesh, three seeds.
+    Plan {
+        #[command(flatten)]
+        common: Common,
+    },
     /// Fast-path query time per query with its pruning counts (a diagnostic).
     #[command(hide = true)]
     QueryProfile {
@@ -160,6 +167,7 @@ fn all(common: &Common) -> anyhow::Result<()> {
     db_open::run(&common.db, out)?;
     query_latency::run(&common.db, out, 200, 4)?;
     physics::run(out, 10)?;
+    plan::run(out)?;
     eprintln!("all parts in {:.0} s", t0.elapsed().as_secs_f64());
     Ok(())
 }
@@ -201,6 +209,7 @@ fn main() -> anyhow::Result<()> {
             common,
             trials_per_object,
         } => physics::run(&common.out, trials_per_object),
+        Part::Plan { common } => plan::run(&common.out),
         Part::QueryProfile { db, queries, check } => query_latency::profile(&db, queries, check),
         Part::Echo {
             kind,

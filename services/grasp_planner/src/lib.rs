@@ -1,10 +1,15 @@
-//! The grasp planner's logic: the hand goes where the object's predefined grasp (hand pose in
-//! the object frame) puts it, given the estimated object pose.
+//! The grasp planner's logic: the hand goes where the object's grasp (hand pose in the object
+//! frame) puts it, given the estimated object pose. The grasp is the object's predefined one,
+//! or planned by the eigengrasp planner (`shared/planner`) on the object's model at the first
+//! estimated pose, once per object, and cached.
 
 use ipc::{GraspCommand, Header, MessageError, ObjectPoseEstimate};
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
+use planner::{ObjectTarget, PlannerSettings};
+use std::cell::OnceCell;
 use std::path::Path;
-use world::{GraspPose, SpecError};
+use std::sync::Arc;
+use world::{GraspPose, Object, SpecError};
 
 /// Why a pose estimate could not be planned on.
 #[derive(Debug, thiserror::Error)]
@@ -13,12 +18,30 @@ pub enum PlanError {
     UnknownObject { index: u32, count: usize },
     #[error("pose estimate: {0}")]
     Invalid(#[from] MessageError),
+    #[error("object {spec}: {why}")]
+    NoGrasp { spec: String, why: String },
+}
+
+/// Where one object's grasp comes from.
+#[derive(Debug, Clone)]
+enum ObjectGrasp {
+    Predefined(GraspPose),
+    /// Planned at the first pose estimate; `fallback` (a mesh's bounding-box grasp) when the
+    /// planner finds none.
+    Planned {
+        spec: String,
+        object: Arc<Object>,
+        table: bool,
+        fallback: Option<GraspPose>,
+        planned: OnceCell<Option<GraspPose>>,
+    },
 }
 
 /// The experiment's objects' grasps, by index.
 #[derive(Debug, Clone)]
 pub struct GraspPlanner {
-    grasps: Vec<GraspPose>,
+    grasps: Vec<ObjectGrasp>,
+    settings: PlannerSettings,
 }
 
 fn isometry(p: &[f32; 7]) -> Isometry3<f32> {
@@ -30,11 +53,29 @@ fn isometry(p: &[f32; 7]) -> Isometry3<f32> {
 
 impl GraspPlanner {
     pub fn new(grasps: Vec<GraspPose>) -> Self {
-        GraspPlanner { grasps }
+        GraspPlanner {
+            grasps: grasps.into_iter().map(ObjectGrasp::Predefined).collect(),
+            settings: PlannerSettings::default(),
+        }
     }
 
-    /// The default grasp of each object spec, in order.
+    /// The default grasp of each object spec, in order; meshes (which have none) planned.
     pub fn from_objects(specs: &[String], objects_dir: &Path) -> Result<Self, SpecError> {
+        Self::from_experiment(
+            specs,
+            objects_dir,
+            config::GraspSource::Predefined,
+            PlannerSettings::default(),
+        )
+    }
+
+    /// Each object's grasp as the experiment says: predefined (meshes planned) or planned.
+    pub fn from_experiment(
+        specs: &[String],
+        objects_dir: &Path,
+        source: config::GraspSource,
+        settings: PlannerSettings,
+    ) -> Result<Self, SpecError> {
         let mut grasps = Vec::with_capacity(specs.len());
         for spec in specs {
             let item = world::load_object(spec, objects_dir)?;
@@ -45,9 +86,75 @@ impl GraspPlanner {
                     spec: spec.clone(),
                     why: e.to_string(),
                 })?;
-            grasps.push(grasp);
+            // A mesh's only grasp is a side grasp on its bounding box, not a predefined one.
+            let has_own_grasp = !spec.starts_with("mesh:");
+            grasps.push(
+                if source == config::GraspSource::Predefined && has_own_grasp {
+                    ObjectGrasp::Predefined(grasp)
+                } else {
+                    ObjectGrasp::Planned {
+                        spec: spec.clone(),
+                        object: item.object.clone(),
+                        table: item.on_table,
+                        fallback: (!has_own_grasp).then_some(grasp),
+                        planned: OnceCell::new(),
+                    }
+                },
+            );
         }
-        Ok(GraspPlanner { grasps })
+        Ok(GraspPlanner { grasps, settings })
+    }
+
+    /// The grasp of an object (hand in the object frame), planning it at `object_pose` the
+    /// first time.
+    fn grasp(&self, index: usize, object_pose: &Isometry3<f32>) -> Result<GraspPose, PlanError> {
+        let grasp = self.grasps.get(index).ok_or(PlanError::UnknownObject {
+            index: index as u32,
+            count: self.grasps.len(),
+        })?;
+        match grasp {
+            ObjectGrasp::Predefined(g) => Ok(*g),
+            ObjectGrasp::Planned {
+                spec,
+                object,
+                table,
+                fallback,
+                planned,
+            } => {
+                let planned = planned.get_or_init(|| {
+                    let target = ObjectTarget::new(
+                        object.clone(),
+                        *object_pose,
+                        *table,
+                        world::ClosureSettings::default(),
+                    );
+                    match target.plan(&self.settings) {
+                        Ok(plan) => {
+                            let best = &plan.grasps[0];
+                            tracing::info!(
+                                object = %spec,
+                                ms = plan.planning_ms,
+                                closures = plan.closures,
+                                epsilon = best.analysis.epsilon,
+                                "grasp_planner: planned"
+                            );
+                            Some(GraspPose {
+                                hand_in_object: object_pose.inverse() * best.hand_pose,
+                                spread: best.spread,
+                            })
+                        }
+                        Err(e) => {
+                            tracing::warn!(object = %spec, "grasp_planner: {e}");
+                            None
+                        }
+                    }
+                });
+                planned.or(*fallback).ok_or_else(|| PlanError::NoGrasp {
+                    spec: spec.clone(),
+                    why: "the planner found no grasp that holds".to_string(),
+                })
+            }
+        }
     }
 
     pub fn on_pose(
@@ -55,13 +162,12 @@ impl GraspPlanner {
         estimate: &ObjectPoseEstimate,
         now_ns: u64,
     ) -> Result<GraspCommand, PlanError> {
-        let grasp = self
-            .grasps
-            .get(estimate.object as usize)
-            .ok_or(PlanError::UnknownObject {
+        if estimate.object as usize >= self.grasps.len() {
+            return Err(PlanError::UnknownObject {
                 index: estimate.object,
                 count: self.grasps.len(),
-            })?;
+            });
+        }
         let object = isometry(&estimate.pose);
         let q = object.rotation.quaternion();
         let finite = estimate.pose.iter().all(|v| v.is_finite()) && (q.norm() - 1.0).abs() < 1e-3;
@@ -77,6 +183,7 @@ impl GraspPlanner {
                     .unwrap_or(f32::NAN),
             }));
         }
+        let grasp = self.grasp(estimate.object as usize, &object)?;
         let hand = object * grasp.hand_in_object;
         let (t, r) = (hand.translation.vector, hand.rotation.quaternion());
         let command = GraspCommand {

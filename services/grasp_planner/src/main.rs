@@ -1,5 +1,6 @@
 //! `grasp_planner`: turns each object pose estimate into a grasp command from the object's
-//! predefined grasp (objects as listed in the experiment config). Waits by its idle strategy
+//! predefined grasp, or one planned on its model (objects and grasp source as the experiment
+//! config says). Waits by its idle strategy
 //! (`--idle`); SIGTERM or SIGINT stop it with exit code 0.
 
 use anyhow::Result;
@@ -21,7 +22,13 @@ struct Args {
 
 fn run(args: &Args) -> Result<()> {
     let (experiment, dir) = args.experiment.load()?;
-    let planner = GraspPlanner::from_objects(&experiment.objects, &dir)?;
+    let settings = planner::PlannerSettings {
+        seed: experiment.planner.seed,
+        budget_ms: experiment.planner.budget_ms,
+        ..planner::PlannerSettings::default()
+    };
+    let planner =
+        GraspPlanner::from_experiment(&experiment.objects, &dir, experiment.grasp, settings)?;
     let (node, names) = ipc::open_node(&args.service.prefix)?;
     let poses: Receiver<ObjectPoseEstimate> = Receiver::open(&node, &names.object_pose())?;
     let commands: Sender<GraspCommand> = Sender::open(&node, &names.grasp_command())?;

@@ -75,3 +75,62 @@ fn unknown_objects_and_bad_poses_are_errors() {
     )
     .is_err());
 }
+
+#[test]
+fn planned_grasps_are_planned_once_at_the_estimate_and_hold_in_the_world() {
+    let specs = vec!["cylinder:diameter=60,height=150".to_string()];
+    let settings = planner::PlannerSettings {
+        budget_ms: 120_000,
+        ..planner::PlannerSettings::default()
+    };
+    let planner = GraspPlanner::from_experiment(
+        &specs,
+        &world::default_objects_dir(),
+        config::GraspSource::Planned,
+        settings,
+    )
+    .unwrap();
+    // The estimate: moved 40 mm along x and turned 90 deg about z.
+    let h = std::f32::consts::FRAC_1_SQRT_2;
+    let pose = [40.0, 0.0, 0.0, h, 0.0, 0.0, h];
+    let first = planner.on_pose(&estimate(0, pose), 1).unwrap();
+    // A later trial at another estimate: the cached grasp carried by the new pose, not a
+    // new plan (same hand pose relative to the object).
+    let second = planner
+        .on_pose(&estimate(0, [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]), 2)
+        .unwrap();
+    let hand = |c: &ipc::GraspCommand| {
+        nalgebra::Isometry3::from_parts(
+            nalgebra::Translation3::new(c.hand_pose[0], c.hand_pose[1], c.hand_pose[2]),
+            nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+                c.hand_pose[3],
+                c.hand_pose[4],
+                c.hand_pose[5],
+                c.hand_pose[6],
+            )),
+        )
+    };
+    let object = nalgebra::Isometry3::from_parts(
+        nalgebra::Translation3::new(40.0, 0.0, 0.0),
+        nalgebra::UnitQuaternion::from_axis_angle(
+            &nalgebra::Vector3::z_axis(),
+            std::f32::consts::FRAC_PI_2,
+        ),
+    );
+    let in_object = object.inverse() * hand(&first);
+    let again = hand(&second);
+    assert!((in_object.translation.vector - again.translation.vector).norm() < 1e-3);
+    assert!(in_object.rotation.angle_to(&again.rotation) < 1e-3);
+    assert_eq!(first.spread, second.spread);
+    // The planned grasp, run by the simulated executor on the object at the origin, holds.
+    let item = world::load_object(&specs[0], &world::default_objects_dir()).unwrap();
+    let sim = world::SimWorld::new(
+        item.object.clone(),
+        world::PoseError::default(),
+        item.on_table,
+        world::WorldSettings::default(),
+    );
+    let outcome = sim.execute(&again, second.spread).unwrap();
+    let a = sim.analyse(&outcome);
+    assert!(a.force_closure && a.lift_ok && a.shake_ok, "{a:?}");
+}

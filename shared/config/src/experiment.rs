@@ -26,6 +26,38 @@ pub enum Physics {
     QuasiStatic,
 }
 
+/// Where each trial's first grasp comes from.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GraspSource {
+    /// The object's own grasp (its file's `[grasps.default]`, a primitive's side grasp); a
+    /// mesh, which has none, is planned.
+    #[default]
+    Predefined,
+    /// Every object planned by the eigengrasp planner (shared/planner), once per object.
+    Planned,
+}
+
+/// The eigengrasp planner's settings in the pipeline.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlannerConfig {
+    /// Seed of the search (the same seed plans the same grasp).
+    pub seed: u64,
+    /// Wall-clock cap of one object's search, ms; generous, so that the search's own counts
+    /// end it and the plan stays the same on a loaded machine.
+    pub budget_ms: u64,
+}
+
+impl Default for PlannerConfig {
+    fn default() -> Self {
+        PlannerConfig {
+            seed: 1,
+            budget_ms: 10_000,
+        }
+    }
+}
+
 /// The whole of `configs/experiment.toml`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -43,6 +75,13 @@ pub struct ExperimentConfig {
     /// Which world simulates the trials (default `dynamic`).
     #[serde(default)]
     pub physics: Physics,
+    /// `predefined` (default): each object's own grasp, meshes planned; `planned`: every
+    /// object planned.
+    #[serde(default)]
+    pub grasp: GraspSource,
+    /// The planner's seed and time cap.
+    #[serde(default)]
+    pub planner: PlannerConfig,
     /// What counts as held firmly (score 1) and as dropped, in the dynamic world.
     #[serde(default)]
     pub score: world::dynamics::ScoreThresholds,

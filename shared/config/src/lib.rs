@@ -6,7 +6,9 @@ pub mod experiment;
 pub mod pipeline;
 
 pub use db::{DbConfig, GridConfig, PrimitiveSet, Range, StableGraspConfig};
-pub use experiment::{ExperimentArgs, ExperimentConfig, Physics, PoseErrorRange};
+pub use experiment::{
+    ExperimentArgs, ExperimentConfig, GraspSource, Physics, PlannerConfig, PoseErrorRange,
+};
 pub use pipeline::{DependencyCycle, Idle, PipelineConfig, ProcessConfig, Restart};
 
 use serde::de::DeserializeOwned;
