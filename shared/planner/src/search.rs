@@ -72,12 +72,16 @@ pub struct PlannedGrasp {
     pub analysis: GraspAnalysis,
     /// Contact energy of the annealed state it came from.
     pub energy: f32,
+    /// The palm touches the object: a power grasp, which a pushed or misplaced object does
+    /// not slip out of as easily as a fingertip grasp.
+    pub palm_contact: bool,
 }
 
 /// What a search found.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Plan {
-    /// The best distinct grasps, highest epsilon first (at most `top_k`, at least one).
+    /// The best distinct grasps, those with the palm touching first, then highest epsilon
+    /// (at most `top_k`, at least one).
     pub grasps: Vec<PlannedGrasp>,
     /// Guarded closures run, on the target and on its stand-in.
     pub closures: usize,
@@ -372,6 +376,7 @@ impl<T: PlanningTarget + ?Sized, S: PlanningTarget + ?Sized> Search<'_, T, S> {
             joints: closed.joints,
             analysis,
             energy,
+            palm_contact: closed.contacts.iter().any(|c| c.link == hand::LinkId::Palm),
         })
     }
 
@@ -408,7 +413,11 @@ impl<T: PlanningTarget + ?Sized, S: PlanningTarget + ?Sized> Search<'_, T, S> {
         }
         let planning_ms = self.elapsed_ms();
         let mut grasps = self.found;
-        grasps.sort_by(|a, b| b.analysis.epsilon.total_cmp(&a.analysis.epsilon));
+        grasps.sort_by(|a, b| {
+            b.palm_contact
+                .cmp(&a.palm_contact)
+                .then(b.analysis.epsilon.total_cmp(&a.analysis.epsilon))
+        });
         grasps.truncate(self.settings.top_k);
         match self.first_grasp_ms {
             Some(first_grasp_ms) if !grasps.is_empty() => Ok(Plan {
