@@ -13,9 +13,10 @@ use serde::Serialize;
 use std::path::Path;
 use std::time::Duration;
 
-/// Frames of unstable grasps on the novel objects, random pose errors in the paper's ranges.
-fn unstable_frames(count: usize) -> Result<Vec<TactileFrame>> {
-    let estimate = stability::StabilityEstimate::new(Default::default());
+/// Frames of grasps on the novel objects that the classifier judges unstable, random pose
+/// errors in the paper's ranges.
+fn unstable_frames(count: usize, model: &Path) -> Result<Vec<TactileFrame>> {
+    let estimate = stability::StabilityModel::load(model)?;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
     let objects = ["box", "paint_bottle", "wineglass", "mug", "canteen"];
     let dir = world::default_objects_dir();
@@ -86,6 +87,7 @@ fn run_strategy(
     n: usize,
     gap: Duration,
     db: &Path,
+    model: &Path,
 ) -> Result<Vec<Stages>> {
     let prefix = ipc::testing::unique_prefix("bench_e2e");
     let (node, names) = ipc::open_node(&prefix)?;
@@ -103,7 +105,11 @@ fn run_strategy(
         ipc::testing::ServiceProcess::start(&exe.display().to_string(), &args, &prefix)
             .with_context(|| format!("starting {binary}"))
     };
-    let stability = start("stability", &[])?;
+    let model_arg = model.display().to_string();
+    let stability = start(
+        "stability",
+        &["--judge", "classifier", "--model", model_arg.as_str()],
+    )?;
     let query = start("experience_query", &["--db", &db_arg])?;
     let options = ServeOptions {
         idle,
@@ -205,10 +211,10 @@ pub fn require_database(db: &Path) -> Result<()> {
     Ok(())
 }
 
-pub fn run(db: &Path, out: &Path, n: usize) -> Result<()> {
+pub fn run(db: &Path, model: &Path, out: &Path, n: usize) -> Result<()> {
     require_database(db)?;
     ipc::process::build_sibling_binaries()?;
-    let frames = unstable_frames(40)?;
+    let frames = unstable_frames(40, model)?;
     let gap = crate::hop::PACED_GAP;
     let mut results = Vec::new();
     for idle in [
@@ -219,7 +225,7 @@ pub fn run(db: &Path, out: &Path, n: usize) -> Result<()> {
         IdleStrategy::BusyPoll,
     ] {
         eprintln!("e2e: {idle}");
-        let s = run_strategy(idle, &frames, n, gap, db)?;
+        let s = run_strategy(idle, &frames, n, gap, db, model)?;
         let of = |f: fn(&Stages) -> u64| -> Vec<Duration> {
             s.iter().map(|x| Duration::from_nanos(f(x))).collect()
         };
@@ -266,7 +272,7 @@ pub fn run(db: &Path, out: &Path, n: usize) -> Result<()> {
         results,
     };
     let mut md = format!(
-        "### End to end: TactileFrame published to Adjustment received, through stability and experience_query\n\n\
+        "### End to end: TactileFrame published to Adjustment received, through stability (the classifier) and experience_query\n\n\
          {}; full database; {} unstable frames of the novel objects ({} distinct), one every {} ms\n\n\
          | idle strategy | frame to adjustment p50 / p99 / p99.9 / max (us) | less classification | frame hop | classification | verdict hop | query | adjustment hop | decisions adjust / no experience / close enough |\n|---|---|---|---|---|---|---|---|---|\n",
         report.stamp.provenance(),

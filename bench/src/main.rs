@@ -5,8 +5,9 @@
 //! a 2-core machine); bench/README.md shows the latest tables.
 //!
 //!     cargo run --release -p bench -- all [--out bench/results]
-//!     cargo run --release -p bench -- hop | sweep | e2e | pipeline | db-open | query | physics
+//!     cargo run --release -p bench -- hop | sweep | classify | e2e | pipeline | db-open | query | physics
 
+mod classify;
 mod db_open;
 mod e2e;
 mod hop;
@@ -37,6 +38,9 @@ struct Common {
     /// The full experience database (`tgrasp-db build`, or the README's main command).
     #[arg(long, default_value = "data/experience.rkyv")]
     db: PathBuf,
+    /// The stability classifier's model.
+    #[arg(long, default_value = "models/stability-v1.model")]
+    model: PathBuf,
 }
 
 #[derive(Subcommand, Debug)]
@@ -75,6 +79,15 @@ enum Part {
         /// Frames per idle strategy.
         #[arg(long, default_value_t = 1_000)]
         frames: usize,
+    },
+    /// Stability classification per frame on one core: the learned classifier beside the
+    /// analytic estimate.
+    Classify {
+        #[command(flatten)]
+        common: Common,
+        /// Rounds over the frames for the classifier.
+        #[arg(long, default_value_t = 400)]
+        rounds: usize,
     },
     /// The launched pipeline under each idle strategy: idle CPU per process, and trials per
     /// second of the experiment.
@@ -150,7 +163,8 @@ fn all(common: &Common) -> anyhow::Result<()> {
     e2e::require_database(&common.db)?;
     hop::run_hop(out, 20_000, 2_000)?;
     hop::run_sweep(out, 2_000)?;
-    e2e::run(&common.db, out, 1_000)?;
+    classify::run(&common.model, out, 400)?;
+    e2e::run(&common.db, &common.model, out, 1_000)?;
     pipeline::run(
         Path::new("configs/pipeline.toml"),
         Path::new("configs/experiment.toml"),
@@ -184,7 +198,8 @@ fn main() -> anyhow::Result<()> {
             common,
             round_trips,
         } => hop::run_sweep(&common.out, round_trips),
-        Part::E2e { common, frames } => e2e::run(&common.db, &common.out, frames),
+        Part::E2e { common, frames } => e2e::run(&common.db, &common.model, &common.out, frames),
+        Part::Classify { common, rounds } => classify::run(&common.model, &common.out, rounds),
         Part::Pipeline {
             common,
             pipeline,

@@ -5,6 +5,7 @@ mod adjust;
 mod agreement;
 mod database;
 mod probe;
+mod stability;
 mod svg;
 
 use clap::{Parser, Subcommand};
@@ -42,6 +43,14 @@ enum Command {
     /// quasi-static analysis and in the dynamic world: the confusion matrix of quasi-static
     /// "stable" against the dynamic score, and their agreement.
     Agreement(agreement::AgreementArgs),
+    /// The stability classifier's training data: grasps on the primitives (database grid and
+    /// random errors off it, with and without the table) and, held out, the five novel
+    /// objects, each run in the dynamic world: the frame and the lift-and-shake score.
+    StabilityData(stability::DataArgs),
+    /// Train the stability classifier (cross-validated feature sets and SVM parameters, the
+    /// threshold for the precision of "stable"), write the model file, and report its figures
+    /// beside the analytic estimate's.
+    TrainStability(stability::TrainArgs),
 }
 
 fn main() -> ExitCode {
@@ -60,6 +69,8 @@ fn main() -> ExitCode {
         Command::Query(args) => adjust::query(&args),
         Command::EvalAdjust(args) => adjust::eval_adjust(&args),
         Command::Agreement(args) => agreement::run(&args),
+        Command::StabilityData(args) => stability::stability_data(&args),
+        Command::TrainStability(args) => stability::train_stability(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -8,7 +8,7 @@ mod tables;
 
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
-use config::{PipelineConfig, Restart};
+use config::{PipelineConfig, Restart, StabilityJudge};
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -71,15 +71,12 @@ struct Running {
 }
 
 /// Starts one process, forwards its stderr with a `[name]` prefix, waits for `ready`.
-fn start(
-    name: &str,
-    exe: &Path,
-    process: &config::ProcessConfig,
-    prefix: &str,
-    timeout: Duration,
-) -> Result<Child> {
+fn start(name: &str, exe: &Path, config: &PipelineConfig, timeout: Duration) -> Result<Child> {
+    let process = &config.processes[name];
+    let prefix = &config.prefix;
     let mut child = Command::new(exe)
         .args(&process.args)
+        .args(judge_args(config, name))
         .args(["--prefix", prefix, "--idle", &process.idle.to_arg()])
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
@@ -135,6 +132,58 @@ fn stop_all(running: &mut [Running], grace: Duration) {
             }
         }
     }
+}
+
+/// The stability process's judge from the pipeline config (`stability`, `stability_model`);
+/// nothing for the other processes.
+fn judge_args(config: &PipelineConfig, name: &str) -> Vec<String> {
+    if name != "stability" {
+        return Vec::new();
+    }
+    let mut args = vec!["--judge".to_string(), config.stability.to_arg().to_string()];
+    if config.stability == StabilityJudge::Classifier {
+        args.push("--model".into());
+        args.push(config.stability_model.display().to_string());
+    }
+    args
+}
+
+/// Trains the stability classifier into `path` (generating its data set first when
+/// `data/stability-train.bin` is missing), as `tgrasp-db train-stability` does.
+fn train_stability_model(db_config: &Path, path: &Path) -> Result<()> {
+    let data_path = Path::new(stability_train::DEFAULT_DATA);
+    let data = if data_path.is_file() {
+        stability_train::StabilityData::load(data_path)?
+    } else {
+        eprintln!(
+            "tgrasp: {} is missing: generating {} (a few minutes)",
+            path.display(),
+            data_path.display()
+        );
+        let plan = stability_train::DataPlan {
+            threads: std::thread::available_parallelism().map_or(1, |n| n.get()),
+            ..Default::default()
+        };
+        let bar = indicatif::ProgressBar::new((plan.primitives + plan.novel) as u64);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template(
+                "stability data [{elapsed_precise}] {wide_bar} {pos}/{len} grasps (ETA {eta})",
+            )
+            .expect("a valid template"),
+        );
+        let data = stability_train::data::generate(
+            &config::DbConfig::load(db_config)?,
+            &plan,
+            &|done, _| bar.set_position(done as u64),
+        )?;
+        bar.finish_and_clear();
+        data.save(data_path)?;
+        data
+    };
+    eprintln!("tgrasp: training {}", path.display());
+    let (model, _) = stability_train::train(&data, &Default::default(), &|_| {})?;
+    model.save(path)?;
+    Ok(())
 }
 
 /// The database the pipeline's experience_query opens (its `--db` argument).
@@ -194,6 +243,11 @@ fn experiment(config: &Path, pipeline: &Path, db_config: &Path, out: &Path) -> R
         if outdated || !db.is_file() {
             build_database(db_config, &db)?;
         }
+    }
+    if pipeline_config.stability == StabilityJudge::Classifier
+        && !pipeline_config.stability_model.is_file()
+    {
+        train_stability_model(db_config, &pipeline_config.stability_model)?;
     }
     let mut driver: Option<experiment::Driver> = None;
     let bar = indicatif::ProgressBar::new(0);
@@ -262,7 +316,7 @@ fn run_with(config_path: &Path, job: &mut dyn FnMut(&str) -> Result<bool>) -> Re
     let timeout = Duration::from_secs_f64(config.ready_timeout_s);
     let mut running: Vec<Running> = Vec::new();
     for (name, exe) in &binaries {
-        match start(name, exe, &config.processes[name], &config.prefix, timeout) {
+        match start(name, exe, &config, timeout) {
             Ok(child) => running.push(Running {
                 name: name.clone(),
                 child,
@@ -316,13 +370,7 @@ fn supervise(
                         .find(|(n, _)| *n == name)
                         .context("binary")?
                         .1;
-                    r.child = start(
-                        &name,
-                        exe,
-                        &config.processes[&name],
-                        &config.prefix,
-                        timeout,
-                    )?;
+                    r.child = start(&name, exe, config, timeout)?;
                     r.restarts += 1;
                 }
                 _ => bail!("{name} exited ({status}) and its restart policy is spent"),

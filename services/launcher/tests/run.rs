@@ -39,6 +39,7 @@ fn setup(prefix: &str) -> (PathBuf, PathBuf) {
     let (db, experiment, objects) = (db.display(), experiment.display(), objects.display());
     let pipeline = format!(
         r#"prefix = "{prefix}"
+stability = "analytic"
 ready_timeout_s = 20.0
 stop_grace_s = 3.0
 [processes.experience_query]

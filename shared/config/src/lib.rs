@@ -7,7 +7,10 @@ pub mod pipeline;
 
 pub use db::{DbConfig, GridConfig, PrimitiveSet, Range, StableGraspConfig};
 pub use experiment::{ExperimentArgs, ExperimentConfig, Physics, PoseErrorRange};
-pub use pipeline::{DependencyCycle, Idle, PipelineConfig, ProcessConfig, Restart};
+pub use pipeline::{
+    DependencyCycle, Idle, PipelineConfig, ProcessConfig, Restart, StabilityJudge,
+    DEFAULT_STABILITY_MODEL,
+};
 
 use serde::de::DeserializeOwned;
 use std::path::{Path, PathBuf};

@@ -4,7 +4,7 @@
 use crate::ConfigError;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// What the launcher does when a process exits on its own.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -69,12 +69,47 @@ pub struct DependencyCycle {
     pub cycle: Vec<String>,
 }
 
+/// How the stability process judges a frame.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StabilityJudge {
+    /// The classifier learned from simulated grasps (`stability_model`).
+    #[default]
+    Classifier,
+    /// The analytic estimate: Ferrari-Canny epsilon of the sensed contacts.
+    Analytic,
+}
+
+impl StabilityJudge {
+    /// The stability process's `--judge` argument.
+    pub fn to_arg(self) -> &'static str {
+        match self {
+            StabilityJudge::Classifier => "classifier",
+            StabilityJudge::Analytic => "analytic",
+        }
+    }
+}
+
+fn default_stability_model() -> PathBuf {
+    PathBuf::from(DEFAULT_STABILITY_MODEL)
+}
+
+/// The committed model the classifier loads unless the config names another.
+pub const DEFAULT_STABILITY_MODEL: &str = "models/stability-v1.model";
+
 /// The whole of `configs/pipeline.toml`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PipelineConfig {
     /// Prefix of the service names and shared-memory files.
     pub prefix: String,
+    /// How the process named `stability` judges frames (the launcher passes it `--judge`
+    /// and, for the classifier, `--model`).
+    #[serde(default)]
+    pub stability: StabilityJudge,
+    /// The classifier's model file (trained by `tgrasp-db train-stability` when missing).
+    #[serde(default = "default_stability_model")]
+    pub stability_model: PathBuf,
     /// Seconds a process may take to print `ready`.
     pub ready_timeout_s: f64,
     /// Seconds between SIGTERM and SIGKILL when stopping.

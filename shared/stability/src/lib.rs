@@ -1,11 +1,22 @@
 //! Is the grasp stable? Judged from the tactile frame alone: no ground truth (object pose,
 //! shape, mass) reaches this crate.
 //!
+//! Two judges behind [`Judge`]: the learned classifier ([`model`], over the frame
+//! descriptions of [`features`], trained in simulation by the `stability_train` crate) and
+//! the analytic estimate below, kept for comparison.
+//!
 //! The analytic estimate: every contact pushes along its pad's inward normal (known from the
 //! joint values), with the friction cones of the grasp analysis; the object's centre is
 //! taken as the contacts' centroid and its size as their spread. The grasp is judged stable
-//! when the Ferrari-Canny epsilon of those wrenches reaches `min_epsilon`. A learned
-//! classifier replaces this later behind the same `judge`.
+//! when the Ferrari-Canny epsilon of those wrenches reaches `min_epsilon` (a 6-D hull: about
+//! 17 ms a frame).
+
+pub mod features;
+pub mod file;
+pub mod model;
+
+pub use features::FeatureSet;
+pub use model::{FrameRecord, ModelError, StabilityModel};
 
 use grasp_quality::{
     contact_wrenches, origin_depth, spread_out, ObjectContact, QualitySettings, Wrench,
@@ -110,5 +121,26 @@ impl StabilityEstimate {
             frame_sent_ns: frame.header.sent_ns,
             frame_received_ns: now_ns,
         })
+    }
+}
+
+/// The stability process's judge: the learned classifier or the analytic estimate.
+#[derive(Clone, Debug)]
+pub enum Judge {
+    Classifier(Box<StabilityModel>),
+    Analytic(StabilityEstimate),
+}
+
+impl Judge {
+    /// The verdict on a frame (it must be valid: a bad frame is not judged).
+    pub fn judge(
+        &self,
+        frame: &TactileFrame,
+        now_ns: u64,
+    ) -> Result<StabilityVerdict, MessageError> {
+        match self {
+            Judge::Classifier(m) => m.judge(frame, now_ns),
+            Judge::Analytic(e) => e.judge(frame, now_ns),
+        }
     }
 }

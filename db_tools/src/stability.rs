@@ -1,0 +1,157 @@
+//! `tgrasp-db stability-data` and `tgrasp-db train-stability`: the stability classifier's
+//! training data from the dynamic world, and the model trained on it (crate
+//! `stability_train`).
+
+use anyhow::{Context, Result};
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use stability_train::{DataPlan, StabilityData, TrainOptions};
+use std::path::{Path, PathBuf};
+
+#[derive(Args, Debug)]
+pub struct DataArgs {
+    /// Where the data set goes.
+    #[arg(long, default_value = "data/stability-train.bin")]
+    pub out: PathBuf,
+    /// Grasps on the primitives (training and cross-validation).
+    #[arg(long, default_value_t = DataPlan::default().primitives)]
+    pub primitives: usize,
+    /// Grasps on the five novel objects (held out).
+    #[arg(long, default_value_t = DataPlan::default().novel)]
+    pub novel: usize,
+    #[arg(long, default_value_t = DataPlan::default().seed)]
+    pub seed: u64,
+    /// The database config whose primitives and grid are drawn from.
+    #[arg(long, default_value = "configs/db.toml")]
+    pub db_config: PathBuf,
+    /// Threads (default: every core).
+    #[arg(long)]
+    pub threads: Option<usize>,
+}
+
+#[derive(Args, Debug)]
+pub struct TrainArgs {
+    /// Where the model goes.
+    #[arg(long, default_value = "data/stability.model")]
+    pub out: PathBuf,
+    /// The data set (generated first, with the defaults of `stability-data`, when missing).
+    #[arg(long, default_value = "data/stability-train.bin")]
+    pub data: PathBuf,
+    /// The precision of "stable" the threshold is chosen for, on the cross-validation.
+    #[arg(long, default_value_t = 0.95)]
+    pub target_precision: f64,
+    /// Also write the report as JSON here.
+    #[arg(long)]
+    pub report: Option<PathBuf>,
+    /// Print the report as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Generates the data set into `out` with a progress bar.
+pub fn generate(args: &DataArgs) -> Result<StabilityData> {
+    let db_config = config::DbConfig::load(&args.db_config)?;
+    let threads = args
+        .threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+        .max(1);
+    let plan = DataPlan {
+        primitives: args.primitives,
+        novel: args.novel,
+        seed: args.seed,
+        threads,
+    };
+    let bar = ProgressBar::new((plan.primitives + plan.novel) as u64);
+    bar.set_style(ProgressStyle::with_template(
+        "stability data [{elapsed_precise}] {wide_bar} {pos}/{len} grasps ({per_sec}, ETA {eta})",
+    )?);
+    let data = stability_train::data::generate(&db_config, &plan, &|done, _| {
+        bar.set_position(done as u64)
+    })?;
+    bar.finish_and_clear();
+    data.save(&args.out)?;
+    let stable = |novel: bool| {
+        let of: Vec<_> = data.samples.iter().filter(|s| s.novel == novel).collect();
+        (of.iter().filter(|s| s.stable()).count(), of.len())
+    };
+    let ((ps, pn), (ns, nn)) = (stable(false), stable(true));
+    eprintln!(
+        "tgrasp-db: wrote {}: {pn} primitive grasps ({ps} stable), {nn} novel ({ns} stable), {} blocked",
+        args.out.display(),
+        data.blocked
+    );
+    Ok(data)
+}
+
+pub fn stability_data(args: &DataArgs) -> Result<()> {
+    generate(args).map(|_| ())
+}
+
+/// The data set at `path`, generated with the default plan when missing.
+fn data_at(path: &Path) -> Result<StabilityData> {
+    if path.is_file() {
+        return Ok(StabilityData::load(path)?);
+    }
+    eprintln!(
+        "tgrasp-db: {} is missing: generating it (tgrasp-db stability-data)",
+        path.display()
+    );
+    let plan = DataPlan::default();
+    generate(&DataArgs {
+        out: path.to_path_buf(),
+        primitives: plan.primitives,
+        novel: plan.novel,
+        seed: plan.seed,
+        db_config: PathBuf::from("configs/db.toml"),
+        threads: None,
+    })
+}
+
+pub fn train_stability(args: &TrainArgs) -> Result<()> {
+    let data = data_at(&args.data)?;
+    let options = TrainOptions {
+        target_precision: args.target_precision,
+        ..Default::default()
+    };
+    let bar = ProgressBar::new_spinner();
+    bar.set_style(ProgressStyle::with_template(
+        "train-stability [{elapsed_precise}] {msg}",
+    )?);
+    bar.enable_steady_tick(std::time::Duration::from_millis(200));
+    let (model, report) =
+        stability_train::train(&data, &options, &|m| bar.set_message(m.to_string()))?;
+    bar.finish_and_clear();
+    model.save(&args.out)?;
+    // Read back as the pipeline will: header, checksum, reference frames.
+    stability::StabilityModel::load(&args.out)?;
+    let json = serde_json::to_string_pretty(&report)?;
+    if let Some(path) = &args.report {
+        std::fs::write(path, &json).with_context(|| format!("writing {}", path.display()))?;
+    }
+    if args.json {
+        println!("{json}");
+    } else {
+        println!("| set | grasps | accuracy | balanced accuracy | precision of stable | recall of stable |\n|---|---|---|---|---|---|");
+        for (name, f) in [
+            ("classifier, cross-validated (primitives)", &report.cv),
+            ("classifier, novel objects", &report.novel),
+            ("analytic, primitives", &report.analytic.primitives),
+            ("analytic, novel objects", &report.analytic.novel),
+        ] {
+            println!(
+                "| {name} | {} | {:.3} | {:.3} | {:.3} | {:.3} |",
+                f.samples, f.accuracy, f.balanced_accuracy, f.precision, f.recall
+            );
+        }
+        println!(
+            "\n{}: {} features, C {}, kernel width {:.1}, threshold {:.3}, {} support vectors",
+            args.out.display(),
+            report.features,
+            report.c,
+            report.kernel_width,
+            report.threshold,
+            report.support_vectors
+        );
+    }
+    Ok(())
+}

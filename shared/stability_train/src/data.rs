@@ -1,0 +1,294 @@
+//! The training data: grasps run in the dynamic world, each kept as the tactile frame the
+//! pipeline would have judged and the outcome of its lift and shake (stable = score 1).
+//!
+//! Grasps on the database's primitives (`configs/db.toml`), perturbed half by a point of the
+//! database's grid and half by a random error off the grid over a wider range (so that the
+//! set holds failures as well as successes), each with or without the table under the hand;
+//! and, apart, the five novel objects under random errors of the same wider range: never
+//! used in training, they are the held-out test. Every grasp goes through the simulated hand
+//! the pipeline uses (`hand_executor::SimHand`, the trial loop's first approach), so the
+//! frames are the pipeline's frames.
+
+use crate::TrainError;
+use hand_executor::SimHand;
+use nalgebra::{Translation3, UnitQuaternion, Vector3};
+use rand::{Rng, SeedableRng};
+use serde::{Deserialize, Serialize};
+use stability::file::{self, FileKind};
+use stability::{FrameRecord, StabilityEstimate};
+use std::path::Path;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use trial::Hand;
+use world::dynamics::{DynamicsSettings, ScoreThresholds};
+use world::{load_object, CatalogObject, PoseError};
+
+/// The data set file: "TGSTABDT", version 1.
+pub const DATA_FILE: FileKind = FileKind {
+    magic: *b"TGSTABDT",
+    version: 1,
+    what: "stability data set",
+};
+
+/// The random errors off the grid (and on the novel objects): +-x, +-y mm, +-theta deg,
+/// +-spread deg. Wider than the experiment's (30 mm, 20 deg) so that grasps fail too.
+pub const OFF_GRID: [f32; 4] = [45.0, 45.0, 30.0, 15.0];
+/// Off the grid the planned grasp itself is off too: raised or lowered along the object's
+/// vertical by up to these mm (down, up), and turned about the approach axis by up to this
+/// many degrees either way (a planner's error; in the dynamic world the closing fingers
+/// push the light objects into the hand, so pose errors in the plane alone rarely fail).
+pub const GRASP_OFFSET: [f32; 3] = [30.0, 60.0, 35.0];
+
+/// One grasp: where it came from, what the hand felt, how it held.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Sample {
+    /// The object's spec (`box:...`, `novel:mug`).
+    pub object: String,
+    /// One of the five novel objects (held out).
+    pub novel: bool,
+    /// The table blocked the hand.
+    pub table: bool,
+    /// A point of the database's grid (else a random error off it).
+    pub on_grid: bool,
+    /// x mm, y mm, theta deg.
+    pub pose_error: [f32; 3],
+    pub spread_offset_deg: f32,
+    /// The planned grasp raised by this, mm, and turned about its approach axis by this, deg.
+    pub grasp_offset: [f32; 2],
+    pub frame: FrameRecord,
+    /// The dynamic trial's score: 1, 0.5 or 0.
+    pub score: f32,
+    /// The analytic estimate's epsilon of the frame (judged stable at its `min_epsilon`).
+    pub analytic_epsilon: f32,
+}
+
+impl Sample {
+    /// The label: held firmly through lift and shake.
+    pub fn stable(&self) -> bool {
+        self.score >= 1.0
+    }
+}
+
+/// The data set.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StabilityData {
+    pub seed: u64,
+    /// Grasps whose approach could not start (no frame; not kept).
+    pub blocked: usize,
+    pub samples: Vec<Sample>,
+}
+
+impl StabilityData {
+    pub fn save(&self, path: &Path) -> Result<(), TrainError> {
+        let payload = postcard::to_allocvec(self).map_err(|e| TrainError::Encode {
+            path: path.to_path_buf(),
+            why: e.to_string(),
+        })?;
+        file::write(path, &DATA_FILE, &payload)?;
+        Ok(())
+    }
+
+    pub fn load(path: &Path) -> Result<Self, TrainError> {
+        let payload = file::read(path, &DATA_FILE)?;
+        postcard::from_bytes(&payload).map_err(|e| TrainError::Decode {
+            path: path.to_path_buf(),
+            why: e.to_string(),
+        })
+    }
+
+    /// The checksum of the encoded data (recorded in the model it trains).
+    pub fn crc(&self) -> u32 {
+        crc32fast::hash(&postcard::to_allocvec(self).unwrap_or_default())
+    }
+}
+
+/// Where `tgrasp-db stability-data` writes the data set by default.
+pub const DEFAULT_DATA: &str = "data/stability-train.bin";
+
+/// How many grasps, drawn how.
+#[derive(Clone, Debug)]
+pub struct DataPlan {
+    /// Grasps on the primitives (training and cross-validation).
+    pub primitives: usize,
+    /// Grasps on the novel objects (held out).
+    pub novel: usize,
+    pub seed: u64,
+    pub threads: usize,
+}
+
+impl Default for DataPlan {
+    /// The plan of the committed model's data set (about 1500 dynamic trials, 0.3 s each).
+    fn default() -> Self {
+        DataPlan {
+            primitives: 1100,
+            novel: 400,
+            seed: 1,
+            threads: 1,
+        }
+    }
+}
+
+/// What to grasp and how it is perturbed.
+struct Draw {
+    item: CatalogObject,
+    novel: bool,
+    table: bool,
+    on_grid: bool,
+    error: PoseError,
+    spread_offset: f32,
+    grasp_offset: [f32; 2],
+}
+
+fn draws(db_config: &config::DbConfig, plan: &DataPlan) -> Result<Vec<Draw>, TrainError> {
+    let models = db_config.primitives.models();
+    let grid = experience::build::grid_points(db_config);
+    if models.is_empty() || grid.is_empty() {
+        return Err(TrainError::NoGrasps);
+    }
+    let dir = world::default_objects_dir();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(plan.seed);
+    let off_grid = |rng: &mut rand_chacha::ChaCha8Rng| {
+        let [x, y, t, s] = OFF_GRID;
+        let [down, up, roll] = GRASP_OFFSET;
+        (
+            PoseError {
+                x_mm: rng.random_range(-x..=x),
+                y_mm: rng.random_range(-y..=y),
+                theta_deg: rng.random_range(-t..=t),
+            },
+            rng.random_range(-s..=s).to_radians(),
+            [rng.random_range(-down..=up), rng.random_range(-roll..=roll)],
+        )
+    };
+    let mut out = Vec::with_capacity(plan.primitives + plan.novel);
+    for k in 0..plan.primitives {
+        let model = &models[rng.random_range(0..models.len())];
+        let on_grid = k % 2 == 0;
+        let (error, spread_offset, grasp_offset) = if on_grid {
+            let [x, y, theta, spread] = grid[rng.random_range(0..grid.len())];
+            (
+                PoseError {
+                    x_mm: x,
+                    y_mm: y,
+                    theta_deg: theta.to_degrees(),
+                },
+                spread,
+                [0.0, 0.0],
+            )
+        } else {
+            off_grid(&mut rng)
+        };
+        out.push(Draw {
+            item: load_object(&model.spec(), &dir)?,
+            novel: false,
+            table: rng.random_bool(0.5),
+            on_grid,
+            error,
+            spread_offset,
+            grasp_offset,
+        });
+    }
+    for k in 0..plan.novel {
+        let name = world::NOVEL_OBJECTS[k % world::NOVEL_OBJECTS.len()];
+        let item = load_object(&format!("novel:{name}"), &dir)?;
+        let (error, spread_offset, grasp_offset) = off_grid(&mut rng);
+        out.push(Draw {
+            table: item.on_table,
+            item,
+            novel: true,
+            on_grid: false,
+            error,
+            spread_offset,
+            grasp_offset,
+        });
+    }
+    Ok(out)
+}
+
+/// Runs one grasp: the trial loop's first approach, the closure, the lift and the shake.
+/// `None` when the approach could not start.
+fn run(d: &Draw, estimate: &StabilityEstimate) -> Result<Option<Sample>, TrainError> {
+    let grasp = d.item.grasp(None)?.to_pose()?;
+    let spread = (grasp.spread + d.spread_offset)
+        .clamp(hand::barrett::SPREAD_RANGE.0, hand::barrett::SPREAD_RANGE.1);
+    let mut hand = SimHand::dynamic(
+        d.item.object.clone(),
+        d.error,
+        d.table,
+        world::WorldSettings::default(),
+        DynamicsSettings::default(),
+        ScoreThresholds::default(),
+    );
+    let [up, roll] = d.grasp_offset;
+    let goal = Translation3::new(0.0, 0.0, up)
+        * grasp.hand_in_object
+        * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), roll.to_radians());
+    let backoff = trial::LoopSettings::default().approach_backoff_mm;
+    if hand.guarded_move(&goal, spread, backoff).is_err() {
+        return Ok(None);
+    }
+    let (Ok(frame), Ok(hold)) = (hand.close(), hand.lift_and_shake()) else {
+        return Ok(None);
+    };
+    Ok(Some(Sample {
+        object: d.item.spec.clone(),
+        novel: d.novel,
+        table: d.table,
+        on_grid: d.on_grid,
+        pose_error: [d.error.x_mm, d.error.y_mm, d.error.theta_deg],
+        spread_offset_deg: d.spread_offset.to_degrees(),
+        grasp_offset: d.grasp_offset,
+        analytic_epsilon: estimate.epsilon(&frame) as f32,
+        frame: FrameRecord::of(&frame),
+        score: hold.score(),
+    }))
+}
+
+/// Generates the data set on `plan.threads` threads; `progress(done, total)` after each grasp.
+pub fn generate(
+    db_config: &config::DbConfig,
+    plan: &DataPlan,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<StabilityData, TrainError> {
+    let draws = draws(db_config, plan)?;
+    let estimate = StabilityEstimate::default();
+    let next = AtomicUsize::new(0);
+    let done = AtomicUsize::new(0);
+    let mut results: Vec<(usize, Result<Option<Sample>, TrainError>)> =
+        std::thread::scope(|scope| {
+            let workers: Vec<_> = (0..plan.threads.max(1))
+                .map(|_| {
+                    scope.spawn(|| {
+                        let mut mine = Vec::new();
+                        loop {
+                            let i = next.fetch_add(1, Ordering::Relaxed);
+                            let Some(d) = draws.get(i) else { break };
+                            mine.push((i, run(d, &estimate)));
+                            progress(done.fetch_add(1, Ordering::Relaxed) + 1, draws.len());
+                        }
+                        mine
+                    })
+                })
+                .collect();
+            workers
+                .into_iter()
+                .flat_map(|w| w.join().unwrap_or_default())
+                .collect()
+        });
+    if results.len() != draws.len() {
+        return Err(TrainError::WorkerPanicked);
+    }
+    results.sort_by_key(|(i, _)| *i);
+    let mut samples = Vec::with_capacity(results.len());
+    let mut blocked = 0;
+    for (_, r) in results {
+        match r? {
+            Some(s) => samples.push(s),
+            None => blocked += 1,
+        }
+    }
+    Ok(StabilityData {
+        seed: plan.seed,
+        blocked,
+        samples,
+    })
+}

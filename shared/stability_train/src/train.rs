@@ -1,0 +1,613 @@
+//! Training: for every feature set and every point of a small grid of the SVM's C and kernel
+//! width, a cross-validation on the primitives grouped by object (each object model's grasps
+//! all in one fold, so the figures are on shapes the fold never saw, as the novel objects
+//! will be); the candidate with the best cross-validated balanced accuracy at its threshold
+//! wins. The threshold on the SVM's decision is the lowest at which the out-of-fold
+//! precision of "stable" reaches the target (the most stable grasps kept at that precision).
+//! The final model is fit on every primitive grasp and measured once on the novel objects.
+//!
+//! The SVM is smartcore's (`SVC`, RBF kernel); its support vectors, weights and bias are
+//! exported to `stability::model::RbfSvm`, and the export is checked against smartcore's own
+//! decision function on the training rows.
+
+use crate::data::{Sample, StabilityData};
+use crate::TrainError;
+use rand::{Rng, SeedableRng};
+use serde::Serialize;
+use smartcore::linalg::basic::matrix::DenseMatrix;
+use smartcore::svm::svc::{SVCParameters, SVC};
+use smartcore::svm::Kernels;
+use stability::features::{self, FeatureSet, DESCRIPTOR_LEN};
+use stability::model::{Provenance, RbfSvm, ReferenceFrame, StabilityModel};
+use stability::EstimateSettings;
+
+/// What to try.
+#[derive(Clone, Debug)]
+pub struct TrainOptions {
+    pub folds: usize,
+    /// The precision of "stable" the threshold is chosen for (on the cross-validation).
+    pub target_precision: f64,
+    /// Words of the bag-of-words codebook.
+    pub words: usize,
+    pub feature_sets: Vec<FeatureSet>,
+    /// The SVM's C.
+    pub c: Vec<f64>,
+    /// Kernel widths as multiples of the feature count (standardised features: two random
+    /// frames lie about 2 x count apart, squared).
+    pub width_per_feature: Vec<f64>,
+    /// Epochs of smartcore's LaSVM solver.
+    pub epochs: usize,
+    pub seed: u64,
+    /// Reference frames kept in the model (the first of the novel set).
+    pub reference_frames: usize,
+}
+
+impl Default for TrainOptions {
+    fn default() -> Self {
+        TrainOptions {
+            folds: 5,
+            target_precision: 0.95,
+            words: 32,
+            feature_sets: FeatureSet::ALL.to_vec(),
+            c: vec![1.0, 10.0, 100.0],
+            width_per_feature: vec![0.5, 2.0, 8.0],
+            epochs: 2,
+            seed: 1,
+            reference_frames: 16,
+        }
+    }
+}
+
+/// Binary figures of "stable".
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct Figures {
+    pub samples: usize,
+    /// Grasps that scored 1.
+    pub stable: usize,
+    pub accuracy: f64,
+    pub balanced_accuracy: f64,
+    /// Of those judged stable, the share that scored 1.
+    pub precision: f64,
+    /// Of those that scored 1, the share judged stable.
+    pub recall: f64,
+    pub true_positives: usize,
+    pub false_positives: usize,
+    pub true_negatives: usize,
+    pub false_negatives: usize,
+}
+
+impl Figures {
+    pub fn of(truth: &[bool], judged: &[bool]) -> Figures {
+        let mut f = Figures {
+            samples: truth.len(),
+            ..Default::default()
+        };
+        for (&t, &j) in truth.iter().zip(judged) {
+            match (t, j) {
+                (true, true) => f.true_positives += 1,
+                (false, true) => f.false_positives += 1,
+                (false, false) => f.true_negatives += 1,
+                (true, false) => f.false_negatives += 1,
+            }
+        }
+        let ratio = |a: usize, b: usize| if b == 0 { 0.0 } else { a as f64 / b as f64 };
+        let (tp, fp, tn, fneg) = (
+            f.true_positives,
+            f.false_positives,
+            f.true_negatives,
+            f.false_negatives,
+        );
+        f.stable = tp + fneg;
+        f.accuracy = ratio(tp + tn, f.samples);
+        f.precision = ratio(tp, tp + fp);
+        f.recall = ratio(tp, tp + fneg);
+        f.balanced_accuracy = (f.recall + ratio(tn, tn + fp)) / 2.0;
+        f
+    }
+}
+
+/// One point of the search, cross-validated.
+#[derive(Clone, Debug, Serialize)]
+pub struct Candidate {
+    pub features: &'static str,
+    pub c: f64,
+    pub kernel_width: f64,
+    /// At the SVM's own boundary (decision 0).
+    pub cv_at_zero: Figures,
+    /// At the threshold chosen for the target precision.
+    pub threshold: f32,
+    pub cv: Figures,
+    pub mean_support_vectors: f64,
+    pub seconds: f64,
+}
+
+/// The analytic estimate on the same grasps.
+#[derive(Clone, Debug, Serialize)]
+pub struct AnalyticFigures {
+    pub min_epsilon: f64,
+    /// On the primitives (the classifier's cross-validation set).
+    pub primitives: Figures,
+    /// On the novel objects.
+    pub novel: Figures,
+}
+
+/// What `train-stability --json` prints.
+#[derive(Clone, Debug, Serialize)]
+pub struct TrainReport {
+    pub primitive_grasps: usize,
+    pub novel_grasps: usize,
+    pub target_precision: f64,
+    pub folds: usize,
+    pub candidates: Vec<Candidate>,
+    pub features: &'static str,
+    pub c: f64,
+    pub kernel_width: f64,
+    pub threshold: f32,
+    pub support_vectors: usize,
+    /// The chosen candidate's cross-validated figures on the primitives.
+    pub cv: Figures,
+    /// The final model on the held-out novel objects' grasps.
+    pub novel: Figures,
+    /// The same per novel object.
+    pub novel_per_object: Vec<(String, Figures)>,
+    pub analytic: AnalyticFigures,
+}
+
+/// k-means (k-means++ seeding, Lloyd's iterations) on the contact descriptions.
+pub fn codebook(
+    descriptors: &[[f32; DESCRIPTOR_LEN]],
+    words: usize,
+    seed: u64,
+) -> Vec<[f32; DESCRIPTOR_LEN]> {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    if descriptors.is_empty() || words == 0 {
+        return vec![[0.0; DESCRIPTOR_LEN]; words.max(1)];
+    }
+    // At most 20 000 descriptions: the codebook does not need more.
+    let points: Vec<[f32; DESCRIPTOR_LEN]> = if descriptors.len() > 20_000 {
+        (0..20_000)
+            .map(|_| descriptors[rng.random_range(0..descriptors.len())])
+            .collect()
+    } else {
+        descriptors.to_vec()
+    };
+    let dist = |a: &[f32; DESCRIPTOR_LEN], b: &[f32; DESCRIPTOR_LEN]| -> f32 {
+        a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum()
+    };
+    let mut centres = vec![points[rng.random_range(0..points.len())]];
+    let mut nearest: Vec<f32> = points.iter().map(|p| dist(p, &centres[0])).collect();
+    while centres.len() < words {
+        let total: f32 = nearest.iter().sum();
+        let next = if total <= 0.0 {
+            points[rng.random_range(0..points.len())]
+        } else {
+            let mut pick = rng.random_range(0.0..total);
+            let mut chosen = points.len() - 1;
+            for (i, d) in nearest.iter().enumerate() {
+                if pick < *d {
+                    chosen = i;
+                    break;
+                }
+                pick -= d;
+            }
+            points[chosen]
+        };
+        for (n, p) in nearest.iter_mut().zip(&points) {
+            *n = n.min(dist(p, &next));
+        }
+        centres.push(next);
+    }
+    for _ in 0..25 {
+        let mut sums = vec![[0.0f32; DESCRIPTOR_LEN]; words];
+        let mut counts = vec![0usize; words];
+        for p in &points {
+            let k = features::nearest_word(&centres, p);
+            counts[k] += 1;
+            for (s, v) in sums[k].iter_mut().zip(p) {
+                *s += v;
+            }
+        }
+        for k in 0..words {
+            if counts[k] > 0 {
+                for (c, s) in centres[k].iter_mut().zip(&sums[k]) {
+                    *c = s / counts[k] as f32;
+                }
+            }
+        }
+    }
+    centres
+}
+
+fn all_descriptors(samples: &[&Sample]) -> Vec<[f32; DESCRIPTOR_LEN]> {
+    samples
+        .iter()
+        .flat_map(|s| features::contact_descriptors(&s.frame.to_frame()))
+        .collect()
+}
+
+fn describe_all(
+    set: FeatureSet,
+    samples: &[&Sample],
+    codebook: &[[f32; DESCRIPTOR_LEN]],
+) -> Vec<Vec<f32>> {
+    samples
+        .iter()
+        .map(|s| {
+            let mut x = Vec::new();
+            features::describe(set, &s.frame.to_frame(), codebook, &mut x);
+            x
+        })
+        .collect()
+}
+
+/// Mean and scale (standard deviation, 1 where it is 0) per feature.
+fn standardisation(rows: &[Vec<f32>]) -> (Vec<f32>, Vec<f32>) {
+    let dim = rows.first().map_or(0, |r| r.len());
+    let n = rows.len().max(1) as f64;
+    let mut mean = vec![0.0f64; dim];
+    for r in rows {
+        for (m, v) in mean.iter_mut().zip(r) {
+            *m += *v as f64 / n;
+        }
+    }
+    let mut var = vec![0.0f64; dim];
+    for r in rows {
+        for ((s, v), m) in var.iter_mut().zip(r).zip(&mean) {
+            *s += (*v as f64 - m).powi(2) / n;
+        }
+    }
+    let scale = var
+        .iter()
+        .map(|v| {
+            if v.sqrt() > 1e-6 {
+                v.sqrt() as f32
+            } else {
+                1.0
+            }
+        })
+        .collect();
+    (mean.into_iter().map(|m| m as f32).collect(), scale)
+}
+
+fn standardise(rows: &mut [Vec<f32>], mean: &[f32], scale: &[f32]) {
+    for r in rows {
+        for ((v, m), s) in r.iter_mut().zip(mean).zip(scale) {
+            *v = (*v - m) / s;
+        }
+    }
+}
+
+/// Fits the SVM and exports it.
+fn fit(
+    rows: &[Vec<f32>],
+    labels: &[bool],
+    c: f64,
+    width: f64,
+    epochs: usize,
+) -> Result<RbfSvm, TrainError> {
+    let stable = labels.iter().filter(|l| **l).count();
+    if stable == 0 || stable == labels.len() {
+        return Err(TrainError::OneClass {
+            stable,
+            unstable: labels.len() - stable,
+        });
+    }
+    let dim = rows.first().map_or(0, |r| r.len());
+    // smartcore 0.7.0's solver reads at most as many values of a row as there are rows.
+    if rows.len() < dim {
+        return Err(TrainError::Fit(format!(
+            "{} grasps for {dim} features: needs at least as many grasps as features",
+            rows.len()
+        )));
+    }
+    let x64: Vec<Vec<f64>> = rows
+        .iter()
+        .map(|r| r.iter().map(|v| *v as f64).collect())
+        .collect();
+    let x = DenseMatrix::from_2d_vec(&x64).map_err(|e| TrainError::Fit(e.to_string()))?;
+    let y: Vec<i32> = labels.iter().map(|&l| if l { 1 } else { -1 }).collect();
+    let params = SVCParameters::default()
+        .with_c(c)
+        .with_epoch(epochs)
+        .with_kernel(Kernels::rbf().with_gamma(1.0 / width));
+    let svc = SVC::fit(&x, &y, &params).map_err(|e| TrainError::Fit(e.to_string()))?;
+    // The fitted model's support vectors, weights and bias are reached through its serde
+    // form (smartcore has no getters for them).
+    let value = serde_json::to_value(&svc).map_err(|e| TrainError::Fit(e.to_string()))?;
+    let vectors: Vec<Vec<f64>> = serde_json::from_value(value["instances"].clone())
+        .map_err(|e| TrainError::Fit(format!("support vectors: {e}")))?;
+    let weights: Vec<f64> = serde_json::from_value(value["w"].clone())
+        .map_err(|e| TrainError::Fit(format!("weights: {e}")))?;
+    let b: f64 = serde_json::from_value(value["b"].clone())
+        .map_err(|e| TrainError::Fit(format!("bias: {e}")))?;
+    // smartcore predicts its larger class (1, stable) where the decision is above 0.
+    let classes: (i32, i32) = serde_json::from_value(value["classes"].clone())
+        .map_err(|e| TrainError::Fit(format!("classes: {e}")))?;
+    if classes != (-1, 1) || vectors.len() != weights.len() {
+        return Err(TrainError::Fit(format!(
+            "unexpected model: classes {classes:?}, {} vectors, {} weights",
+            vectors.len(),
+            weights.len()
+        )));
+    }
+    if let Some(v) = vectors.iter().find(|v| v.len() != dim) {
+        return Err(TrainError::Fit(format!(
+            "a support vector of {} values, features {dim}",
+            v.len()
+        )));
+    }
+    let svm = RbfSvm {
+        dim,
+        support: vectors.iter().flatten().map(|v| *v as f32).collect(),
+        coef: weights.iter().map(|w| *w as f32).collect(),
+        rho: -b as f32,
+        kernel_width: width as f32,
+    };
+    // The export decides as smartcore does.
+    let theirs = svc
+        .decision_function(&x)
+        .map_err(|e| TrainError::Fit(e.to_string()))?;
+    for (k, (r, t)) in rows.iter().zip(&theirs).enumerate().step_by(17) {
+        let ours = svm.decision(r) as f64;
+        if (ours - t).abs() > 1e-3 * (1.0 + t.abs()) {
+            return Err(TrainError::Fit(format!(
+                "exported decision {ours} differs from smartcore's {t} on row {k}"
+            )));
+        }
+    }
+    Ok(svm)
+}
+
+/// The lowest threshold at which the precision of "stable" reaches `target` (the highest
+/// precision's when none does).
+fn threshold_for_precision(decisions: &[f32], truth: &[bool], target: f64) -> f32 {
+    let mut order: Vec<usize> = (0..decisions.len()).collect();
+    order.sort_by(|&a, &b| decisions[b].total_cmp(&decisions[a]));
+    let (mut tp, mut fp) = (0usize, 0usize);
+    let mut best_reaching: Option<f32> = None;
+    let mut best_precision = (f64::NEG_INFINITY, f32::INFINITY);
+    for (k, &i) in order.iter().enumerate() {
+        if truth[i] {
+            tp += 1;
+        } else {
+            fp += 1;
+        }
+        // Only where the next decision differs: ties share a threshold.
+        if order
+            .get(k + 1)
+            .is_some_and(|&j| decisions[j] == decisions[i])
+        {
+            continue;
+        }
+        let precision = tp as f64 / (tp + fp) as f64;
+        // Ten judged stable at least, so that one lucky grasp does not set it.
+        if tp + fp >= 10 {
+            if precision >= target {
+                best_reaching = Some(decisions[i]);
+            }
+            if precision > best_precision.0 {
+                best_precision = (precision, decisions[i]);
+            }
+        }
+    }
+    best_reaching.unwrap_or(best_precision.1)
+}
+
+/// The folds: every object model in one fold, models dealt out at random.
+fn folds_by_object(samples: &[&Sample], folds: usize, seed: u64) -> Vec<usize> {
+    let mut objects: Vec<&str> = samples.iter().map(|s| s.object.as_str()).collect();
+    objects.sort_unstable();
+    objects.dedup();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    for i in (1..objects.len()).rev() {
+        objects.swap(i, rng.random_range(0..=i));
+    }
+    samples
+        .iter()
+        .map(|s| objects.iter().position(|o| *o == s.object).unwrap_or(0) % folds)
+        .collect()
+}
+
+/// Codebook, standardisation and SVM fit on `train`, decisions on `test`.
+struct Fitted {
+    codebook: Vec<[f32; DESCRIPTOR_LEN]>,
+    mean: Vec<f32>,
+    scale: Vec<f32>,
+    svm: RbfSvm,
+}
+
+fn fit_on(
+    set: FeatureSet,
+    train: &[&Sample],
+    c: f64,
+    width_per_feature: f64,
+    options: &TrainOptions,
+    codebook: Option<&[[f32; DESCRIPTOR_LEN]]>,
+) -> Result<Fitted, TrainError> {
+    let codebook = match (set.uses_codebook(), codebook) {
+        (false, _) => Vec::new(),
+        (true, Some(c)) => c.to_vec(),
+        (true, None) => self::codebook(&all_descriptors(train), options.words, options.seed),
+    };
+    let mut rows = describe_all(set, train, &codebook);
+    let (mean, scale) = standardisation(&rows);
+    standardise(&mut rows, &mean, &scale);
+    let labels: Vec<bool> = train.iter().map(|s| s.stable()).collect();
+    let width = width_per_feature * mean.len() as f64;
+    let svm = fit(&rows, &labels, c, width, options.epochs)?;
+    Ok(Fitted {
+        codebook,
+        mean,
+        scale,
+        svm,
+    })
+}
+
+impl Fitted {
+    fn decisions(&self, set: FeatureSet, samples: &[&Sample]) -> Vec<f32> {
+        let mut rows = describe_all(set, samples, &self.codebook);
+        standardise(&mut rows, &self.mean, &self.scale);
+        rows.iter().map(|r| self.svm.decision(r)).collect()
+    }
+}
+
+fn judged(decisions: &[f32], threshold: f32) -> Vec<bool> {
+    decisions.iter().map(|d| *d >= threshold).collect()
+}
+
+/// Trains the classifier on `data`'s primitive grasps and measures it on its novel ones;
+/// `progress(message)` at every candidate.
+pub fn train(
+    data: &StabilityData,
+    options: &TrainOptions,
+    progress: &dyn Fn(&str),
+) -> Result<(StabilityModel, TrainReport), TrainError> {
+    let primitives: Vec<&Sample> = data.samples.iter().filter(|s| !s.novel).collect();
+    let novel: Vec<&Sample> = data.samples.iter().filter(|s| s.novel).collect();
+    let truth: Vec<bool> = primitives.iter().map(|s| s.stable()).collect();
+    let folds = options.folds.max(2);
+    let fold_of = folds_by_object(&primitives, folds, options.seed);
+    // The codebook of each fold's training part, learned once per fold.
+    let mut fold_codebooks = Vec::with_capacity(folds);
+    for f in 0..folds {
+        let train: Vec<&Sample> = primitives
+            .iter()
+            .zip(&fold_of)
+            .filter(|(_, k)| **k != f)
+            .map(|(s, _)| *s)
+            .collect();
+        fold_codebooks.push(codebook(
+            &all_descriptors(&train),
+            options.words,
+            options.seed,
+        ));
+    }
+    let mut candidates = Vec::new();
+    for &set in &options.feature_sets {
+        for &c in &options.c {
+            for &w in &options.width_per_feature {
+                let t0 = std::time::Instant::now();
+                progress(&format!("{} C={c} width={w}/feature", set.name()));
+                let mut decisions = vec![0.0f32; primitives.len()];
+                let mut support = 0usize;
+                for (f, fold_codebook) in fold_codebooks.iter().enumerate() {
+                    let train: Vec<&Sample> = primitives
+                        .iter()
+                        .zip(&fold_of)
+                        .filter(|(_, k)| **k != f)
+                        .map(|(s, _)| *s)
+                        .collect();
+                    let test: Vec<usize> =
+                        (0..primitives.len()).filter(|i| fold_of[*i] == f).collect();
+                    let fitted = fit_on(set, &train, c, w, options, Some(fold_codebook))?;
+                    support += fitted.svm.coef.len();
+                    let test_samples: Vec<&Sample> = test.iter().map(|&i| primitives[i]).collect();
+                    for (i, d) in test.iter().zip(fitted.decisions(set, &test_samples)) {
+                        decisions[*i] = d;
+                    }
+                }
+                let threshold =
+                    threshold_for_precision(&decisions, &truth, options.target_precision);
+                candidates.push(Candidate {
+                    features: set.name(),
+                    c,
+                    kernel_width: w,
+                    cv_at_zero: Figures::of(&truth, &judged(&decisions, 0.0)),
+                    threshold,
+                    cv: Figures::of(&truth, &judged(&decisions, threshold)),
+                    mean_support_vectors: support as f64 / folds as f64,
+                    seconds: t0.elapsed().as_secs_f64(),
+                });
+            }
+        }
+    }
+    let best = candidates
+        .iter()
+        .max_by(|a, b| a.cv.balanced_accuracy.total_cmp(&b.cv.balanced_accuracy))
+        .cloned()
+        .ok_or(TrainError::Fit("no candidate to choose from".into()))?;
+    let set = FeatureSet::ALL
+        .into_iter()
+        .find(|s| s.name() == best.features)
+        .unwrap_or(FeatureSet::Geometric);
+    progress(&format!(
+        "final: {} C={} width={}/feature",
+        best.features, best.c, best.kernel_width
+    ));
+    let fitted = fit_on(set, &primitives, best.c, best.kernel_width, options, None)?;
+    let novel_decisions = fitted.decisions(set, &novel);
+    let novel_truth: Vec<bool> = novel.iter().map(|s| s.stable()).collect();
+    let mut novel_per_object = Vec::new();
+    for name in world::NOVEL_OBJECTS {
+        let spec = format!("novel:{name}");
+        let idx: Vec<usize> = (0..novel.len())
+            .filter(|&i| novel[i].object == spec)
+            .collect();
+        let t: Vec<bool> = idx.iter().map(|&i| novel_truth[i]).collect();
+        let j: Vec<bool> = idx
+            .iter()
+            .map(|&i| novel_decisions[i] >= best.threshold)
+            .collect();
+        novel_per_object.push((name.to_string(), Figures::of(&t, &j)));
+    }
+    let min_epsilon = EstimateSettings::default().min_epsilon;
+    let analytic = |samples: &[&Sample]| {
+        let t: Vec<bool> = samples.iter().map(|s| s.stable()).collect();
+        let j: Vec<bool> = samples
+            .iter()
+            .map(|s| s.analytic_epsilon as f64 >= min_epsilon)
+            .collect();
+        Figures::of(&t, &j)
+    };
+    // Half judged stable, half not: the reference pins the threshold as well.
+    let half = options.reference_frames / 2;
+    let pick = |stable: bool| {
+        novel
+            .iter()
+            .zip(&novel_decisions)
+            .filter(move |(_, d)| (**d >= best.threshold) == stable)
+            .take(half)
+            .map(|(s, d)| ReferenceFrame {
+                frame: s.frame.clone(),
+                decision: *d,
+            })
+    };
+    let reference = pick(true).chain(pick(false)).collect();
+    let model = StabilityModel {
+        features: set,
+        codebook: fitted.codebook,
+        mean: fitted.mean,
+        scale: fitted.scale,
+        threshold: best.threshold,
+        provenance: Provenance {
+            data_crc: data.crc(),
+            samples: primitives.len(),
+            c: best.c,
+            kernel_width: best.kernel_width * fitted.svm.dim as f64,
+            target_precision: options.target_precision,
+        },
+        svm: fitted.svm,
+        reference,
+    };
+    let report = TrainReport {
+        primitive_grasps: primitives.len(),
+        novel_grasps: novel.len(),
+        target_precision: options.target_precision,
+        folds,
+        features: best.features,
+        c: best.c,
+        kernel_width: model.svm.kernel_width as f64,
+        threshold: best.threshold,
+        support_vectors: model.svm.coef.len(),
+        cv: best.cv,
+        novel: Figures::of(&novel_truth, &judged(&novel_decisions, best.threshold)),
+        novel_per_object,
+        analytic: AnalyticFigures {
+            min_epsilon,
+            primitives: analytic(&primitives),
+            novel: analytic(&novel),
+        },
+        candidates,
+    };
+    Ok((model, report))
+}
