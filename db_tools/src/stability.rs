@@ -40,6 +40,15 @@ pub struct TrainArgs {
     /// The precision of "stable" the threshold is chosen for, on the cross-validation.
     #[arg(long, default_value_t = 0.95)]
     pub target_precision: f64,
+    /// Feature sets to compare (geometric, bag_of_words, combined).
+    #[arg(long, value_delimiter = ',', default_value = "geometric,bag_of_words,combined")]
+    pub features: Vec<String>,
+    /// The SVM's C values to cross-validate.
+    #[arg(long, value_delimiter = ',', default_value = "1,10,100")]
+    pub c: Vec<f64>,
+    /// Kernel widths to cross-validate, as multiples of the feature count.
+    #[arg(long, value_delimiter = ',', default_value = "0.5,2,8")]
+    pub widths: Vec<f64>,
     /// Also write the report as JSON here.
     #[arg(long)]
     pub report: Option<PathBuf>,
@@ -109,8 +118,27 @@ fn data_at(path: &Path) -> Result<StabilityData> {
 
 pub fn train_stability(args: &TrainArgs) -> Result<()> {
     let data = data_at(&args.data)?;
+    let feature_sets = args
+        .features
+        .iter()
+        .map(|name| {
+            stability::FeatureSet::ALL
+                .into_iter()
+                .find(|s| s.name() == name)
+                .with_context(|| {
+                    format!("--features: {name:?} is not geometric, bag_of_words or combined")
+                })
+        })
+        .collect::<Result<Vec<_>>>()?;
+    anyhow::ensure!(
+        !feature_sets.is_empty() && !args.c.is_empty() && !args.widths.is_empty(),
+        "--features, --c and --widths need at least one value each"
+    );
     let options = TrainOptions {
         target_precision: args.target_precision,
+        feature_sets,
+        c: args.c.clone(),
+        width_per_feature: args.widths.clone(),
         ..Default::default()
     };
     let bar = ProgressBar::new_spinner();
@@ -119,7 +147,10 @@ pub fn train_stability(args: &TrainArgs) -> Result<()> {
     )?);
     bar.enable_steady_tick(std::time::Duration::from_millis(200));
     let (model, report) =
-        stability_train::train(&data, &options, &|m| bar.set_message(m.to_string()))?;
+        stability_train::train(&data, &options, &|m| {
+            bar.suspend(|| eprintln!("train-stability: {m}"));
+            bar.set_message(m.to_string())
+        })?;
     bar.finish_and_clear();
     model.save(&args.out)?;
     // Read back as the pipeline will: header, checksum, reference frames.

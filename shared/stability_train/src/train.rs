@@ -518,6 +518,12 @@ pub fn train(
                     mean_support_vectors: support as f64 / folds as f64,
                     seconds: t0.elapsed().as_secs_f64(),
                 });
+                if let Some(k) = candidates.last() {
+                    progress(&format!(
+                        "  cv balanced accuracy {:.3}, precision {:.3}, recall {:.3} at threshold {:.3} ({:.0} s)",
+                        k.cv.balanced_accuracy, k.cv.precision, k.cv.recall, k.threshold, k.seconds
+                    ));
+                }
             }
         }
     }
