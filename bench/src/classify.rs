@@ -109,7 +109,7 @@ pub fn run(model_path: &Path, out: &Path, rounds: usize) -> Result<()> {
     };
     let md = format!(
         "### Stability classification per frame, one core ({}; {} frames of the novel objects)\n\n\
-| judge | p50 | p99 | p99.9 | max |\n|---|---|---|---|---|\n\
+| judge | p50 (us) | p99 (us) | p99.9 (us) | max (us) |\n|---|---|---|---|---|\n\
 | classifier ({}, {} features, {} support vectors; {} rounds) | {} | {} | {} | {} |\n\
 | analytic estimate (Ferrari-Canny epsilon) | {} | {} | {} | {} |\n\n\
 Analytic / classifier at p50: {:.0}x; they agree on {:.0}% of these frames. Target: classifier p99 under 50 us.\n",

@@ -96,3 +96,98 @@ fn judges_frames_and_stops_cleanly(idle: &str) {
         .all(|f| f.ends_with("global_mgmt")));
     ipc::remove_pipeline_files(shm, &prefix).unwrap();
 }
+
+fn committed_model() -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/stability-v1.model")
+}
+
+#[test]
+fn the_classifier_process_gives_the_models_verdicts() {
+    let model_path = committed_model();
+    let model = stability::StabilityModel::load(&model_path).unwrap();
+    let prefix = ipc::testing::unique_prefix("stability_classifier");
+    let model_arg = model_path.display().to_string();
+    let process = ipc::testing::ServiceProcess::start(
+        env!("CARGO_BIN_EXE_stability"),
+        &[
+            "--prefix",
+            &prefix,
+            "--judge",
+            "classifier",
+            "--model",
+            &model_arg,
+        ],
+        &prefix,
+    )
+    .unwrap();
+    let (node, names) = ipc::open_node(&prefix).unwrap();
+    let frames: Sender<TactileFrame> = Sender::open(&node, &names.tactile_frame()).unwrap();
+    let verdicts: Receiver<StabilityVerdict> =
+        Receiver::open(&node, &names.stability_verdict()).unwrap();
+    // The model's own reference frames: both verdicts among them.
+    let sent: Vec<TactileFrame> = model
+        .reference
+        .iter()
+        .enumerate()
+        .map(|(k, r)| {
+            let mut f = r.frame.to_frame();
+            f.header.seq = k as u32 + 1;
+            f
+        })
+        .collect();
+    for f in &sent {
+        frames.send(*f).unwrap();
+    }
+    let deadline = Instant::now() + Duration::from_secs(10);
+    let mut got = Vec::new();
+    while got.len() < sent.len() {
+        got.extend(verdicts.drain().unwrap());
+        assert!(Instant::now() < deadline, "verdicts: {got:?}");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    for (v, f) in got.iter().zip(&sent) {
+        let want = model.judge(f, 0).unwrap();
+        assert_eq!(v.header.seq, f.header.seq);
+        assert_eq!((v.stable, v.score), (want.stable, want.score));
+    }
+    let stable = got.iter().filter(|v| v.stable == 1).count();
+    assert!(stable > 0 && stable < got.len(), "{stable} of {}", got.len());
+    assert_eq!(process.terminate().unwrap(), Some(0));
+    drop((frames, verdicts, node));
+    ipc::remove_pipeline_files(Path::new("/dev/shm"), &prefix).unwrap();
+}
+
+#[test]
+fn a_damaged_model_stops_the_process_with_one_line_naming_the_file() {
+    let dir = std::env::temp_dir().join(format!("stability-bad-model-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut bytes = std::fs::read(committed_model()).unwrap();
+    let n = bytes.len();
+    bytes[n - 3] ^= 0xff;
+    let bad = dir.join("bad.model");
+    std::fs::write(&bad, &bytes).unwrap();
+    let prefix = ipc::testing::unique_prefix("stability_bad_model");
+    for (path, what) in [
+        (bad.clone(), "checksum mismatch"),
+        (dir.join("missing.model"), "No such file"),
+    ] {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_stability"))
+            .args(["--prefix", &prefix, "--judge", "classifier", "--model"])
+            .arg(&path)
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(1));
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        let line = stderr
+            .lines()
+            .find(|l| l.contains("error"))
+            .unwrap_or_default();
+        assert!(
+            line.contains(&path.display().to_string()) && line.contains(what),
+            "{stderr}"
+        );
+        assert!(!String::from_utf8_lossy(&out.stdout).contains("ready"));
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+    ipc::remove_pipeline_files(Path::new("/dev/shm"), &prefix).unwrap();
+}

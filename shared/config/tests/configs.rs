@@ -53,6 +53,36 @@ fn pipeline_config_loads_and_orders_processes_by_dependency() {
     let order = p.start_order().unwrap();
     assert_eq!(order.last().map(String::as_str), Some("hand_executor"));
     assert_eq!(p.processes["hand_executor"].restart, config::Restart::Never);
+    assert_eq!(p.stability, config::StabilityJudge::Classifier);
+    assert_eq!(
+        p.stability_model,
+        Path::new(config::DEFAULT_STABILITY_MODEL)
+    );
+}
+
+#[test]
+fn the_stability_judge_defaults_to_the_classifier_and_names_a_bad_choice() {
+    let good = std::fs::read_to_string(shipped("pipeline.toml")).unwrap();
+    let p = Path::new("pipeline.toml");
+    let without = good
+        .replace("stability = \"classifier\"\n", "")
+        .replace("stability_model = \"models/stability-v1.model\"\n", "");
+    let c = config::PipelineConfig::parse(&without, p).unwrap();
+    assert_eq!(c.stability, config::StabilityJudge::Classifier);
+    assert_eq!(c.stability_model, Path::new("models/stability-v1.model"));
+    let analytic = good.replace("stability = \"classifier\"", "stability = \"analytic\"");
+    let c = config::PipelineConfig::parse(&analytic, p).unwrap();
+    assert_eq!(
+        (c.stability, c.stability.to_arg()),
+        (config::StabilityJudge::Analytic, "analytic")
+    );
+    let e = config::PipelineConfig::parse(
+        &good.replace("stability = \"classifier\"", "stability = \"oracle\""),
+        p,
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("pipeline.toml") && e.contains("oracle"), "{e}");
 }
 
 #[test]
