@@ -4,6 +4,8 @@
 mod adjust;
 mod agreement;
 mod database;
+mod explore;
+mod plan;
 mod probe;
 mod stability;
 mod svg;
@@ -51,6 +53,13 @@ enum Command {
     /// threshold for the precision of "stable"), write the model file, and report its figures
     /// beside the analytic estimate's.
     TrainStability(stability::TrainArgs),
+    /// Grasp an object, explore the local geometry around the grasp with the exploration
+    /// pattern, and fit the paper's quadratic patches to what the pads felt.
+    Explore(explore::ExploreArgs),
+    /// Plan grasps on an object with the eigengrasp planner (simulated annealing over hand
+    /// pose, spread and closure; guarded closure and quasi-static analysis): the best K that
+    /// hold, in the object frame.
+    Plan(plan::PlanArgs),
 }
 
 fn main() -> ExitCode {
@@ -71,6 +80,8 @@ fn main() -> ExitCode {
         Command::Agreement(args) => agreement::run(&args),
         Command::StabilityData(args) => stability::stability_data(&args),
         Command::TrainStability(args) => stability::train_stability(&args),
+        Command::Explore(args) => explore::run(&args),
+        Command::Plan(args) => plan::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
