@@ -41,7 +41,11 @@ pub struct TrainArgs {
     #[arg(long, default_value_t = 0.95)]
     pub target_precision: f64,
     /// Feature sets to compare (geometric, bag_of_words, combined).
-    #[arg(long, value_delimiter = ',', default_value = "geometric,bag_of_words,combined")]
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "geometric,bag_of_words,combined"
+    )]
     pub features: Vec<String>,
     /// The SVM's C values to cross-validate.
     #[arg(long, value_delimiter = ',', default_value = "1,10,100")]
@@ -146,11 +150,10 @@ pub fn train_stability(args: &TrainArgs) -> Result<()> {
         "train-stability [{elapsed_precise}] {msg}",
     )?);
     bar.enable_steady_tick(std::time::Duration::from_millis(200));
-    let (model, report) =
-        stability_train::train(&data, &options, &|m| {
-            bar.suspend(|| eprintln!("train-stability: {m}"));
-            bar.set_message(m.to_string())
-        })?;
+    let (model, report) = stability_train::train(&data, &options, &|m| {
+        bar.suspend(|| eprintln!("train-stability: {m}"));
+        bar.set_message(m.to_string())
+    })?;
     bar.finish_and_clear();
     model.save(&args.out)?;
     // Read back as the pipeline will: header, checksum, reference frames.

@@ -151,7 +151,11 @@ fn the_classifier_process_gives_the_models_verdicts() {
         assert_eq!((v.stable, v.score), (want.stable, want.score));
     }
     let stable = got.iter().filter(|v| v.stable == 1).count();
-    assert!(stable > 0 && stable < got.len(), "{stable} of {}", got.len());
+    assert!(
+        stable > 0 && stable < got.len(),
+        "{stable} of {}",
+        got.len()
+    );
     assert_eq!(process.terminate().unwrap(), Some(0));
     drop((frames, verdicts, node));
     ipc::remove_pipeline_files(Path::new("/dev/shm"), &prefix).unwrap();
