@@ -8,6 +8,7 @@ mod explore;
 mod mesh;
 mod plan;
 mod probe;
+mod stability;
 mod svg;
 
 use clap::{Parser, Subcommand};
@@ -45,6 +46,14 @@ enum Command {
     /// quasi-static analysis and in the dynamic world: the confusion matrix of quasi-static
     /// "stable" against the dynamic score, and their agreement.
     Agreement(agreement::AgreementArgs),
+    /// The stability classifier's training data: grasps on the primitives (database grid and
+    /// random errors off it, with and without the table) and, held out, the five novel
+    /// objects, each run in the dynamic world: the frame and the lift-and-shake score.
+    StabilityData(stability::DataArgs),
+    /// Train the stability classifier (cross-validated feature sets and SVM parameters, the
+    /// threshold for the precision of "stable"), write the model file, and report its figures
+    /// beside the analytic estimate's.
+    TrainStability(stability::TrainArgs),
     /// Grasp an object, explore the local geometry around the grasp with the exploration
     /// pattern, and fit the paper's quadratic patches to what the pads felt.
     Explore(explore::ExploreArgs),
@@ -73,6 +82,8 @@ fn main() -> ExitCode {
         Command::Query(args) => adjust::query(&args),
         Command::EvalAdjust(args) => adjust::eval_adjust(&args),
         Command::Agreement(args) => agreement::run(&args),
+        Command::StabilityData(args) => stability::stability_data(&args),
+        Command::TrainStability(args) => stability::train_stability(&args),
         Command::Explore(args) => explore::run(&args),
         Command::Plan(args) => plan::run(&args),
         Command::Mesh(args) => mesh::run(&args),

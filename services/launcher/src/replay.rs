@@ -277,7 +277,7 @@ fn start_processes(pipeline: &Path) -> Result<(String, Vec<crate::Running>, Dura
             .get(name)
             .with_context(|| format!("{}: no process {name} to replay into", pipeline.display()))?;
         let exe = crate::find_binary(&process.binary)?;
-        match crate::start(name, &exe, process, &options, &prefix, timeout) {
+        match crate::start(name, &exe, &config, &options, &prefix, timeout) {
             Ok(child) => running.push(crate::Running {
                 name: name.to_string(),
                 child,

@@ -40,6 +40,7 @@ fn setup(prefix: &str) -> (PathBuf, PathBuf) {
     let (db, objects) = (db.display(), objects.display());
     let pipeline = format!(
         r#"prefix = "{prefix}"
+stability = "analytic"
 ready_timeout_s = 20.0
 stop_grace_s = 3.0
 [processes.experience_query]

@@ -9,7 +9,10 @@ pub use db::{DbConfig, GridConfig, PrimitiveSet, Range, StableGraspConfig};
 pub use experiment::{
     ExperimentArgs, ExperimentConfig, GraspSource, Physics, PlannerConfig, PoseErrorRange,
 };
-pub use pipeline::{DependencyCycle, Idle, PipelineConfig, ProcessConfig, Restart};
+pub use pipeline::{
+    DependencyCycle, Idle, PipelineConfig, ProcessConfig, Restart, StabilityJudge,
+    DEFAULT_STABILITY_MODEL,
+};
 
 use serde::de::DeserializeOwned;
 use std::path::{Path, PathBuf};
