@@ -225,9 +225,9 @@ pub struct EvalArgs {
     /// Which world simulates the trials (the experiment's default: dynamic).
     #[arg(long, value_enum, default_value_t = PhysicsKind::Dynamic)]
     pub physics: PhysicsKind,
-    /// Far from all experience: explore and plan on the local geometry (`on`, the
-    /// pipeline's default), or lift as it is (`off`).
-    #[arg(long, value_enum, default_value_t = Switch::On)]
+    /// Far from all experience: explore and plan on the local geometry (`on`), or lift as
+    /// it is (`off`, the pipeline's default: `--no-local-geometry` in configs/pipeline.toml).
+    #[arg(long, value_enum, default_value_t = Switch::Off)]
     pub local_geometry: Switch,
     /// Draw pose errors beyond the database's perturbations instead: x, y with 30 to 45 mm
     /// of magnitude and theta 20 to 30 deg, random signs (starting grasps far from

@@ -118,6 +118,10 @@ fn run(
                     out = p.executor.on_adjustment(&answer);
                 }
             }
+            Some(Outgoing::Exploration(e)) => {
+                let answer = p.query.on_exploration(&e, 0).unwrap();
+                out = p.executor.on_adjustment(&answer);
+            }
             None => panic!("the executor went quiet"),
         }
     }

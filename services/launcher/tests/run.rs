@@ -916,6 +916,10 @@ fn a_rogue_publisher_is_refused_and_counted_and_the_real_trials_are_unaffected()
         spread: 0.0,
         frame_sent_ns: 0,
         verdict_received_ns: 0,
+        patch_count: 0,
+        patch_residual_mm: [0.0; ipc::MAX_PATCHES],
+        _pad2: 0,
+        local_geometry_ns: 0,
     };
     answers.send(adjustment).unwrap();
     answers

@@ -107,13 +107,14 @@ proptest! {
     }
 
     #[test]
-    fn adjustments_within_the_envelope(w in words(24)) {
+    fn adjustments_within_the_envelope(w in words(32)) {
         let mut b = Bits(w.iter());
         let a = Adjustment {
             header: b.header(), decision: b.u32(), nearest_stable_distance: b.f32(),
             nearest_experience_distance: b.f32(), _pad: 0, position: b.arr(),
             orientation: b.arr(), spread: b.f32(), frame_sent_ns: b.u64(),
-            verdict_received_ns: b.u64(),
+            verdict_received_ns: b.u64(), patch_count: b.u32(),
+            patch_residual_mm: b.arr(), _pad2: 0, local_geometry_ns: b.u64(),
         };
         let limits = AdjustmentLimits { position_mm: 40.0, rotation_rad: 0.4, spread_rad: 0.1 };
         if a.validate().and_then(|()| limits.check(&a)).is_ok() {
@@ -182,6 +183,10 @@ fn the_envelope_refuses_what_a_flipped_bit_makes_of_a_good_adjustment() {
         spread: 0.05,
         frame_sent_ns: 0,
         verdict_received_ns: 0,
+        patch_count: 0,
+        patch_residual_mm: [0.0; ipc::MAX_PATCHES],
+        _pad2: 0,
+        local_geometry_ns: 0,
     };
     let limits = AdjustmentLimits {
         position_mm: 40.0,
