@@ -481,13 +481,19 @@ fn the_experiment_records_every_message_and_replay_checks_it() {
         "the recording should hold an answer beyond t2"
     );
     let n = attempts.len() as u64;
+    // An attempt that explored had two answers: "explore", then the one planned on what
+    // was felt.
+    let explored = attempts
+        .iter()
+        .filter(|a| !a["local_geometry"].is_null())
+        .count() as u64;
     let (rec, mut counts) = recorded_counts(&mcap);
     assert!(rec.finished);
     // The explorations of the local-geometry path (work in progress) are not in the trace:
     // compared with the summary only.
     let explorations = counts.remove("/exploration").unwrap();
     let want: BTreeMap<String, u64> = [
-        ("/adjustment", unstable),
+        ("/adjustment", unstable + explored),
         ("/grasp_command", 8),
         ("/object_pose", 8),
         ("/scene", n),
@@ -705,8 +711,11 @@ fn files_left(prefix: &str) -> Vec<String> {
 /// `pipeline ready`; stderr goes to `log`.
 fn launch(config: &Path, log: &Path) -> std::process::Child {
     use std::os::unix::process::CommandExt;
+    // The experiment the processes read lies beside the pipeline config (`setup`).
+    let experiment = config.with_file_name("experiment.toml");
     let mut launcher = tgrasp()
         .args(["run", "--config", config.to_str().unwrap()])
+        .args(["--experiment", experiment.to_str().unwrap()])
         .stdout(Stdio::piped())
         .stderr(std::fs::File::create(log).unwrap())
         .process_group(0)

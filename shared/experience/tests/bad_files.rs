@@ -117,7 +117,12 @@ fn one_bit_flipped_anywhere_in_the_payload_is_refused_at_open() {
         b[i] ^= 1 << (i % 8);
         std::fs::write(&path, &b).unwrap();
         let m = ExperienceDb::open(&path).unwrap_err().to_string();
-        assert!(m.contains("checksum mismatch") && !m.contains('\n'), "{m}");
+        // The checksum, or the structure checked before it (a length or a string the flip
+        // made impossible): refused either way, in one line.
+        assert!(
+            (m.contains("checksum mismatch") || m.contains("damaged archive")) && !m.contains('\n'),
+            "{m}"
+        );
         refused += 1;
         served_unverified += ExperienceDb::open_unverified(&path).is_ok() as usize;
     }

@@ -913,7 +913,7 @@ impl AdjustmentLimits {
         };
         let p = a.position;
         let norm = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt();
-        if !(norm <= self.position_mm * (1.0 + Self::SLACK) + Self::SLACK) {
+        if norm.is_nan() || norm > self.position_mm * (1.0 + Self::SLACK) + Self::SLACK {
             return out(
                 "position",
                 norm,
@@ -921,14 +921,15 @@ impl AdjustmentLimits {
             );
         }
         let angle = Self::rotation_angle(&a.orientation);
-        if !(angle <= self.rotation_rad * (1.0 + Self::SLACK) + Self::SLACK) {
+        if angle.is_nan() || angle > self.rotation_rad * (1.0 + Self::SLACK) + Self::SLACK {
             return out(
                 "orientation",
                 angle,
                 "rotation within the database's largest adjustment",
             );
         }
-        if !(a.spread.abs() <= self.spread_rad * (1.0 + Self::SLACK) + Self::SLACK) {
+        if a.spread.is_nan() || a.spread.abs() > self.spread_rad * (1.0 + Self::SLACK) + Self::SLACK
+        {
             return out(
                 "spread",
                 a.spread,

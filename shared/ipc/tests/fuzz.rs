@@ -206,8 +206,10 @@ fn the_envelope_refuses_what_a_flipped_bit_makes_of_a_good_adjustment() {
     );
     let e = limits.check(&bad).unwrap_err();
     assert!(e.to_string().contains("Adjustment.position"), "{e}");
-    // Every single-bit flip of the position, spread and orientation: refused or harmless.
-    let mut refused = 0;
+    // Every single-bit flip of the position, spread and orientation: refused or harmless;
+    // setting the top exponent bit (a factor of 2^128 or more) refused in every field (where
+    // it is set already, clearing it makes the value tiny: harmless).
+    let (mut refused_top, mut grown_top) = (0, 0);
     for bit in 0..32 {
         for field in 0..8 {
             let mut a = good;
@@ -216,6 +218,8 @@ fn the_envelope_refuses_what_a_flipped_bit_makes_of_a_good_adjustment() {
                 3..=6 => &mut a.orientation[field - 3],
                 _ => &mut a.spread,
             };
+            let grows = bit == 30 && v.to_bits() & (1 << 30) == 0;
+            grown_top += grows as usize;
             *v = f32::from_bits(v.to_bits() ^ (1 << bit));
             match a.validate().and_then(|()| limits.check(&a)) {
                 Ok(()) => {
@@ -223,12 +227,13 @@ fn the_envelope_refuses_what_a_flipped_bit_makes_of_a_good_adjustment() {
                     assert!((p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt() <= 40.1);
                     assert!(a.spread.abs() <= 0.1002);
                 }
-                Err(_) => refused += 1,
+                Err(_) => refused_top += grows as usize,
             }
         }
     }
-    assert!(
-        refused >= 8 * 8,
-        "the high bits of every field are refused ({refused})"
+    assert!(grown_top >= 5, "{grown_top}");
+    assert_eq!(
+        refused_top, grown_top,
+        "a value grown 2^128-fold is refused in every field"
     );
 }
