@@ -152,7 +152,7 @@ impl Runner {
 
 fn pids_of(pattern: &str) -> Vec<u32> {
     let out = Command::new("pgrep")
-        .args(["-f", pattern])
+        .args(["-f", "--", pattern])
         .output()
         .unwrap();
     String::from_utf8_lossy(&out.stdout)
@@ -745,7 +745,8 @@ fn sigterm_ctrl_c_and_sigkill_of_the_launcher_leave_no_process_and_no_file() {
     // foreground group): exit 0, every child stopped, not restarted, nothing left.
     for signal in ["-TERM", "-INT"] {
         let mut launcher = launch(&config, &log);
-        assert_eq!(pids_of(&prefix).len(), 5);
+        // The five children (the launcher's own command line names the prefix's folder).
+        assert_eq!(pids_of(&format!("--prefix {prefix}")).len(), 5);
         let target = if signal == "-INT" {
             format!("-{}", launcher.id())
         } else {

@@ -51,7 +51,7 @@ fn best_grasp_on_a_60_mm_cylinder_is_force_closure_and_the_executor_reproduces_i
         // Best first: palm grasps, then by epsilon.
         for pair in p.grasps.windows(2) {
             assert!(
-                pair[0].palm_contact > pair[1].palm_contact
+                (pair[0].palm_contact && !pair[1].palm_contact)
                     || (pair[0].palm_contact == pair[1].palm_contact
                         && pair[0].analysis.epsilon >= pair[1].analysis.epsilon)
             );
