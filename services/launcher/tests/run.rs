@@ -770,7 +770,7 @@ fn sigterm_ctrl_c_and_sigkill_of_the_launcher_leave_no_process_and_no_file() {
     // SIGKILL of the launcher alone: the children end with it; the launcher's own node
     // is left behind as dead, and the next start removes it.
     let mut launcher = launch(&config, &log);
-    let children = pids_of(&prefix);
+    let children = pids_of(&format!("--prefix {prefix}"));
     assert_eq!(children.len(), 5);
     launcher.kill().unwrap();
     launcher.wait().unwrap();
