@@ -51,11 +51,34 @@ fn hull_2d(mut pts: Vec<(f32, f32)>) -> Vec<(f32, f32)> {
 
 struct Frame {
     min: (f32, f32),
+    max: (f32, f32),
     scale: f32,
     offset_x: f32,
 }
 
 impl Frame {
+    /// The frame of panel `panel` that fits `points` (projected), with the panel's title.
+    fn fitting(points: &[(f32, f32)], panel: usize, name: &str, out: &mut String) -> Frame {
+        let (mut lo, mut hi) = ((f32::MAX, f32::MAX), (f32::MIN, f32::MIN));
+        for &(u, v) in points {
+            lo = (lo.0.min(u), lo.1.min(v));
+            hi = (hi.0.max(u), hi.1.max(v));
+        }
+        let span = (hi.0 - lo.0).max(hi.1 - lo.1).max(1.0);
+        let frame = Frame {
+            min: lo,
+            max: hi,
+            scale: PANEL / span,
+            offset_x: panel as f32 * (PANEL + 2.0 * MARGIN),
+        };
+        let _ = writeln!(
+            out,
+            r#"<text x="{:.0}" y="16">{name}</text>"#,
+            frame.offset_x + MARGIN
+        );
+        frame
+    }
+
     fn map(&self, (u, v): (f32, f32)) -> (f32, f32) {
         (
             self.offset_x + MARGIN + (u - self.min.0) * self.scale,
@@ -125,25 +148,10 @@ pub fn draw_grasp(scene: &Scene, outcome: &GraspOutcome, title: &str) -> String 
             .chain(links.iter().flatten())
             .map(project)
             .collect();
-        let (mut lo, mut hi) = ((f32::MAX, f32::MAX), (f32::MIN, f32::MIN));
-        for &(u, v) in &all {
-            lo = (lo.0.min(u), lo.1.min(v));
-            hi = (hi.0.max(u), hi.1.max(v));
-        }
-        let span = (hi.0 - lo.0).max(hi.1 - lo.1).max(1.0);
-        let frame = Frame {
-            min: lo,
-            scale: PANEL / span,
-            offset_x: i as f32 * (PANEL + 2.0 * MARGIN),
-        };
-        let _ = writeln!(
-            out,
-            r#"<text x="{:.0}" y="16">{name}</text>"#,
-            frame.offset_x + MARGIN
-        );
+        let frame = Frame::fitting(&all, i, name, &mut out);
         if i > 0 && scene.table {
-            let (x0, y) = frame.map((lo.0, 0.0));
-            let (x1, _) = frame.map((hi.0, 0.0));
+            let (x0, y) = frame.map((frame.min.0, 0.0));
+            let (x1, _) = frame.map((frame.max.0, 0.0));
             let _ = writeln!(
                 out,
                 r##"<line x1="{x0:.1}" y1="{y:.1}" x2="{x1:.1}" y2="{y:.1}" stroke="#8b6d4a" stroke-width="2"/>"##
@@ -217,22 +225,7 @@ pub fn draw_patches(
             .map(|(p, _)| project(p))
             .chain(meshes.iter().flat_map(|m| m.vertices.iter().map(project)))
             .collect();
-        let (mut lo, mut hi) = ((f32::MAX, f32::MAX), (f32::MIN, f32::MIN));
-        for &(u, v) in &all {
-            lo = (lo.0.min(u), lo.1.min(v));
-            hi = (hi.0.max(u), hi.1.max(v));
-        }
-        let span = (hi.0 - lo.0).max(hi.1 - lo.1).max(1.0);
-        let frame = Frame {
-            min: lo,
-            scale: PANEL / span,
-            offset_x: i as f32 * (PANEL + 2.0 * MARGIN),
-        };
-        let _ = writeln!(
-            out,
-            r#"<text x="{:.0}" y="16">{name}</text>"#,
-            frame.offset_x + MARGIN
-        );
+        let frame = Frame::fitting(&all, i, name, &mut out);
         for m in &meshes {
             for t in &m.triangles {
                 let pts: Vec<_> = t
