@@ -1,9 +1,11 @@
 //! Under `cargo run`, brings the pipeline's binaries beside the launcher up to date, in one
 //! build that compiles each crate once: the nested `cargo build` selects the launcher's own
 //! package and the packages of the pipeline's binaries (found with `cargo metadata`), in the
-//! launcher's profile and target folder. Those packages depend on nothing the launcher does
-//! not, with the same features, so whatever the outer `cargo run --release -p launcher`
-//! compiled is up to date in the nested build, which adds only the services. (The whole
+//! launcher's profile and target folder. The launcher depends on the services' libraries
+//! (its Cargo.toml), so those packages need nothing the launcher does not, with the same
+//! features (`tests/one_build.rs` compares the two feature sets), and whatever the outer
+//! `cargo run --release -p launcher` compiled is up to date in the nested build, which
+//! links only the services' binaries. (The whole
 //! workspace, `--workspace --bins`, would unify other features, the bench's, and compile
 //! most crates a second time.)
 

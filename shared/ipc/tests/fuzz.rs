@@ -149,6 +149,32 @@ proptest! {
     }
 
     #[test]
+    fn explorations(w in words(160), count in prop_oneof![0u32..40, any::<u32>()]) {
+        // The scalars and the first points from the words; any point count, in range or not.
+        let mut b = Bits(w.iter());
+        let mut e = ExplorationResult::empty(b.header(), b.f32());
+        e.moves = b.u32();
+        e.blocked_moves = b.u32();
+        e.gravity = b.arr();
+        e.on_table = b.u32();
+        e.table_point_mm = b.arr();
+        e.table_normal = b.arr();
+        for k in 0..16 {
+            e.points[k] = b.arr();
+            e.normals[k] = b.arr();
+            e.pads[k] = b.u32() as u8;
+        }
+        e.point_count = count;
+        if e.validate().is_ok() {
+            let (points, normals, pads) = e.felt();
+            prop_assert!(points.len() == e.point_count as usize && points.len() <= MAX_FELT_POINTS);
+            prop_assert!(finite_all(points.as_flattened()) && finite_all(normals.as_flattened()));
+            prop_assert!(pads.iter().all(|&p| p <= 3));
+            prop_assert!(e.spread.is_finite());
+        }
+    }
+
+    #[test]
     fn reports(w in words(140)) {
         let mut b = Bits(w.iter());
         let mut r = TrialReport {

@@ -194,3 +194,69 @@ fn the_committed_model_gives_the_training_runs_verdicts_on_its_reference_frames(
     assert_eq!(m.judge(&empty, 0).unwrap().stable, 0);
     assert_eq!(features::pad_normals(&hand::HandJoints::open(0.0)).len(), 4);
 }
+
+mod fuzz {
+    //! Arbitrary bytes as a model file: as they come, as a good file with bytes changed, and
+    //! as a well-framed file (good header and checksum) around an arbitrary payload, so that
+    //! decoding and the shape checks are reached too. Never a panic; every refusal one line
+    //! naming the file.
+
+    use super::*;
+    use proptest::prelude::*;
+    use stability::file;
+    use stability::model::MODEL_FILE;
+
+    fn fuzz_dir() -> PathBuf {
+        // Its own folder: the other tests remove theirs when done.
+        let dir = std::env::temp_dir().join(format!("stability-model-fuzz-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        dir
+    }
+
+    fn good_payload() -> Vec<u8> {
+        let path = fuzz_dir().join("good.model");
+        model(FeatureSet::Combined).save(&path).unwrap();
+        std::fs::read(&path).unwrap()[HEADER_LEN..].to_vec()
+    }
+
+    fn bytes_case() -> impl Strategy<Value = (u8, Vec<u8>)> {
+        prop_oneof![
+            (Just(0u8), prop::collection::vec(any::<u8>(), 0..600)),
+            (Just(1u8), prop::collection::vec(any::<u8>(), 1..16)),
+            (Just(2u8), prop::collection::vec(any::<u8>(), 0..600)),
+        ]
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(10_000))]
+        #[test]
+        fn arbitrary_bytes_as_a_model_file_are_refused_clearly((how, bytes) in bytes_case()) {
+            let path = fuzz_dir().join("case.model");
+            match how {
+                0 => std::fs::write(&path, &bytes).unwrap(),
+                1 => {
+                    // A good payload with a few bytes overwritten, framed with its new checksum.
+                    let mut payload = good_payload();
+                    for (k, b) in bytes.iter().enumerate() {
+                        let at = (*b as usize * 31 + k * 97) % payload.len();
+                        payload[at] = payload[at].wrapping_add(*b | 1);
+                    }
+                    file::write(&path, &MODEL_FILE, &payload).unwrap();
+                }
+                _ => file::write(&path, &MODEL_FILE, &bytes).unwrap(),
+            }
+            match StabilityModel::load(&path) {
+                Ok(m) => {
+                    // Whatever loads must decide every frame with a finite number.
+                    let d = m.decision(&frame(0.0).to_frame());
+                    prop_assert!(d.is_finite(), "decision {}", d);
+                }
+                Err(e) => {
+                    let e = e.to_string();
+                    prop_assert!(e.starts_with(&path.display().to_string()), "names the file: {}", e);
+                    prop_assert!(!e.contains('\n'), "one line: {}", e);
+                }
+            }
+        }
+    }
+}
