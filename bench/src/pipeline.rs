@@ -50,9 +50,16 @@ pub(crate) fn children(pid: u32) -> Vec<u32> {
         .collect()
 }
 
+/// The name of a process's program (its first argument's file name: /proc's `comm` stops
+/// at 15 characters).
 pub(crate) fn process_name(pid: u32) -> String {
-    std::fs::read_to_string(format!("/proc/{pid}/comm"))
-        .map(|s| s.trim().to_string())
+    std::fs::read(format!("/proc/{pid}/cmdline"))
+        .ok()
+        .and_then(|c| {
+            let first = c.split(|&b| b == 0).next()?;
+            let name = std::path::Path::new(std::str::from_utf8(first).ok()?).file_name()?;
+            Some(name.to_string_lossy().into_owned())
+        })
         .unwrap_or_default()
 }
 

@@ -1,7 +1,9 @@
 //! Soak: many trials through the launched pipeline (configs/pipeline.toml, its own prefix).
 //! Each process's resident memory (VmRSS) and open file descriptors, and the pipeline's
 //! shared-memory files, are read once the first trials are done (everything is mapped and
-//! warm) and again near the end; growth, failed trials and restarts are reported.
+//! warm), at every tenth of the run, and near the end; growth from the first sample to the
+//! last, and over the second half (a leak grows steadily, an allocator's high-water mark
+//! levels off), and failed trials are reported.
 
 use crate::pipeline::{children, launcher, pipeline_with, process_name};
 use crate::report;
@@ -34,6 +36,10 @@ struct Growth {
     rss_start_kb: u64,
     rss_end_kb: u64,
     rss_growth_pct: f64,
+    /// The sample at half the run.
+    rss_middle_kb: u64,
+    /// From the middle sample to the last.
+    rss_second_half_growth_pct: f64,
     fds_start: usize,
     fds_end: usize,
 }
@@ -49,6 +55,8 @@ struct SoakReport {
     seconds: f64,
     start: Sample,
     end: Sample,
+    /// Every sample, the first and last included.
+    samples: Vec<Sample>,
     growth: Vec<Growth>,
 }
 
@@ -116,20 +124,31 @@ pub fn run(base: &Path, experiment: &Path, out: &Path, trials: usize) -> Result<
         .stderr(std::fs::File::create(&log)?)
         .spawn()?;
     let jsonl = results.join("trials.jsonl");
-    let (warm, late) = ((planned / 20).max(5), planned - (planned / 50).max(2));
-    let (mut start, mut end) = (None, None);
+    // Trial counts to sample at: warm, every tenth, near the end.
+    let warm = (planned / 20).max(5);
+    let late = planned - (planned / 50).max(2);
+    let mut marks: Vec<usize> = std::iter::once(warm)
+        .chain(
+            (1..10)
+                .map(|k| planned * k / 10)
+                .filter(|&m| m > warm && m < late),
+        )
+        .chain(std::iter::once(late))
+        .collect();
+    marks.dedup();
+    let mut samples: Vec<Sample> = Vec::new();
     let status = loop {
         if let Some(status) = child.try_wait()? {
             break status;
         }
         let done = lines(&jsonl);
-        if start.is_none() && done >= warm {
-            start = Some(sample(child.id(), &prefix, done, t0));
-            eprintln!("soak: {done} trials done, first sample taken");
-        }
-        if end.is_none() && done >= late {
-            end = Some(sample(child.id(), &prefix, done, t0));
-            eprintln!("soak: {done} trials done, last sample taken");
+        if marks.get(samples.len()).is_some_and(|&m| done >= m) {
+            samples.push(sample(child.id(), &prefix, done, t0));
+            eprintln!(
+                "soak: {done} trials done, sample {} of {} taken",
+                samples.len(),
+                marks.len()
+            );
         }
         std::thread::sleep(Duration::from_millis(100));
     };
@@ -137,9 +156,22 @@ pub fn run(base: &Path, experiment: &Path, out: &Path, trials: usize) -> Result<
     if !status.success() {
         bail!("the soak run failed ({status}); its log: {}", log.display());
     }
-    let (Some(start), Some(end)) = (start, end) else {
-        bail!("the run ended before both samples were taken");
+    if samples.len() < marks.len() {
+        bail!(
+            "the run ended after {} of its {} samples",
+            samples.len(),
+            marks.len()
+        );
+    }
+    let (start, end) = (samples[0].clone(), samples[samples.len() - 1].clone());
+    let middle = samples[samples.len() / 2].clone();
+    let rss_of = |s: &Sample, process: &str| {
+        s.processes
+            .iter()
+            .find(|p| p.process == process)
+            .map_or(0, |p| p.rss_kb)
     };
+    let pct = |from: u64, to: u64| 100.0 * (to as f64 - from as f64) / from.max(1) as f64;
     let text = std::fs::read_to_string(&jsonl)?;
     let failed_trials = text
         .lines()
@@ -150,12 +182,14 @@ pub fn run(base: &Path, experiment: &Path, out: &Path, trials: usize) -> Result<
         .iter()
         .filter_map(|s| {
             let e = end.processes.iter().find(|e| e.process == s.process)?;
+            let rss_middle_kb = rss_of(&middle, &s.process);
             Some(Growth {
                 process: s.process.clone(),
                 rss_start_kb: s.rss_kb,
                 rss_end_kb: e.rss_kb,
-                rss_growth_pct: 100.0 * (e.rss_kb as f64 - s.rss_kb as f64)
-                    / s.rss_kb.max(1) as f64,
+                rss_growth_pct: pct(s.rss_kb, e.rss_kb),
+                rss_middle_kb,
+                rss_second_half_growth_pct: pct(rss_middle_kb, e.rss_kb),
                 fds_start: s.fds,
                 fds_end: e.fds,
             })
@@ -169,13 +203,14 @@ pub fn run(base: &Path, experiment: &Path, out: &Path, trials: usize) -> Result<
         seconds,
         start,
         end,
+        samples,
         growth,
     };
     std::fs::remove_dir_all(&scratch)?;
     let mut md = format!(
         "### Soak: {} trials through the launched pipeline\n\n{}\n\n\
          {} trials in {:.0} s, {} failed (timeout or no report); shared-memory files {} at trial {} and {} at trial {}.\n\n\
-         | process | RSS start | RSS end | growth | fds start | fds end |\n|---|---|---|---|---|---|\n",
+         | process | RSS start | RSS middle | RSS end | growth | second half | fds start | fds end |\n|---|---|---|---|---|---|---|---|\n",
         report.trials,
         report.stamp.provenance(),
         report.trials_done,
@@ -188,9 +223,30 @@ pub fn run(base: &Path, experiment: &Path, out: &Path, trials: usize) -> Result<
     );
     for g in &report.growth {
         md += &format!(
-            "| {} | {} kB | {} kB | {:+.1}% | {} | {} |\n",
-            g.process, g.rss_start_kb, g.rss_end_kb, g.rss_growth_pct, g.fds_start, g.fds_end
+            "| {} | {} kB | {} kB | {} kB | {:+.1}% | {:+.1}% | {} | {} |\n",
+            g.process,
+            g.rss_start_kb,
+            g.rss_middle_kb,
+            g.rss_end_kb,
+            g.rss_growth_pct,
+            g.rss_second_half_growth_pct,
+            g.fds_start,
+            g.fds_end
         );
+    }
+    md += "\nResident memory (kB) at each sample:\n\n| trials done |";
+    for p in &report.start.processes {
+        md += &format!(" {} |", p.process);
+    }
+    md += " shm files |\n|---|";
+    md += &"---|".repeat(report.start.processes.len() + 1);
+    md += "\n";
+    for s in &report.samples {
+        md += &format!("| {} |", s.trials_done);
+        for p in &report.start.processes {
+            md += &format!(" {} |", rss_of(s, &p.process));
+        }
+        md += &format!(" {} |\n", s.shm_files);
     }
     report::write(out, "soak", &report, &md)
 }

@@ -18,7 +18,7 @@ pub struct PlanArgs {
     #[arg(long, value_name = "S", default_value_t = 1)]
     pub seed: u64,
     /// Wall-clock cap of the search, ms.
-    #[arg(long, value_name = "N", default_value_t = 2000)]
+    #[arg(long, value_name = "N", default_value_t = PlannerSettings::default().budget_ms)]
     pub budget_ms: u64,
     /// How many distinct grasps to report, best first.
     #[arg(long, value_name = "K", default_value_t = 3)]
@@ -53,7 +53,12 @@ struct GraspJson {
 #[derive(Serialize)]
 struct PlanJson {
     grasps: Vec<GraspJson>,
+    /// The whole search, ms.
     planning_ms: f64,
+    /// When the first grasp that holds was found, ms.
+    first_grasp_ms: f64,
+    /// The budget cut the search short.
+    budget_reached: bool,
     closures: usize,
 }
 
@@ -114,6 +119,8 @@ pub fn run(args: &PlanArgs) -> Result<()> {
                 })
                 .collect(),
             planning_ms: plan.planning_ms,
+            first_grasp_ms: plan.first_grasp_ms,
+            budget_reached: plan.budget_reached,
             closures: plan.closures,
         };
         println!("{}", serde_json::to_string_pretty(&report)?);

@@ -29,6 +29,11 @@ struct Args {
     /// Algorithm 1's t2: farther than this from all experience is no similar experience.
     #[arg(long, default_value_t = QuerySettings::default().t2)]
     t2: f32,
+    /// Threads one query searches on (default: 2, or 1 on a one-core machine). The
+    /// pipeline's stages run one after another, so while the query runs the other
+    /// processes wait for it and a second core is free; the answer does not depend on it.
+    #[arg(long)]
+    threads: Option<usize>,
     #[command(flatten)]
     service: ipc::ServiceArgs,
 }
@@ -42,9 +47,16 @@ fn run(args: &Args) -> Result<()> {
             anyhow::bail!("{flag} {t}: must be a finite number >= 0 (Eq. 1 distance)");
         }
     }
+    let threads = args
+        .threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get().min(2)));
+    if !(1..=64).contains(&threads) {
+        anyhow::bail!("--threads {threads}: must be 1 to 64");
+    }
     let settings = QuerySettings {
         t1: args.t1,
         t2: args.t2,
+        threads,
         ..QuerySettings::default()
     };
     let local = (!args.no_local_geometry).then(Default::default);
@@ -55,7 +67,7 @@ fn run(args: &Args) -> Result<()> {
     let verdicts: Receiver<StabilityVerdict> = Receiver::open(&node, &names.stability_verdict())?;
     let explorations: Receiver<ExplorationResult> = Receiver::open(&node, &names.exploration())?;
     let adjustments: Sender<Adjustment> = Sender::open(&node, &names.adjustment())?;
-    tracing::info!(prefix = %args.service.prefix, db = %args.db.display(), t1 = args.t1, t2 = args.t2, "experience_query ready");
+    tracing::info!(prefix = %args.service.prefix, db = %args.db.display(), t1 = args.t1, t2 = args.t2, threads, "experience_query ready");
     let options = ipc::ServeOptions {
         idle: args.service.idle,
         tick: None,

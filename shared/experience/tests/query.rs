@@ -216,6 +216,17 @@ fn fast_equals_reference(f: &Fixture) {
             best_entries: 3,
             ..QuerySettings::default()
         },
+        // Searched on several threads: the same result, whoever searched what.
+        QuerySettings {
+            threads: 2,
+            ..QuerySettings::default()
+        },
+        QuerySettings {
+            k: 3,
+            best_entries: 3,
+            threads: 3,
+            ..QuerySettings::default()
+        },
     ] {
         let q = ExperienceQuery::new(f.db.data(), settings);
         for i in 0..60 {

@@ -67,7 +67,9 @@ impl Default for PlannerSettings {
     fn default() -> Self {
         PlannerSettings {
             seed: 1,
-            budget_ms: 2000,
+            // The search checks its clock between closures, so it ends up to one closure and
+            // analysis (at most about 150 ms on a mesh) past this: under 2 s in all.
+            budget_ms: 1800,
             top_k: 3,
             max_chains: 40,
             min_chains: 6,

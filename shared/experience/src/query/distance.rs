@@ -97,7 +97,9 @@ pub fn grasp_distance(alpha: f32, actual: &ActualGrasp, spread: f32, contacts: &
     alpha * (actual.spread - spread).abs() + chamfer(actual.contacts, contacts)
 }
 
-/// The actual grasp's contacts as structure of arrays, with its pad boxes, for the fast path.
+/// The actual grasp's contacts as structure of arrays, with its pad boxes, for the fast path
+/// (cloned for each of its threads: the scratch is per thread).
+#[derive(Clone)]
 pub(super) struct SoaContacts {
     pub(super) spread: f32,
     pub(super) x: Vec<f32>,

@@ -54,6 +54,9 @@ pub struct QuerySettings {
     pub t1: f32,
     /// Above this distance to all experience, there is no similar experience.
     pub t2: f32,
+    /// Threads the fast path searches the neighbourhoods on (1: the caller's alone). The
+    /// result does not depend on it.
+    pub threads: usize,
 }
 
 impl Default for QuerySettings {
@@ -69,6 +72,7 @@ impl Default for QuerySettings {
             best_entries: 5,
             t1: 10.0,
             t2: 30.0,
+            threads: 1,
         }
     }
 }

@@ -3,9 +3,10 @@
 //! entries as the reference.
 
 use super::bounds::with_slack;
-use super::{ActualGrasp, ExperienceQuery, QueryResult, Ranked};
+use super::{ActualGrasp, ExperienceQuery, QueryResult, Ranked, SoaContacts};
 use crate::schema::{BLOCK_ENTRIES, GROUP_BLOCKS};
 use serde::Serialize;
+use std::sync::atomic::{AtomicU32, AtomicUsize, Ordering};
 
 /// What the fast path did in one query: blocks it bounded and pruned, entries it bounded,
 /// entries whose exact distance it started.
@@ -57,18 +58,48 @@ impl Best {
     }
 }
 
+/// The smallest sum of a neighbourhood's full best entries found so far, shared by the
+/// search's threads. Sums are non-negative, and non-negative floats order as their bits.
+struct SharedSum(AtomicU32);
+
+impl SharedSum {
+    fn get(&self) -> f32 {
+        f32::from_bits(self.0.load(Ordering::Relaxed))
+    }
+
+    fn offer(&self, sum: f32) {
+        if sum >= 0.0 {
+            self.0.fetch_min(sum.to_bits(), Ordering::Relaxed);
+        }
+    }
+}
+
+impl QueryStats {
+    fn add(&mut self, o: &QueryStats) {
+        self.neighbourhoods_pruned += o.neighbourhoods_pruned;
+        self.groups += o.groups;
+        self.groups_pruned += o.groups_pruned;
+        self.blocks += o.blocks;
+        self.blocks_pruned += o.blocks_pruned;
+        self.abandoned += o.abandoned;
+        self.entries += o.entries;
+        self.exact += o.exact;
+    }
+}
+
 impl ExperienceQuery<'_> {
     /// Pruned and early-abandoned: same neighbours and adjustment as the reference.
     /// Neighbourhoods are searched most promising first (by their best group bound), and
     /// once one has its full best entries, a neighbourhood whose best-entries sum provably
-    /// exceeds that one's is abandoned: it cannot be chosen.
+    /// exceeds that one's is abandoned: it cannot be chosen. With `settings.threads` above
+    /// one, that many threads take the neighbourhoods in that order and share the best sum;
+    /// the choice does not depend on which thread searched what, so the result is the same.
     pub fn query(&self, actual: &ActualGrasp) -> QueryResult {
         self.query_with_stats(actual, &mut QueryStats::default())
     }
 
     /// `query`, counting how much the bounds pruned (for benchmarks).
     pub fn query_with_stats(&self, actual: &ActualGrasp, stats: &mut QueryStats) -> QueryResult {
-        let n = self.settings.best_entries;
         let alpha = self.settings.alpha;
         let t2 = with_slack(self.settings.t2);
         self.run(actual, |neighbours, soa| {
@@ -96,94 +127,142 @@ impl ExperienceQuery<'_> {
                     groups.sort_by(|a, b| a.0.total_cmp(&b.0));
                     (rank, groups)
                 })
+                .filter(|(_, groups)| !groups.is_empty())
                 .collect();
             let lowest = |groups: &[(f32, usize)]| groups.first().map_or(f32::INFINITY, |g| g.0);
             plans.sort_by(|a, b| lowest(&a.1).total_cmp(&lowest(&b.1)).then(a.0.cmp(&b.0)));
+            let best_reference = SharedSum(AtomicU32::new(f32::INFINITY.to_bits()));
+            let next = AtomicUsize::new(0);
+            // Takes the next neighbourhood in order until none is left.
+            let work = |soa: &mut SoaContacts, stats: &mut QueryStats| {
+                let mut out = Vec::new();
+                while let Some((rank, groups)) = plans.get(next.fetch_add(1, Ordering::Relaxed)) {
+                    let range = self.local_range(neighbours[*rank].1);
+                    if let Some(best) =
+                        self.search_neighbourhood(range, groups, soa, &best_reference, stats)
+                    {
+                        out.push((*rank, best));
+                    }
+                }
+                out
+            };
+            let threads = self.settings.threads.clamp(1, plans.len().max(1));
+            let searched = if threads == 1 {
+                work(soa, stats)
+            } else {
+                std::thread::scope(|scope| {
+                    let work = &work;
+                    let helpers: Vec<_> = (1..threads)
+                        .map(|_| {
+                            let mut soa = soa.clone();
+                            scope.spawn(move || {
+                                let mut stats = QueryStats::default();
+                                (work(&mut soa, &mut stats), stats)
+                            })
+                        })
+                        .collect();
+                    let mut all = work(soa, stats);
+                    for h in helpers {
+                        match h.join() {
+                            Ok((found, theirs)) => {
+                                all.extend(found);
+                                stats.add(&theirs);
+                            }
+                            Err(panic) => std::panic::resume_unwind(panic),
+                        }
+                    }
+                    all
+                })
+            };
             let mut found: Vec<Ranked> = vec![Vec::new(); neighbours.len()];
-            // The smallest sum of full best entries so far.
-            let mut best_reference = f32::INFINITY;
-            for (rank, groups) in plans {
-                let range = self.local_range(neighbours[rank].1);
-                let mut best = Best::new(n);
-                let bar_now = |best: &Best| best.bar().min(with_slack(best_reference)).min(t2);
-                // Every entry still to come is at least `floor` away, so the final best
-                // entries are at least the best so far capped at `floor`, padded with
-                // `floor`: if even that sum exceeds the best so far, this neighbourhood loses.
-                let loses = |best: &Best, floor: f32| {
-                    let have: f32 = best.items.iter().map(|e| e.0.min(floor)).sum();
-                    let to_come = n.saturating_sub(best.items.len()) as f32 * floor;
-                    have + to_come > with_slack(best_reference)
-                };
-                let mut abandoned = false;
-                let mut blocks: Vec<(f32, usize)> = Vec::with_capacity(GROUP_BLOCKS);
-                for &(bound, group) in &groups {
-                    if loses(&best, bound) {
-                        abandoned = true;
-                        break;
-                    }
-                    if bound > bar_now(&best) {
-                        stats.groups_pruned += 1;
-                        continue;
-                    }
-                    blocks.clear();
-                    blocks.extend(
-                        ((group * GROUP_BLOCKS).max(range.start / BLOCK_ENTRIES)
-                            ..((group + 1) * GROUP_BLOCKS).min(range.end.div_ceil(BLOCK_ENTRIES)))
-                            .map(|b| {
-                                let bound = soa.record_bound(
-                                    &self.data.block_bounds(b),
-                                    alpha,
-                                    bar_now(&best),
-                                );
-                                (bound, b)
-                            }),
-                    );
-                    stats.blocks += blocks.len() as u64;
-                    blocks.sort_by(|a, b| a.0.total_cmp(&b.0));
-                    for &(bound, block) in &blocks {
-                        if bound > bar_now(&best) {
-                            stats.blocks_pruned += 1;
-                            continue;
-                        }
-                        let first = (block * BLOCK_ENTRIES).max(range.start);
-                        let last = ((block + 1) * BLOCK_ENTRIES).min(range.end);
-                        for j in first..last {
-                            let contacts = self.data.entry_contacts(j);
-                            if contacts.is_empty() {
-                                continue; // infinitely far from a grasp with contacts
-                            }
-                            let bar = bar_now(&best);
-                            let base = alpha * (actual.spread - self.entry_spread(j)).abs();
-                            if base > bar {
-                                continue;
-                            }
-                            stats.entries += 1;
-                            let (boxes, counts) = self.data.entry_pad_bounds(j);
-                            let (bound, term_a_floor) =
-                                soa.chamfer_bound(&boxes, &counts, bar - base);
-                            if base + bound > bar {
-                                continue;
-                            }
-                            stats.exact += 1;
-                            if let Some(d) = soa.distance_within(base, contacts, bar, term_a_floor)
-                            {
-                                if d <= self.settings.t2 {
-                                    best.offer(d, j);
-                                }
-                            }
-                        }
-                    }
-                }
-                if abandoned {
-                    stats.abandoned += 1;
-                    continue;
-                }
-                if best.items.len() == n {
-                    best_reference = best_reference.min(best.items.iter().map(|e| e.0).sum());
-                }
-                found[rank] = best.items;
+            for (rank, best) in searched {
+                found[rank] = best;
             }
             found
         })
+    }
+
+    /// One neighbourhood's best entries (its local `range`, its `groups` with their bounds,
+    /// best first), or None once it provably loses to `best_reference`.
+    fn search_neighbourhood(
+        &self,
+        range: std::ops::Range<usize>,
+        groups: &[(f32, usize)],
+        soa: &mut SoaContacts,
+        best_reference: &SharedSum,
+        stats: &mut QueryStats,
+    ) -> Option<Ranked> {
+        let n = self.settings.best_entries;
+        let alpha = self.settings.alpha;
+        let t2 = with_slack(self.settings.t2);
+        let actual_spread = soa.spread;
+        let mut best = Best::new(n);
+        let bar_now = |best: &Best| best.bar().min(with_slack(best_reference.get())).min(t2);
+        // Every entry still to come is at least `floor` away, so the final best entries are
+        // at least the best so far capped at `floor`, padded with `floor`: if even that sum
+        // exceeds the best so far, this neighbourhood loses.
+        let loses = |best: &Best, floor: f32| {
+            let have: f32 = best.items.iter().map(|e| e.0.min(floor)).sum();
+            let to_come = n.saturating_sub(best.items.len()) as f32 * floor;
+            have + to_come > with_slack(best_reference.get())
+        };
+        let mut blocks: Vec<(f32, usize)> = Vec::with_capacity(GROUP_BLOCKS);
+        for &(bound, group) in groups {
+            if loses(&best, bound) {
+                stats.abandoned += 1;
+                return None;
+            }
+            if bound > bar_now(&best) {
+                stats.groups_pruned += 1;
+                continue;
+            }
+            blocks.clear();
+            blocks.extend(
+                ((group * GROUP_BLOCKS).max(range.start / BLOCK_ENTRIES)
+                    ..((group + 1) * GROUP_BLOCKS).min(range.end.div_ceil(BLOCK_ENTRIES)))
+                    .map(|b| {
+                        let bound =
+                            soa.record_bound(&self.data.block_bounds(b), alpha, bar_now(&best));
+                        (bound, b)
+                    }),
+            );
+            stats.blocks += blocks.len() as u64;
+            blocks.sort_by(|a, b| a.0.total_cmp(&b.0));
+            for &(bound, block) in &blocks {
+                if bound > bar_now(&best) {
+                    stats.blocks_pruned += 1;
+                    continue;
+                }
+                let first = (block * BLOCK_ENTRIES).max(range.start);
+                let last = ((block + 1) * BLOCK_ENTRIES).min(range.end);
+                for j in first..last {
+                    let contacts = self.data.entry_contacts(j);
+                    if contacts.is_empty() {
+                        continue; // infinitely far from a grasp with contacts
+                    }
+                    let bar = bar_now(&best);
+                    let base = alpha * (actual_spread - self.entry_spread(j)).abs();
+                    if base > bar {
+                        continue;
+                    }
+                    stats.entries += 1;
+                    let (boxes, counts) = self.data.entry_pad_bounds(j);
+                    let (bound, term_a_floor) = soa.chamfer_bound(&boxes, &counts, bar - base);
+                    if base + bound > bar {
+                        continue;
+                    }
+                    stats.exact += 1;
+                    if let Some(d) = soa.distance_within(base, contacts, bar, term_a_floor) {
+                        if d <= self.settings.t2 {
+                            best.offer(d, j);
+                        }
+                    }
+                }
+            }
+        }
+        if best.items.len() == n {
+            best_reference.offer(best.items.iter().map(|e| e.0).sum());
+        }
+        Some(best.items)
     }
 }
