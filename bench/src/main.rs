@@ -149,6 +149,12 @@ enum Part {
         /// Also run the reference on every query and stop at the first difference.
         #[arg(long)]
         check: bool,
+        /// Threads each query searches on (as experience_query's `--threads`).
+        #[arg(long, default_value_t = 1)]
+        threads: usize,
+        /// Grasps on the five novel objects rather than on the database's models.
+        #[arg(long)]
+        novel: bool,
     },
     /// A long run through the launched pipeline: each process's resident memory and open
     /// descriptors, and the shared-memory files, near the start and at the end.
@@ -241,7 +247,13 @@ fn main() -> anyhow::Result<()> {
             trials_per_object,
         } => physics::run(&common.out, trials_per_object),
         Part::Plan { common } => plan::run(&common.out),
-        Part::QueryProfile { db, queries, check } => query_latency::profile(&db, queries, check),
+        Part::QueryProfile {
+            db,
+            queries,
+            check,
+            threads,
+            novel,
+        } => query_latency::profile(&db, queries, check, threads, novel),
         Part::Echo {
             kind,
             idle,

@@ -79,13 +79,17 @@ struct Sample {
 
 /// Actual grasps: each database model in turn, closed with a random pose error.
 fn samples(data: &experience::ArchivedExperienceData, n: usize) -> Result<Vec<Sample>> {
+    let specs: Vec<String> = (0..data.stable.len()).map(|i| data.model_spec(i)).collect();
+    samples_on(&specs, n)
+}
+
+/// Actual grasps: each object of `specs` in turn, closed with a random pose error.
+fn samples_on(specs: &[String], n: usize) -> Result<Vec<Sample>> {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
     let dir = world::default_objects_dir();
     let mut out = Vec::with_capacity(n);
     for i in 0..n {
-        let stable = i % data.stable.len();
-        let spec = data.model_spec(stable);
-        let item = load_object(&spec, &dir)?;
+        let item = load_object(&specs[i % specs.len()], &dir)?;
         let grasp = item.grasp(None)?.to_pose()?;
         let error = PoseError {
             x_mm: rng.random_range(-30.0..=30.0),
@@ -286,10 +290,26 @@ pub fn run(db_path: &Path, out: &Path, queries: usize, reference_every: usize) -
 
 /// Fast path only, per query: time, decision and what the bounds pruned (to see where the
 /// time goes).
-pub fn profile(db_path: &Path, queries: usize, check: bool) -> Result<()> {
+pub fn profile(
+    db_path: &Path,
+    queries: usize,
+    check: bool,
+    threads: usize,
+    novel: bool,
+) -> Result<()> {
     let db = ExperienceDb::open(db_path)?;
-    let samples = samples(db.data(), queries)?;
-    let q = ExperienceQuery::new(db.data(), QuerySettings::default());
+    let samples = if novel {
+        let specs =
+            ["box", "paint_bottle", "wineglass", "mug", "canteen"].map(|o| format!("novel:{o}"));
+        samples_on(&specs, queries)?
+    } else {
+        samples(db.data(), queries)?
+    };
+    let settings = QuerySettings {
+        threads,
+        ..QuerySettings::default()
+    };
+    let q = ExperienceQuery::new(db.data(), settings);
     let mut rows = Vec::new();
     // The first pass maps the pages in; the second is measured.
     for s in samples.iter().chain(&samples) {
