@@ -74,6 +74,14 @@ impl SharedSum {
     }
 }
 
+/// A neighbourhood whose groups several threads share: each takes the next untaken group
+/// and publishes its own best entries' bar; the smallest bar bounds them all, since the
+/// union's n-th best is no farther than any one thread's.
+struct SplitNeighbourhood {
+    next_group: AtomicUsize,
+    bar: SharedSum,
+}
+
 impl QueryStats {
     fn add(&mut self, o: &QueryStats) {
         self.neighbourhoods_pruned += o.neighbourhoods_pruned;
@@ -139,40 +147,30 @@ impl ExperienceQuery<'_> {
                 while let Some((rank, groups)) = plans.get(next.fetch_add(1, Ordering::Relaxed)) {
                     let range = self.local_range(neighbours[*rank].1);
                     if let Some(best) =
-                        self.search_neighbourhood(range, groups, soa, &best_reference, stats)
+                        self.search_neighbourhood(range, groups, soa, &best_reference, None, stats)
                     {
                         out.push((*rank, best));
                     }
                 }
                 out
             };
-            let threads = self.settings.threads.clamp(1, plans.len().max(1));
-            let searched = if threads == 1 {
-                work(soa, stats)
-            } else {
-                std::thread::scope(|scope| {
-                    let work = &work;
-                    let helpers: Vec<_> = (1..threads)
-                        .map(|_| {
-                            let mut soa = soa.clone();
-                            scope.spawn(move || {
-                                let mut stats = QueryStats::default();
-                                (work(&mut soa, &mut stats), stats)
-                            })
-                        })
-                        .collect();
-                    let mut all = work(soa, stats);
-                    for h in helpers {
-                        match h.join() {
-                            Ok((found, theirs)) => {
-                                all.extend(found);
-                                stats.add(&theirs);
-                            }
-                            Err(panic) => std::panic::resume_unwind(panic),
-                        }
+            let threads = self.settings.threads.max(1);
+            let searched = match plans.first() {
+                Some((first, groups)) if threads > 1 => {
+                    // The most promising neighbourhood holds most of the work (the others
+                    // are mostly abandoned against it), so all threads share its groups
+                    // first; then they take the other neighbourhoods, one each.
+                    let range = self.local_range(neighbours[*first].1);
+                    let best = self.search_split(range, groups, soa, threads, stats);
+                    if best.len() == self.settings.best_entries {
+                        best_reference.offer(best.iter().map(|e| e.0).sum());
                     }
+                    next.store(1, Ordering::Relaxed);
+                    let mut all = on_threads(threads, soa, stats, &work);
+                    all.push((*first, best));
                     all
-                })
+                }
+                _ => work(soa, stats),
             };
             let mut found: Vec<Ranked> = vec![Vec::new(); neighbours.len()];
             for (rank, best) in searched {
@@ -182,14 +180,50 @@ impl ExperienceQuery<'_> {
         })
     }
 
+    /// One neighbourhood's best entries, its groups shared by `threads` threads: the same
+    /// entries as one thread finds (the n smallest of the threads' own best entries).
+    fn search_split(
+        &self,
+        range: std::ops::Range<usize>,
+        groups: &[(f32, usize)],
+        soa: &mut SoaContacts,
+        threads: usize,
+        stats: &mut QueryStats,
+    ) -> Ranked {
+        let split = SplitNeighbourhood {
+            next_group: AtomicUsize::new(0),
+            bar: SharedSum(AtomicU32::new(f32::INFINITY.to_bits())),
+        };
+        // Nothing to lose against yet: this neighbourhood is searched first.
+        let no_reference = SharedSum(AtomicU32::new(f32::INFINITY.to_bits()));
+        let work = |soa: &mut SoaContacts, stats: &mut QueryStats| {
+            let found = self.search_neighbourhood(
+                range.clone(),
+                groups,
+                soa,
+                &no_reference,
+                Some(&split),
+                stats,
+            );
+            found.unwrap_or_default()
+        };
+        let mut all = on_threads(threads, soa, stats, &work);
+        all.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        all.truncate(self.settings.best_entries);
+        all
+    }
+
     /// One neighbourhood's best entries (its local `range`, its `groups` with their bounds,
-    /// best first), or None once it provably loses to `best_reference`.
+    /// best first), or None once it provably loses to `best_reference`. With `split`, only
+    /// the groups this thread takes, and never abandoned: the groups before the current one
+    /// may still be in another thread's hands, so no floor holds for what is to come.
     fn search_neighbourhood(
         &self,
         range: std::ops::Range<usize>,
         groups: &[(f32, usize)],
         soa: &mut SoaContacts,
         best_reference: &SharedSum,
+        split: Option<&SplitNeighbourhood>,
         stats: &mut QueryStats,
     ) -> Option<Ranked> {
         let n = self.settings.best_entries;
@@ -197,7 +231,13 @@ impl ExperienceQuery<'_> {
         let t2 = with_slack(self.settings.t2);
         let actual_spread = soa.spread;
         let mut best = Best::new(n);
-        let bar_now = |best: &Best| best.bar().min(with_slack(best_reference.get())).min(t2);
+        let shared_bar = || split.map_or(f32::INFINITY, |s| s.bar.get());
+        let bar_now = |best: &Best| {
+            best.bar()
+                .min(with_slack(best_reference.get()))
+                .min(t2)
+                .min(shared_bar())
+        };
         // Every entry still to come is at least `floor` away, so the final best entries are
         // at least the best so far capped at `floor`, padded with `floor`: if even that sum
         // exceeds the best so far, this neighbourhood loses.
@@ -207,8 +247,16 @@ impl ExperienceQuery<'_> {
             have + to_come > with_slack(best_reference.get())
         };
         let mut blocks: Vec<(f32, usize)> = Vec::with_capacity(GROUP_BLOCKS);
-        for &(bound, group) in groups {
-            if loses(&best, bound) {
+        let mut own_next = 0;
+        let mut take = || match split {
+            Some(s) => s.next_group.fetch_add(1, Ordering::Relaxed),
+            None => {
+                own_next += 1;
+                own_next - 1
+            }
+        };
+        while let Some(&(bound, group)) = groups.get(take()) {
+            if split.is_none() && loses(&best, bound) {
                 stats.abandoned += 1;
                 return None;
             }
@@ -255,14 +303,50 @@ impl ExperienceQuery<'_> {
                     if let Some(d) = soa.distance_within(base, contacts, bar, term_a_floor) {
                         if d <= self.settings.t2 {
                             best.offer(d, j);
+                            if let Some(s) = split {
+                                s.bar.offer(best.bar());
+                            }
                         }
                     }
                 }
             }
         }
-        if best.items.len() == n {
+        // A thread's share of a split neighbourhood is not the neighbourhood's sum.
+        if best.items.len() == n && split.is_none() {
             best_reference.offer(best.items.iter().map(|e| e.0).sum());
         }
         Some(best.items)
     }
+}
+
+/// `work` on `threads` threads (this one and `threads - 1` helpers, each with its own copy of
+/// the actual grasp's scratch), their findings and statistics gathered.
+fn on_threads<T: Send>(
+    threads: usize,
+    soa: &mut SoaContacts,
+    stats: &mut QueryStats,
+    work: &(impl Fn(&mut SoaContacts, &mut QueryStats) -> Vec<T> + Sync),
+) -> Vec<T> {
+    std::thread::scope(|scope| {
+        let helpers: Vec<_> = (1..threads)
+            .map(|_| {
+                let mut soa = soa.clone();
+                scope.spawn(move || {
+                    let mut stats = QueryStats::default();
+                    (work(&mut soa, &mut stats), stats)
+                })
+            })
+            .collect();
+        let mut all = work(soa, stats);
+        for h in helpers {
+            match h.join() {
+                Ok((found, theirs)) => {
+                    all.extend(found);
+                    stats.add(&theirs);
+                }
+                Err(panic) => std::panic::resume_unwind(panic),
+            }
+        }
+        all
+    })
 }
