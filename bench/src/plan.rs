@@ -42,6 +42,8 @@ struct Run {
     closures: usize,
     budget_reached: bool,
     best_epsilon: Option<f64>,
+    /// Share of the object displacements the best grasp holds under (null: unchecked).
+    best_robustness: Option<f32>,
 }
 
 #[derive(Serialize)]
@@ -89,6 +91,7 @@ pub fn run(out: &Path) -> Result<()> {
                     closures: p.closures,
                     budget_reached: p.budget_reached,
                     best_epsilon: Some(p.grasps[0].analysis.epsilon),
+                    best_robustness: p.grasps[0].robustness,
                 },
                 Err(planner::PlanError::NoGraspFound {
                     closures,
@@ -102,6 +105,7 @@ pub fn run(out: &Path) -> Result<()> {
                     closures,
                     budget_reached: t0.elapsed().as_millis() as u64 >= base.budget_ms,
                     best_epsilon: None,
+                    best_robustness: None,
                 },
                 Err(e) => return Err(e.into()),
             };
@@ -115,13 +119,14 @@ pub fn run(out: &Path) -> Result<()> {
             .to_string();
         let cell = |f: &dyn Fn(&Run) -> String| runs.iter().map(f).collect::<Vec<_>>().join(" / ");
         md.push_str(&format!(
-            "| {name} | {} | {} | {} ms | {} ms | {} | {} |\n",
+            "| {name} | {} | {} | {} ms | {} ms | {} | {} | {} |\n",
             triangles.map_or("-".to_string(), |t| t.to_string()),
             cell(&|r| if r.found { "yes".into() } else { "no".into() }),
             cell(&|r| r.first_grasp_ms.map_or("-".into(), |t| format!("{t:.0}"))),
             cell(&|r| format!("{:.0}", r.planning_ms)),
             cell(&|r| r.closures.to_string()),
             cell(&|r| r.best_epsilon.map_or("-".into(), |e| format!("{e:.3}"))),
+            cell(&|r| r.best_robustness.map_or("-".into(), |h| format!("{h:.2}"))),
         ));
         results.push(ObjectResult {
             object: item.spec.clone(),
@@ -137,9 +142,10 @@ pub fn run(out: &Path) -> Result<()> {
     };
     let md = format!(
         "### Eigengrasp planner, one core ({}; seeds {:?}, budget {} ms, top {})\n\n\
-| object | triangles | found | first grasp that holds | end of search | closures | best epsilon |\n\
-|---|---|---|---|---|---|---|\n{md}\n\
-Each cell gives the three seeds' figures. A mesh's time includes its convex decomposition (the screening stand-in).\n",
+| object | triangles | found | first grasp that holds | end of search | closures | best epsilon | best holds displaced |\n\
+|---|---|---|---|---|---|---|---|\n{md}\n\
+Each cell gives the three seeds' figures. A mesh's time includes its convex decomposition (the screening stand-in); \
+'holds displaced' is the share of the four displacements of the object (the planner's robustness check) under which the best grasp still holds.\n",
         report.stamp.provenance(),
         SEEDS,
         base.budget_ms,

@@ -48,6 +48,8 @@ struct GraspJson {
     force_closure: bool,
     lift_ok: bool,
     shake_ok: bool,
+    /// Share of the object displacements it still holds under (null: not checked).
+    robustness: Option<f32>,
 }
 
 #[derive(Serialize)]
@@ -116,6 +118,7 @@ pub fn run(args: &PlanArgs) -> Result<()> {
                     force_closure: g.analysis.force_closure,
                     lift_ok: g.analysis.lift_ok,
                     shake_ok: g.analysis.shake_ok,
+                    robustness: g.robustness,
                 })
                 .collect(),
             planning_ms: plan.planning_ms,
@@ -144,14 +147,15 @@ pub fn run(args: &PlanArgs) -> Result<()> {
             let t = g.hand_pose.translation.vector;
             let z = g.hand_pose.rotation * nalgebra::Vector3::z();
             println!(
-                "grasp {}       palm ({:.1}, {:.1}, {:.1}) mm, approach ({:.2}, {:.2}, {:.2}), spread {:.1} deg, epsilon {:.4}, force closure {}, lift {}, shake {}",
+                "grasp {}       palm ({:.1}, {:.1}, {:.1}) mm, approach ({:.2}, {:.2}, {:.2}), spread {:.1} deg, epsilon {:.4}, force closure {}, lift {}, shake {}, holds displaced {}",
                 i + 1,
                 t.x, t.y, t.z, z.x, z.y, z.z,
                 g.spread.to_degrees(),
                 g.analysis.epsilon,
                 g.analysis.force_closure,
                 g.analysis.lift_ok,
-                g.analysis.shake_ok
+                g.analysis.shake_ok,
+                g.robustness.map_or("not checked".to_string(), |r| format!("{:.0}%", 100.0 * r))
             );
         }
     }

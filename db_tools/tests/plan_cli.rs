@@ -41,11 +41,15 @@ fn assert_holds(v: &serde_json::Value, what: &str) {
                 "force_closure",
                 "hand_pose",
                 "lift_ok",
+                "robustness",
                 "shake_ok",
                 "spread"
             ],
             "{what}"
         );
+        // With this budget every returned grasp was checked under the displacements.
+        let held = g["robustness"].as_f64().expect("checked");
+        assert!((0.0..=1.0).contains(&held), "{what}: robustness {held}");
         assert_eq!(g["force_closure"], true, "{what}");
         assert_eq!(g["lift_ok"], true, "{what}");
         assert_eq!(g["shake_ok"], true, "{what}");

@@ -20,5 +20,6 @@ pub use energy::{ContactEnergy, HandState};
 pub use object_target::ObjectTarget;
 pub use search::{
     plan, plan_screened, Neighbourhood, Plan, PlanError, PlannedGrasp, PlannerSettings,
+    PoseRobustness,
 };
 pub use target::{CloseError, ClosedHand, PlanningTarget, SupportPlane, SurfacePoint, TargetLoad};

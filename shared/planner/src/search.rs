@@ -46,6 +46,33 @@ pub struct PlannerSettings {
     /// target reconstructed around a grasp (local geometry in that grasp's hand frame), the
     /// grasps that can be trusted are those near it.
     pub neighbourhood: Option<Neighbourhood>,
+    /// Each of the best grasps found is closed again with the object displaced on its
+    /// support by these, and the grasps that hold under more displacements come first
+    /// (None: by palm contact and epsilon alone). Not with `neighbourhood`: displaced
+    /// patches would leave the explored region.
+    pub robustness: Option<PoseRobustness>,
+}
+
+/// The displacements of the object a grasp is checked under: the pose error a plan made on
+/// perception's estimate meets. Four, each a shift along one horizontal axis (either way)
+/// and a turn about the vertical through the centre of mass.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PoseRobustness {
+    pub shift_mm: f32,
+    pub turn_rad: f32,
+    /// The best grasps (by palm contact, then epsilon) that are checked.
+    pub candidates: usize,
+}
+
+impl Default for PoseRobustness {
+    fn default() -> Self {
+        PoseRobustness {
+            shift_mm: 25.0,
+            turn_rad: 15f32.to_radians(),
+            candidates: 8,
+        }
+    }
 }
 
 /// How far from the target frame's pose a hand pose may be.
@@ -78,6 +105,7 @@ impl Default for PlannerSettings {
             approach_backoff_mm: world::ClosureSettings::default().approach_backoff_mm,
             quality: QualitySettings::default(),
             neighbourhood: None,
+            robustness: Some(PoseRobustness::default()),
         }
     }
 }
@@ -97,13 +125,17 @@ pub struct PlannedGrasp {
     /// The palm touches the object: a power grasp, which a pushed or misplaced object does
     /// not slip out of as easily as a fingertip grasp.
     pub palm_contact: bool,
+    /// Of the displacements of `PlannerSettings::robustness`, the share under which the
+    /// grasp still holds (None: not checked).
+    pub robustness: Option<f32>,
 }
 
 /// What a search found.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Plan {
-    /// The best distinct grasps, those with the palm touching first, then highest epsilon
-    /// (at most `top_k`, at least one).
+    /// The best distinct grasps: those that hold under more displacements of the object
+    /// first (when checked), then those with the palm touching, then highest epsilon (at
+    /// most `top_k`, at least one).
     pub grasps: Vec<PlannedGrasp>,
     /// Guarded closures run, on the target and on its stand-in.
     pub closures: usize,
@@ -439,7 +471,43 @@ impl<T: PlanningTarget + ?Sized, S: PlanningTarget + ?Sized> Search<'_, T, S> {
             analysis,
             energy,
             palm_contact: closed.contacts.iter().any(|c| c.link == hand::LinkId::Palm),
+            robustness: None,
         })
+    }
+
+    /// The share of the displacements under which `grasp` still holds: the hand closed from
+    /// where the grasp's approach starts, with the object displaced (the hand displaced the
+    /// other way in the object's frame).
+    fn robustness(&mut self, grasp: &PlannedGrasp, r: &PoseRobustness) -> f32 {
+        let load = self.target.load();
+        let up = -load.gravity.try_normalize(1e-6).unwrap_or_else(Vector3::z);
+        let across = frame_with_z(&up, 0.0);
+        let (ax, ay) = (across * Vector3::x(), across * Vector3::y());
+        let pivot = load.centre_of_mass.coords;
+        let displacements = [
+            (ax * r.shift_mm, r.turn_rad),
+            (-ax * r.shift_mm, -r.turn_rad),
+            (ay * r.shift_mm, -r.turn_rad),
+            (-ay * r.shift_mm, r.turn_rad),
+        ];
+        let goal = grasp.hand_pose * Translation3::new(0.0, 0.0, APPROACH_OVERSHOOT_MM);
+        let quality = self.settings.quality;
+        let mut held = 0;
+        for (shift, turn) in displacements {
+            let turn = UnitQuaternion::from_axis_angle(&nalgebra::Unit::new_unchecked(up), turn);
+            let moved = Translation3::from(pivot + shift) * turn * Translation3::from(-pivot);
+            self.closures += 1;
+            let Ok(closed) = self
+                .target
+                .close_hand(&(moved.inverse() * goal), grasp.spread)
+            else {
+                continue;
+            };
+            if holding(self.target, &self.energy, &closed, grasp.spread, &quality).is_some() {
+                held += 1;
+            }
+        }
+        held as f32 / displacements.len() as f32
     }
 
     fn record(&mut self, grasp: PlannedGrasp) {
@@ -458,9 +526,14 @@ impl<T: PlanningTarget + ?Sized, S: PlanningTarget + ?Sized> Search<'_, T, S> {
     }
 
     fn run(mut self) -> Result<Plan, PlanError> {
+        // With the robustness check, enough grasps for it to choose from.
+        let wanted = match (self.settings.robustness, self.settings.neighbourhood) {
+            (Some(r), None) => self.settings.top_k.max(r.candidates),
+            _ => self.settings.top_k,
+        };
         let mut chains = 0;
         while chains < self.settings.max_chains && !self.out_of_time() {
-            if chains >= self.settings.min_chains && self.found.len() >= self.settings.top_k {
+            if chains >= self.settings.min_chains && self.found.len() >= wanted {
                 break;
             }
             chains += 1;
@@ -473,13 +546,27 @@ impl<T: PlanningTarget + ?Sized, S: PlanningTarget + ?Sized> Search<'_, T, S> {
                 }
             }
         }
-        let planning_ms = self.elapsed_ms();
-        let mut grasps = self.found;
-        grasps.sort_by(|a, b| {
+        let by_palm_then_epsilon = |a: &PlannedGrasp, b: &PlannedGrasp| {
             b.palm_contact
                 .cmp(&a.palm_contact)
                 .then(b.analysis.epsilon.total_cmp(&a.analysis.epsilon))
-        });
+        };
+        let mut grasps = std::mem::take(&mut self.found);
+        grasps.sort_by(by_palm_then_epsilon);
+        if let (Some(r), None) = (self.settings.robustness, self.settings.neighbourhood) {
+            // The budget may cut this short too: the unchecked grasps keep their place
+            // after the checked ones.
+            grasps.truncate(r.candidates.max(self.settings.top_k));
+            for i in 0..grasps.len().min(r.candidates) {
+                if self.out_of_time() {
+                    break;
+                }
+                grasps[i].robustness = Some(self.robustness(&grasps[i], &r));
+            }
+            let held = |g: &PlannedGrasp| g.robustness.unwrap_or(-1.0);
+            grasps.sort_by(|a, b| held(b).total_cmp(&held(a)).then(by_palm_then_epsilon(a, b)));
+        }
+        let planning_ms = self.elapsed_ms();
         grasps.truncate(self.settings.top_k);
         match self.first_grasp_ms {
             Some(first_grasp_ms) if !grasps.is_empty() => Ok(Plan {

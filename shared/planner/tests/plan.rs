@@ -48,14 +48,23 @@ fn best_grasp_on_a_60_mm_cylinder_is_force_closure_and_the_executor_reproduces_i
             "epsilon {}",
             best.analysis.epsilon
         );
-        // Best first: palm grasps, then by epsilon.
+        // Best first: those that hold under more displacements of the object (every one
+        // checked here), then palm grasps, then by epsilon.
+        let held = |g: &planner::PlannedGrasp| g.robustness.expect("checked");
         for pair in p.grasps.windows(2) {
+            let (a, b) = (&pair[0], &pair[1]);
             assert!(
-                (pair[0].palm_contact && !pair[1].palm_contact)
-                    || (pair[0].palm_contact == pair[1].palm_contact
-                        && pair[0].analysis.epsilon >= pair[1].analysis.epsilon)
+                held(a) > held(b)
+                    || (held(a) == held(b) && a.palm_contact && !b.palm_contact)
+                    || (held(a) == held(b)
+                        && a.palm_contact == b.palm_contact
+                        && a.analysis.epsilon >= b.analysis.epsilon),
+                "out of order: {:?} then {:?}",
+                (held(a), a.palm_contact, a.analysis.epsilon),
+                (held(b), b.palm_contact, b.analysis.epsilon)
             );
         }
+        assert!(held(best) >= 0.5, "the best holds under {}", held(best));
         // The hand executor's world, run from the planned pose, closes on the same grasp.
         let sim = SimWorld::new(
             item.object.clone(),
