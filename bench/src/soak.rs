@@ -3,7 +3,9 @@
 //! shared-memory files, are read once the first trials are done (everything is mapped and
 //! warm), at every tenth of the run, and near the end; growth from the first sample to the
 //! last, and over the second half (a leak grows steadily, an allocator's high-water mark
-//! levels off), and failed trials are reported.
+//! levels off), and failed trials are reported. The resident set is also split: anonymous
+//! memory (RssAnon: heap and stacks, where a leak grows) and file-backed pages (RssFile: the
+//! binary's code as it is first run, the mapped database), which level off by themselves.
 
 use crate::pipeline::{children, launcher, pipeline_with, process_name};
 use crate::report;
@@ -18,6 +20,10 @@ use std::time::{Duration, Instant};
 struct ProcessSample {
     process: String,
     rss_kb: u64,
+    /// RssAnon: heap and stacks.
+    anon_kb: u64,
+    /// RssFile: code and mapped files.
+    file_kb: u64,
     fds: usize,
 }
 
@@ -40,6 +46,11 @@ struct Growth {
     rss_middle_kb: u64,
     /// From the middle sample to the last.
     rss_second_half_growth_pct: f64,
+    anon_start_kb: u64,
+    anon_end_kb: u64,
+    anon_growth_pct: f64,
+    file_start_kb: u64,
+    file_end_kb: u64,
     fds_start: usize,
     fds_end: usize,
 }
@@ -60,13 +71,24 @@ struct SoakReport {
     growth: Vec<Growth>,
 }
 
-fn rss_kb(pid: u32) -> u64 {
+/// One `/proc/<pid>/status` field in kB (`field` with its colon, e.g. "VmRSS:"), 0 if absent.
+fn status_kb(pid: u32, field: &str) -> u64 {
     std::fs::read_to_string(format!("/proc/{pid}/status"))
         .unwrap_or_default()
         .lines()
-        .find_map(|l| l.strip_prefix("VmRSS:"))
+        .find_map(|l| l.strip_prefix(field))
         .and_then(|v| v.split_whitespace().next()?.parse().ok())
         .unwrap_or(0)
+}
+
+fn process_sample(process: String, pid: u32) -> ProcessSample {
+    ProcessSample {
+        process,
+        rss_kb: status_kb(pid, "VmRSS:"),
+        anon_kb: status_kb(pid, "RssAnon:"),
+        file_kb: status_kb(pid, "RssFile:"),
+        fds: fds(pid),
+    }
 }
 
 fn fds(pid: u32) -> usize {
@@ -76,17 +98,9 @@ fn fds(pid: u32) -> usize {
 fn sample(launcher: u32, prefix: &str, done: usize, t0: Instant) -> Sample {
     let mut processes: Vec<ProcessSample> = children(launcher)
         .into_iter()
-        .map(|p| ProcessSample {
-            process: process_name(p),
-            rss_kb: rss_kb(p),
-            fds: fds(p),
-        })
+        .map(|p| process_sample(process_name(p), p))
         .collect();
-    processes.push(ProcessSample {
-        process: "tgrasp".into(),
-        rss_kb: rss_kb(launcher),
-        fds: fds(launcher),
-    });
+    processes.push(process_sample("tgrasp".into(), launcher));
     processes.sort_by(|a, b| a.process.cmp(&b.process));
     Sample {
         trials_done: done,
@@ -190,6 +204,11 @@ pub fn run(base: &Path, experiment: &Path, out: &Path, trials: usize) -> Result<
                 rss_growth_pct: pct(s.rss_kb, e.rss_kb),
                 rss_middle_kb,
                 rss_second_half_growth_pct: pct(rss_middle_kb, e.rss_kb),
+                anon_start_kb: s.anon_kb,
+                anon_end_kb: e.anon_kb,
+                anon_growth_pct: pct(s.anon_kb, e.anon_kb),
+                file_start_kb: s.file_kb,
+                file_end_kb: e.file_kb,
                 fds_start: s.fds,
                 fds_end: e.fds,
             })
@@ -210,7 +229,7 @@ pub fn run(base: &Path, experiment: &Path, out: &Path, trials: usize) -> Result<
     let mut md = format!(
         "### Soak: {} trials through the launched pipeline\n\n{}\n\n\
          {} trials in {:.0} s, {} failed (timeout or no report); shared-memory files {} at trial {} and {} at trial {}.\n\n\
-         | process | RSS start | RSS middle | RSS end | growth | second half | fds start | fds end |\n|---|---|---|---|---|---|---|---|\n",
+         | process | RSS start | RSS middle | RSS end | growth | second half | of it anonymous (heap), start / end | growth | file-backed (code, mapped files), start / end | fds start | fds end |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
         report.trials,
         report.stamp.provenance(),
         report.trials_done,
@@ -223,18 +242,23 @@ pub fn run(base: &Path, experiment: &Path, out: &Path, trials: usize) -> Result<
     );
     for g in &report.growth {
         md += &format!(
-            "| {} | {} kB | {} kB | {} kB | {:+.1}% | {:+.1}% | {} | {} |\n",
+            "| {} | {} kB | {} kB | {} kB | {:+.1}% | {:+.1}% | {} / {} kB | {:+.1}% | {} / {} kB | {} | {} |\n",
             g.process,
             g.rss_start_kb,
             g.rss_middle_kb,
             g.rss_end_kb,
             g.rss_growth_pct,
             g.rss_second_half_growth_pct,
+            g.anon_start_kb,
+            g.anon_end_kb,
+            g.anon_growth_pct,
+            g.file_start_kb,
+            g.file_end_kb,
             g.fds_start,
             g.fds_end
         );
     }
-    md += "\nResident memory (kB) at each sample:\n\n| trials done |";
+    md += "\nResident memory at each sample, kB (of it anonymous):\n\n| trials done |";
     for p in &report.start.processes {
         md += &format!(" {} |", p.process);
     }
@@ -244,7 +268,12 @@ pub fn run(base: &Path, experiment: &Path, out: &Path, trials: usize) -> Result<
     for s in &report.samples {
         md += &format!("| {} |", s.trials_done);
         for p in &report.start.processes {
-            md += &format!(" {} |", rss_of(s, &p.process));
+            let anon = s
+                .processes
+                .iter()
+                .find(|q| q.process == p.process)
+                .map_or(0, |q| q.anon_kb);
+            md += &format!(" {} ({anon}) |", rss_of(s, &p.process));
         }
         md += &format!(" {} |\n", s.shm_files);
     }
