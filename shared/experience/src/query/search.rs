@@ -63,6 +63,11 @@ impl Best {
 struct SharedSum(AtomicU32);
 
 impl SharedSum {
+    /// Nothing found yet.
+    fn infinite() -> Self {
+        SharedSum(AtomicU32::new(f32::INFINITY.to_bits()))
+    }
+
     fn get(&self) -> f32 {
         f32::from_bits(self.0.load(Ordering::Relaxed))
     }
@@ -139,7 +144,7 @@ impl ExperienceQuery<'_> {
                 .collect();
             let lowest = |groups: &[(f32, usize)]| groups.first().map_or(f32::INFINITY, |g| g.0);
             plans.sort_by(|a, b| lowest(&a.1).total_cmp(&lowest(&b.1)).then(a.0.cmp(&b.0)));
-            let best_reference = SharedSum(AtomicU32::new(f32::INFINITY.to_bits()));
+            let best_reference = SharedSum::infinite();
             let next = AtomicUsize::new(0);
             // Takes the next neighbourhood in order until none is left.
             let work = |soa: &mut SoaContacts, stats: &mut QueryStats| {
@@ -192,10 +197,10 @@ impl ExperienceQuery<'_> {
     ) -> Ranked {
         let split = SplitNeighbourhood {
             next_group: AtomicUsize::new(0),
-            bar: SharedSum(AtomicU32::new(f32::INFINITY.to_bits())),
+            bar: SharedSum::infinite(),
         };
         // Nothing to lose against yet: this neighbourhood is searched first.
-        let no_reference = SharedSum(AtomicU32::new(f32::INFINITY.to_bits()));
+        let no_reference = SharedSum::infinite();
         let work = |soa: &mut SoaContacts, stats: &mut QueryStats| {
             let found = self.search_neighbourhood(
                 range.clone(),
