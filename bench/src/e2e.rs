@@ -18,7 +18,7 @@ use std::time::Duration;
 fn unstable_frames(count: usize, model: &Path) -> Result<Vec<TactileFrame>> {
     let estimate = stability::StabilityModel::load(model)?;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
-    let objects = ["box", "paint_bottle", "wineglass", "mug", "canteen"];
+    let objects = world::NOVEL_OBJECTS;
     let dir = world::default_objects_dir();
     let mut out = Vec::new();
     let mut tried = 0;

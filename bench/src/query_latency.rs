@@ -299,8 +299,7 @@ pub fn profile(
 ) -> Result<()> {
     let db = ExperienceDb::open(db_path)?;
     let samples = if novel {
-        let specs =
-            ["box", "paint_bottle", "wineglass", "mug", "canteen"].map(|o| format!("novel:{o}"));
+        let specs = world::NOVEL_OBJECTS.map(|o| format!("novel:{o}"));
         samples_on(&specs, queries)?
     } else {
         samples(db.data(), queries)?

@@ -179,11 +179,11 @@ pub fn run(base: &Path, experiment: &Path, out: &Path, trials: usize) -> Result<
     }
     let (start, end) = (samples[0].clone(), samples[samples.len() - 1].clone());
     let middle = samples[samples.len() / 2].clone();
-    let rss_of = |s: &Sample, process: &str| {
+    let of = |s: &Sample, process: &str, kb: fn(&ProcessSample) -> u64| {
         s.processes
             .iter()
             .find(|p| p.process == process)
-            .map_or(0, |p| p.rss_kb)
+            .map_or(0, kb)
     };
     let pct = |from: u64, to: u64| 100.0 * (to as f64 - from as f64) / from.max(1) as f64;
     let text = std::fs::read_to_string(&jsonl)?;
@@ -196,7 +196,7 @@ pub fn run(base: &Path, experiment: &Path, out: &Path, trials: usize) -> Result<
         .iter()
         .filter_map(|s| {
             let e = end.processes.iter().find(|e| e.process == s.process)?;
-            let rss_middle_kb = rss_of(&middle, &s.process);
+            let rss_middle_kb = of(&middle, &s.process, |p| p.rss_kb);
             Some(Growth {
                 process: s.process.clone(),
                 rss_start_kb: s.rss_kb,
@@ -268,12 +268,11 @@ pub fn run(base: &Path, experiment: &Path, out: &Path, trials: usize) -> Result<
     for s in &report.samples {
         md += &format!("| {} |", s.trials_done);
         for p in &report.start.processes {
-            let anon = s
-                .processes
-                .iter()
-                .find(|q| q.process == p.process)
-                .map_or(0, |q| q.anon_kb);
-            md += &format!(" {} ({anon}) |", rss_of(s, &p.process));
+            let (rss, anon) = (
+                of(s, &p.process, |q| q.rss_kb),
+                of(s, &p.process, |q| q.anon_kb),
+            );
+            md += &format!(" {rss} ({anon}) |");
         }
         md += &format!(" {} |\n", s.shm_files);
     }

@@ -231,6 +231,11 @@ fn same_grasp(a: &Isometry3<f32>, sa: f32, b: &Isometry3<f32>, sb: f32) -> bool 
 }
 
 impl PlannerSettings {
+    /// The robustness check, when it applies (never near a target frame's pose).
+    fn robustness_check(&self) -> Option<PoseRobustness> {
+        self.robustness.filter(|_| self.neighbourhood.is_none())
+    }
+
     fn validate(&self) -> Result<(), PlanError> {
         let bad = |field, value: String, why| Err(PlanError::BadSetting { field, value, why });
         if self.top_k == 0 {
@@ -527,10 +532,12 @@ impl<T: PlanningTarget + ?Sized, S: PlanningTarget + ?Sized> Search<'_, T, S> {
 
     fn run(mut self) -> Result<Plan, PlanError> {
         // With the robustness check, enough grasps for it to choose from.
-        let wanted = match (self.settings.robustness, self.settings.neighbourhood) {
-            (Some(r), None) => self.settings.top_k.max(r.candidates),
-            _ => self.settings.top_k,
-        };
+        let wanted = self
+            .settings
+            .robustness_check()
+            .map_or(self.settings.top_k, |r| {
+                self.settings.top_k.max(r.candidates)
+            });
         let mut chains = 0;
         while chains < self.settings.max_chains && !self.out_of_time() {
             if chains >= self.settings.min_chains && self.found.len() >= wanted {
@@ -553,7 +560,7 @@ impl<T: PlanningTarget + ?Sized, S: PlanningTarget + ?Sized> Search<'_, T, S> {
         };
         let mut grasps = std::mem::take(&mut self.found);
         grasps.sort_by(by_palm_then_epsilon);
-        if let (Some(r), None) = (self.settings.robustness, self.settings.neighbourhood) {
+        if let Some(r) = self.settings.robustness_check() {
             // The budget may cut this short too: the unchecked grasps keep their place
             // after the checked ones.
             grasps.truncate(r.candidates.max(self.settings.top_k));

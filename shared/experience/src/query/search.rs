@@ -72,9 +72,18 @@ impl SharedSum {
         f32::from_bits(self.0.load(Ordering::Relaxed))
     }
 
-    fn offer(&self, sum: f32) {
-        if sum >= 0.0 {
+    /// A neighbourhood's best entries: their sum counts only when they are all `n` there.
+    fn offer(&self, entries: &[(f32, usize)], n: usize) {
+        let sum: f32 = entries.iter().map(|e| e.0).sum();
+        if entries.len() == n && sum >= 0.0 {
             self.0.fetch_min(sum.to_bits(), Ordering::Relaxed);
+        }
+    }
+
+    /// A bar: distances above it cannot enter.
+    fn lower_to(&self, bar: f32) {
+        if bar >= 0.0 {
+            self.0.fetch_min(bar.to_bits(), Ordering::Relaxed);
         }
     }
 }
@@ -167,9 +176,7 @@ impl ExperienceQuery<'_> {
                     // first; then they take the other neighbourhoods, one each.
                     let range = self.local_range(neighbours[*first].1);
                     let best = self.search_split(range, groups, soa, threads, stats);
-                    if best.len() == self.settings.best_entries {
-                        best_reference.offer(best.iter().map(|e| e.0).sum());
-                    }
+                    best_reference.offer(&best, self.settings.best_entries);
                     next.store(1, Ordering::Relaxed);
                     let mut all = on_threads(threads, soa, stats, &work);
                     all.push((*first, best));
@@ -309,7 +316,7 @@ impl ExperienceQuery<'_> {
                         if d <= self.settings.t2 {
                             best.offer(d, j);
                             if let Some(s) = split {
-                                s.bar.offer(best.bar());
+                                s.bar.lower_to(best.bar());
                             }
                         }
                     }
@@ -317,8 +324,8 @@ impl ExperienceQuery<'_> {
             }
         }
         // A thread's share of a split neighbourhood is not the neighbourhood's sum.
-        if best.items.len() == n && split.is_none() {
-            best_reference.offer(best.items.iter().map(|e| e.0).sum());
+        if split.is_none() {
+            best_reference.offer(&best.items, n);
         }
         Some(best.items)
     }
