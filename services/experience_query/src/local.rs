@@ -2,7 +2,9 @@
 //! explored around its grasp; the points its pads felt are grouped into contact regions,
 //! fitted with the quadratic patches of Eq. 2 (`local_geometry`), each made a mesh over the
 //! region it covers, and a grasp is planned on those meshes with the eigengrasp planner
-//! (`planner`). The answer is the hand motion from the explored grasp to the planned one.
+//! (`planner`). The answer is the hand motion from the explored grasp to the planned one,
+//! given only when the planned grasp holds under the patches' uncertainty
+//! ([`PATCH_UNCERTAINTY`]) and is clearly better than the explored grasp on the same patches.
 //!
 //! It lives in the experience-query process because it answers the same question the
 //! database does ("this grasp is unstable: how should the hand move?") for the frames the
@@ -12,7 +14,7 @@
 use hand::parry_bridge::{from_glam_point, to_glam_point};
 use ipc::{ExplorationResult, MAX_PATCHES};
 use local_geometry::{fit_patches, ContactPoint, FitSettings, Patch, PatchMesh, RegionSettings};
-use nalgebra::{Isometry3, Point3, Vector3};
+use nalgebra::{Isometry3, Point3, Translation3, Vector3};
 use planner::{
     CloseError, ClosedHand, Neighbourhood, ObjectTarget, PlannerSettings, PlanningTarget,
     SupportPlane, SurfacePoint, TargetLoad,
@@ -38,7 +40,29 @@ pub struct LocalGeometrySettings {
     /// say nothing of the object beyond the explored neighbourhood, mm and rad.
     pub max_shift_mm: f32,
     pub max_turn_rad: f32,
+    /// The planned grasp replaces the explored one only when its epsilon on the patches is at
+    /// least this many times the explored grasp's (when that holds on them at all): moving
+    /// costs a new approach, and the patches are not the object.
+    pub min_gain: f64,
+    /// Of the planned grasp's goal moved by each of [`PATCH_UNCERTAINTY`], at least this
+    /// many must still hold on the patches: the patches are known to a fraction of a mm
+    /// where they were felt and not at all beyond, and the hand's approach on the object
+    /// stops where the object is, not where the patches end.
+    pub min_held_under_uncertainty: usize,
 }
+
+/// Moves of a planned grasp's goal in its hand frame, mm: none (the grasp closed again where
+/// the search's approach stopped, as the executor will close it), the approach stopping
+/// 10 mm early (on a surface the exploration did not reach), and 5 mm to either side along
+/// and across the pads.
+pub const PATCH_UNCERTAINTY: [[f32; 3]; 6] = [
+    [0.0, 0.0, 0.0],
+    [0.0, 0.0, -10.0],
+    [5.0, 0.0, 0.0],
+    [-5.0, 0.0, 0.0],
+    [0.0, 5.0, 0.0],
+    [0.0, -5.0, 0.0],
+];
 
 impl Default for LocalGeometrySettings {
     fn default() -> Self {
@@ -52,7 +76,7 @@ impl Default for LocalGeometrySettings {
                 // The counts end the search (deterministic); the budget is a cap for a loaded
                 // machine, within the executor's deadline for the answer.
                 budget_ms: 5000,
-                top_k: 1,
+                top_k: 4,
                 max_chains: 8,
                 min_chains: 4,
                 neighbourhood: Some(Neighbourhood {
@@ -63,6 +87,8 @@ impl Default for LocalGeometrySettings {
             },
             max_shift_mm: 60.0,
             max_turn_rad: 0.8,
+            min_gain: 1.5,
+            min_held_under_uncertainty: PATCH_UNCERTAINTY.len(),
         }
     }
 }
@@ -78,6 +104,15 @@ pub enum LocalGeometryError {
     Plan(#[from] planner::PlanError),
     #[error("the grasp planned on the patches is {shift_mm:.0} mm and {turn_deg:.0} deg from the explored one: beyond what was explored")]
     TooFar { shift_mm: f32, turn_deg: f32 },
+    #[error("the explored grasp holds on the patches (epsilon {kept:.3}) and the planned one is not clearly better (epsilon {planned:.3}): kept")]
+    NotBetter { kept: f64, planned: f64 },
+    #[error("of {grasps} grasps planned on the patches none holds under {needed} of the {moves} moves of the patches' uncertainty (best: {best})")]
+    Uncertain {
+        grasps: usize,
+        needed: usize,
+        moves: usize,
+        best: usize,
+    },
 }
 
 /// What the path planned: the motion and spread change from the explored grasp's goal, the
@@ -218,6 +253,24 @@ impl PlanningTarget for PatchTarget {
     }
 }
 
+/// The grasp at `hand_pose` with `spread` closed again on `target` with its goal moved by
+/// each of [`PATCH_UNCERTAINTY`] (in its hand frame): the analysis of each closure that
+/// holds.
+pub fn under_uncertainty<T: PlanningTarget>(
+    target: &T,
+    hand_pose: &Isometry3<f32>,
+    spread: f32,
+    settings: &LocalGeometrySettings,
+) -> Vec<Option<planner::GraspAnalysis>> {
+    PATCH_UNCERTAINTY
+        .iter()
+        .map(|[x, y, z]| {
+            let goal = hand_pose * Translation3::new(*x, *y, *z);
+            planner::holding_at(target, &goal, spread, &settings.planner)
+        })
+        .collect()
+}
+
 /// Fits, plans and bounds: the adjustment planned on an exploration's local geometry.
 pub fn plan_on_patches(
     exploration: &ExplorationResult,
@@ -232,20 +285,52 @@ pub fn plan_on_patches(
     }
     let target = PatchTarget::new(patches, exploration, settings)?;
     let plan = planner::plan(&target, &settings.planner)?;
-    let best = plan.grasps[0];
-    let motion = best.hand_pose;
-    let shift_mm = motion.translation.vector.norm();
-    let turn = motion.rotation.angle();
-    if shift_mm > settings.max_shift_mm || turn > settings.max_turn_rad {
+    let within_reach = |g: &&planner::PlannedGrasp| {
+        g.hand_pose.translation.vector.norm() <= settings.max_shift_mm
+            && g.hand_pose.rotation.angle() <= settings.max_turn_rad
+    };
+    let reachable: Vec<&planner::PlannedGrasp> = plan.grasps.iter().filter(within_reach).collect();
+    if reachable.is_empty() {
+        let first = plan.grasps[0].hand_pose;
         return Err(LocalGeometryError::TooFar {
-            shift_mm,
-            turn_deg: turn.to_degrees(),
+            shift_mm: first.translation.vector.norm(),
+            turn_deg: first.rotation.angle().to_degrees(),
+        });
+    }
+    // The first, in the planner's order, that holds under the patches' uncertainty; its
+    // epsilon is the one closed again where the executor will close it.
+    let checked: Vec<Vec<Option<planner::GraspAnalysis>>> = reachable
+        .iter()
+        .map(|g| under_uncertainty(&target, &g.hand_pose, g.spread, settings))
+        .collect();
+    let held = |c: &[Option<planner::GraspAnalysis>]| c.iter().flatten().count();
+    let Some((best, at_goal)) = reachable.iter().zip(&checked).find_map(|(g, c)| {
+        let at_goal = c[0].filter(|_| held(c) >= settings.min_held_under_uncertainty)?;
+        Some((**g, at_goal))
+    }) else {
+        return Err(LocalGeometryError::Uncertain {
+            grasps: reachable.len(),
+            needed: settings.min_held_under_uncertainty,
+            moves: PATCH_UNCERTAINTY.len(),
+            best: checked.iter().map(|c| held(c)).max().unwrap_or(0),
+        });
+    };
+    let kept = planner::holding_at(
+        &target,
+        &Isometry3::identity(),
+        exploration.spread,
+        &settings.planner,
+    );
+    if let Some(kept) = kept.filter(|k| at_goal.epsilon < settings.min_gain * k.epsilon) {
+        return Err(LocalGeometryError::NotBetter {
+            kept: kept.epsilon,
+            planned: at_goal.epsilon,
         });
     }
     Ok(LocalPlan {
-        motion,
+        motion: best.hand_pose,
         spread_change: best.spread - exploration.spread,
-        epsilon: best.analysis.epsilon,
+        epsilon: at_goal.epsilon,
     })
 }
 

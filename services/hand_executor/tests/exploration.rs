@@ -1,22 +1,29 @@
 //! Exploring the local geometry with the simulated hand, and fitting the paper's quadratic
 //! patches to what the pads felt: a cylinder's side comes out with its curvature, a box's
-//! face flat.
+//! face flat. Planning on the patches: an explored grasp that holds is kept unless a plan
+//! is clearly better, and a plan is taken only if it holds under the patches' uncertainty.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly by design
 
+use experience_query::local::{
+    fitted_patches, plan_on_patches, under_uncertainty, LocalGeometryError, LocalGeometrySettings,
+    PatchTarget, PATCH_UNCERTAINTY,
+};
 use hand_executor::SimHand;
+use ipc::{ExplorationResult, Header};
 use local_geometry::{fit_patches, ContactPoint, FitSettings, Patch, RegionSettings};
 use trial::exploration::{explore, ExplorationPattern};
 use trial::Hand;
 use world::{load_object, PoseError, WorldSettings};
 
-/// Grasps `spec` with `grasp`, explores with the default pattern, fits: the patches.
-fn explored_patches(spec: &str, grasp: &str) -> Vec<Patch> {
+/// Grasps `spec` with `grasp` under `error`, explores with the default pattern: what the
+/// pads felt, as the executor sends it to the experience query.
+fn exploration(spec: &str, grasp: &str, error: PoseError) -> ExplorationResult {
     let item = load_object(spec, &world::default_objects_dir()).unwrap();
     let g = item.grasp(Some(grasp)).unwrap().to_pose().unwrap();
     let mut hand = SimHand::new(
         item.object.clone(),
-        PoseError::default(),
+        error,
         item.on_table,
         WorldSettings::default(),
     );
@@ -32,13 +39,26 @@ fn explored_patches(spec: &str, grasp: &str) -> Vec<Patch> {
     )
     .unwrap();
     assert_eq!(found.moves, ExplorationPattern::default().moves.len());
-    let points: Vec<ContactPoint> = found
-        .points
+    found.to_message(
+        Header::default(),
+        g.spread,
+        &g.hand_in_object,
+        item.on_table,
+    )
+}
+
+/// Grasps `spec` with `grasp`, explores with the default pattern, fits: the patches.
+fn explored_patches(spec: &str, grasp: &str) -> Vec<Patch> {
+    let found = exploration(spec, grasp, PoseError::default());
+    let (positions, normals, pads) = found.felt();
+    let points: Vec<ContactPoint> = positions
         .iter()
-        .map(|p| ContactPoint {
-            position: p.position.into(),
-            pad_normal: p.pad_normal.into(),
-            pad: p.pad,
+        .zip(normals)
+        .zip(pads)
+        .map(|((p, n), &pad)| ContactPoint {
+            position: (*p).into(),
+            pad_normal: (*n).into(),
+            pad,
         })
         .collect();
     let (patches, _) = fit_patches(&points, &RegionSettings::default(), &FitSettings::default());
@@ -81,4 +101,79 @@ fn a_box_face_is_flat() {
         let (k1, _) = p.principal_curvatures();
         assert!(k1.abs() < 0.002, "pads {:?}: curvature {k1:.4} /mm", p.pads);
     }
+}
+
+#[test]
+fn an_explored_grasp_that_holds_on_its_patches_is_kept_against_a_plan_not_clearly_better() {
+    // The tea box's own grasp, no pose error: it holds, and nothing planned near it is 1.5
+    // times better.
+    let found = exploration("novel:box", "default", PoseError::default());
+    let settings = LocalGeometrySettings::default();
+    let patches = fitted_patches(&found, &settings);
+    match plan_on_patches(&found, &patches, &settings) {
+        Err(LocalGeometryError::NotBetter { kept, planned }) => {
+            assert!(kept > 0.05, "kept epsilon {kept}");
+            assert!(
+                planned < settings.min_gain * kept,
+                "{planned} against {kept}"
+            );
+        }
+        other => panic!("expected the explored grasp kept, got {other:?}"),
+    }
+    // With no gain asked for, the planned grasp is taken.
+    let eager = LocalGeometrySettings {
+        min_gain: 0.0,
+        ..settings
+    };
+    let plan = plan_on_patches(&found, &patches, &eager).unwrap();
+    assert!(plan.epsilon > 0.0, "{plan:?}");
+}
+
+#[test]
+fn a_plan_on_patches_is_taken_only_if_it_holds_under_their_uncertainty() {
+    // Off the 60 mm cylinder's axis and turned: every grasp planned on what was felt fails
+    // under at least one of the moves (the approach stopping 10 mm early, 5 mm aside).
+    let found = exploration(
+        "cylinder:diameter=60,height=150",
+        "side",
+        PoseError {
+            x_mm: -20.0,
+            y_mm: -10.0,
+            theta_deg: -15.0,
+        },
+    );
+    let settings = LocalGeometrySettings::default();
+    let patches = fitted_patches(&found, &settings);
+    let Err(LocalGeometryError::Uncertain {
+        needed,
+        moves,
+        best,
+        ..
+    }) = plan_on_patches(&found, &patches, &settings)
+    else {
+        panic!("expected no plan that holds under every move");
+    };
+    assert_eq!(
+        (needed, moves),
+        (PATCH_UNCERTAINTY.len(), PATCH_UNCERTAINTY.len())
+    );
+    assert!(best < needed, "best {best}");
+    // Asking one move fewer, the plan taken is one that holds under that many.
+    let lenient = LocalGeometrySettings {
+        min_held_under_uncertainty: best,
+        min_gain: 0.0,
+        ..settings
+    };
+    let plan = plan_on_patches(&found, &patches, &lenient).unwrap();
+    let target = PatchTarget::new(&patches, &found, &lenient).unwrap();
+    let spread = found.spread + plan.spread_change;
+    let closures = under_uncertainty(&target, &plan.motion, spread, &lenient);
+    let at_goal = closures[0].expect("the plan holds closed again where it was planned");
+    assert!(
+        (at_goal.epsilon - plan.epsilon).abs() < 1e-9,
+        "{} against {}",
+        at_goal.epsilon,
+        plan.epsilon
+    );
+    assert!(closures.iter().flatten().count() >= best);
 }

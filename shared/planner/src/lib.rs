@@ -17,9 +17,10 @@ pub mod target;
 
 pub use eigengrasp::Posture;
 pub use energy::{ContactEnergy, HandState};
+pub use grasp_quality::GraspAnalysis;
 pub use object_target::ObjectTarget;
 pub use search::{
-    plan, plan_screened, Neighbourhood, Plan, PlanError, PlannedGrasp, PlannerSettings,
+    holding_at, plan, plan_screened, Neighbourhood, Plan, PlanError, PlannedGrasp, PlannerSettings,
     PoseRobustness,
 };
 pub use target::{CloseError, ClosedHand, PlanningTarget, SupportPlane, SurfacePoint, TargetLoad};

@@ -644,3 +644,18 @@ pub fn plan_screened<T: PlanningTarget + ?Sized, S: PlanningTarget + ?Sized>(
     };
     search.run()
 }
+
+/// How the grasp closed at `goal` with `spread` holds on `target`, judged as the search
+/// judges its candidates (usable closure, force closure, lift and shake): its analysis, or
+/// None when it does not hold or the approach cannot start. For comparing a planned grasp
+/// with one the hand already has.
+pub fn holding_at<T: PlanningTarget + ?Sized>(
+    target: &T,
+    goal: &Isometry3<f32>,
+    spread: f32,
+    settings: &PlannerSettings,
+) -> Option<GraspAnalysis> {
+    let closed = target.close_hand(goal, spread).ok()?;
+    let energy = ContactEnergy::new(target, settings.approach_backoff_mm);
+    holding(target, &energy, &closed, spread, &settings.quality)
+}

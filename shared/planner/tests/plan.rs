@@ -6,8 +6,8 @@
 
 use nalgebra::{Isometry3, Point3, Translation3};
 use planner::{
-    plan, CloseError, ClosedHand, ObjectTarget, PlanError, PlannerSettings, PlanningTarget,
-    SupportPlane, SurfacePoint, TargetLoad,
+    holding_at, plan, CloseError, ClosedHand, ObjectTarget, PlanError, PlannerSettings,
+    PlanningTarget, SupportPlane, SurfacePoint, TargetLoad,
 };
 use world::{load_object, PoseError, SimWorld, WorldSettings};
 
@@ -84,6 +84,18 @@ fn best_grasp_on_a_60_mm_cylinder_is_force_closure_and_the_executor_reproduces_i
         assert!(
             (outcome.hand_pose.translation.vector - best.hand_pose.translation.vector).norm() < 0.5
         );
+        // The planner's own judgement of a given grasp agrees: closed again where the search
+        // stopped it holds, as the executor's replay does; 300 mm off the object, nothing.
+        let again = holding_at(&t, &best.hand_pose, best.spread, &settings(1))
+            .expect("the planned grasp holds closed again");
+        assert!(
+            (again.epsilon - analysis.epsilon).abs() < 0.1 * analysis.epsilon,
+            "closed again {} against replayed {}",
+            again.epsilon,
+            analysis.epsilon
+        );
+        let away = best.hand_pose * Translation3::new(0.0, 0.0, -300.0);
+        assert_eq!(holding_at(&t, &away, best.spread, &settings(1)), None);
     }
 }
 

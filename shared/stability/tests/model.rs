@@ -76,8 +76,12 @@ fn model(set: FeatureSet) -> StabilityModel {
     m
 }
 
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("stability-model-test-{}", std::process::id()));
+/// A file in a folder of `test`'s own: the tests run in parallel and each removes its folder.
+fn scratch(test: &str, name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!(
+        "stability-model-test-{}-{test}",
+        std::process::id()
+    ));
     std::fs::create_dir_all(&dir).unwrap();
     dir.join(name)
 }
@@ -86,7 +90,7 @@ fn scratch(name: &str) -> PathBuf {
 fn a_model_file_round_trips_with_the_same_decisions() {
     for set in FeatureSet::ALL {
         let m = model(set);
-        let path = scratch(&format!("{}.model", set.name()));
+        let path = scratch("round_trip", &format!("{}.model", set.name()));
         m.save(&path).unwrap();
         let back = StabilityModel::load(&path).unwrap();
         assert_eq!(back, m, "{}", set.name());
@@ -103,6 +107,7 @@ fn a_model_file_round_trips_with_the_same_decisions() {
             m.features(&m.reference[0].frame.to_frame()).len(),
             m.svm.dim
         );
+        std::fs::remove_dir_all(path.parent().unwrap()).unwrap();
     }
 }
 
@@ -120,11 +125,11 @@ fn refused(path: &Path, bytes: &[u8]) -> String {
 
 #[test]
 fn damaged_and_mismatched_model_files_are_refused_clearly() {
-    let path = scratch("good.model");
+    let path = scratch("refused", "good.model");
     let m = model(FeatureSet::Combined);
     m.save(&path).unwrap();
     let good = std::fs::read(&path).unwrap();
-    let bad = scratch("bad.model");
+    let bad = scratch("refused", "bad.model");
 
     assert!(refused(&bad, &[]).contains("empty file"));
     assert!(
