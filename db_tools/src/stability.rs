@@ -38,7 +38,7 @@ pub struct TrainArgs {
     #[arg(long, default_value = "data/stability-train.bin")]
     pub data: PathBuf,
     /// The precision of "stable" the threshold is chosen for, on the cross-validation.
-    #[arg(long, default_value_t = 0.95)]
+    #[arg(long, default_value_t = 0.92)]
     pub target_precision: f64,
     /// Feature sets to compare (geometric, bag_of_words, combined).
     #[arg(

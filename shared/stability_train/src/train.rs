@@ -46,7 +46,9 @@ impl Default for TrainOptions {
     fn default() -> Self {
         TrainOptions {
             folds: 5,
-            target_precision: 0.95,
+            // The target on the novel objects is 0.90; 0.92 on the primitives leaves a margin
+            // for the step to shapes the primitives are not (0.95 halved the recall there).
+            target_precision: 0.92,
             words: 32,
             feature_sets: FeatureSet::ALL.to_vec(),
             c: vec![1.0, 10.0, 100.0],
