@@ -345,13 +345,16 @@ fn fit(
         rho: -b as f32,
         kernel_width: width as f32,
     };
-    // The export decides as smartcore does.
+    // The export decides as smartcore does, up to the export's f32 rounding, which grows
+    // with the weights it sums (a C of 100 gives weights of 100: a fixed tolerance refused
+    // such fits on 1900 grasps).
     let theirs = svc
         .decision_function(&x)
         .map_err(|e| TrainError::Fit(e.to_string()))?;
+    let rounding = 1e-6 * weights.iter().map(|w| w.abs()).sum::<f64>();
     for (k, (r, t)) in rows.iter().zip(&theirs).enumerate().step_by(17) {
         let ours = svm.decision(r) as f64;
-        if (ours - t).abs() > 1e-3 * (1.0 + t.abs()) {
+        if (ours - t).abs() > 1e-3 * (1.0 + t.abs()) + rounding {
             return Err(TrainError::Fit(format!(
                 "exported decision {ours} differs from smartcore's {t} on row {k}"
             )));
