@@ -298,21 +298,25 @@ pub fn plan_on_patches(
         });
     }
     // The first, in the planner's order, that holds under the patches' uncertainty; its
-    // epsilon is the one closed again where the executor will close it.
-    let checked: Vec<Vec<Option<planner::GraspAnalysis>>> = reachable
-        .iter()
-        .map(|g| under_uncertainty(&target, &g.hand_pose, g.spread, settings))
-        .collect();
-    let held = |c: &[Option<planner::GraspAnalysis>]| c.iter().flatten().count();
-    let Some((best, at_goal)) = reachable.iter().zip(&checked).find_map(|(g, c)| {
-        let at_goal = c[0].filter(|_| held(c) >= settings.min_held_under_uncertainty)?;
-        Some((**g, at_goal))
-    }) else {
+    // epsilon is the one closed again where the executor will close it. Candidates after it
+    // are not closed.
+    let mut most_held = 0;
+    let mut chosen = None;
+    for g in &reachable {
+        let closures = under_uncertainty(&target, &g.hand_pose, g.spread, settings);
+        let held = closures.iter().flatten().count();
+        most_held = most_held.max(held);
+        if let Some(at_goal) = closures[0].filter(|_| held >= settings.min_held_under_uncertainty) {
+            chosen = Some((**g, at_goal));
+            break;
+        }
+    }
+    let Some((best, at_goal)) = chosen else {
         return Err(LocalGeometryError::Uncertain {
             grasps: reachable.len(),
             needed: settings.min_held_under_uncertainty,
             moves: PATCH_UNCERTAINTY.len(),
-            best: checked.iter().map(|c| held(c)).max().unwrap_or(0),
+            best: most_held,
         });
     };
     let kept = planner::holding_at(
