@@ -41,7 +41,7 @@ struct Common {
     #[arg(long, default_value = "data/experience.rkyv")]
     db: PathBuf,
     /// The stability classifier's model.
-    #[arg(long, default_value = "models/stability-v1.model")]
+    #[arg(long, default_value = "models/stability-v2.model")]
     model: PathBuf,
 }
 

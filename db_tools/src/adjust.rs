@@ -195,8 +195,13 @@ pub enum PhysicsKind {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum JudgeKind {
-    /// The stability process's estimate from the tactile frame (what the pipeline uses).
+    /// The stability process's analytic estimate from the tactile frame (`stability =
+    /// "analytic"`).
     Estimate,
+    /// The stability process's learned classifier (`--stability-model`; the pipeline's
+    /// default judge). Unlike the estimate, it says when it is confident a grasp fails,
+    /// which decides whether the hand explores.
+    Classifier,
     /// The simulated truth: force closure and holds through lift and shake (an upper bound).
     Oracle,
 }
@@ -222,11 +227,15 @@ pub struct EvalArgs {
     /// Who judges stability: `estimate` (the pipeline's) or `oracle` (the simulated truth).
     #[arg(long, value_enum, default_value_t = JudgeKind::Estimate)]
     pub judge: JudgeKind,
+    /// The classifier's model file (`--judge classifier`).
+    #[arg(long, default_value = config::DEFAULT_STABILITY_MODEL)]
+    pub stability_model: PathBuf,
     /// Which world simulates the trials (the experiment's default: dynamic).
     #[arg(long, value_enum, default_value_t = PhysicsKind::Dynamic)]
     pub physics: PhysicsKind,
-    /// Far from all experience: explore and plan on the local geometry (`on`), or lift as
-    /// it is (`off`, the pipeline's default: `--no-local-geometry` in configs/pipeline.toml).
+    /// Far from all experience: explore and plan on the local geometry (`on`, the pipeline's
+    /// default; only on a confidently unstable verdict, which the estimate and the oracle
+    /// give whenever unstable), or lift as it is (`off`: `--no-local-geometry`).
     #[arg(long, value_enum, default_value_t = Switch::Off)]
     pub local_geometry: Switch,
     /// Draw pose errors beyond the database's perturbations instead: x, y with 30 to 45 mm
@@ -258,9 +267,9 @@ struct ServiceAdvisor<'a> {
 }
 
 impl trial::Advisor for ServiceAdvisor<'_> {
-    fn advise(&mut self, frame: &TactileFrame) -> ipc::Adjustment {
+    fn advise(&mut self, frame: &TactileFrame, verdict: &StabilityVerdict) -> ipc::Adjustment {
         let started = Instant::now();
-        let answer = self.service.adjustment_for(frame, ipc::now_ns());
+        let answer = self.service.answer_for(frame, verdict, ipc::now_ns());
         self.query_us.push(started.elapsed().as_secs_f64() * 1e6);
         answer
     }
@@ -458,6 +467,8 @@ fn summarise(trials: &[&Trial]) -> Summary {
 struct Evaluator {
     service: ExperienceQueryService,
     estimate: stability::StabilityEstimate,
+    /// Loaded for `--judge classifier` only.
+    classifier: Option<stability::StabilityModel>,
     judge: JudgeKind,
     physics: PhysicsKind,
     settings: LoopSettings,
@@ -513,17 +524,22 @@ impl Evaluator {
         let command = grasp_command(&start, &grasp);
         let trial_loop = TrialLoop::new(&start, hand, self.settings);
         let estimate = self.estimate;
+        let classifier = self.classifier.as_ref();
         let estimate_judge = move |f: &TactileFrame| -> StabilityVerdict {
-            estimate
-                .judge(f, ipc::now_ns())
-                // The loop's own frames are valid; were one not, it is not stable.
-                .unwrap_or(StabilityVerdict {
-                    header: f.header,
-                    stable: 0,
-                    score: f32::NAN,
-                    frame_sent_ns: f.header.sent_ns,
-                    frame_received_ns: 0,
-                })
+            match classifier {
+                Some(model) => model.judge(f, ipc::now_ns()),
+                None => estimate.judge(f, ipc::now_ns()),
+            }
+            // The loop's own frames are valid; were one not, it is not stable.
+            .unwrap_or(StabilityVerdict {
+                header: f.header,
+                stable: 0,
+                confidently_unstable: 1,
+                _pad: 0,
+                score: f32::NAN,
+                frame_sent_ns: f.header.sent_ns,
+                frame_received_ns: 0,
+            })
         };
         let mut judge = |f: &TactileFrame| {
             // The truth of this attempt, while the world is as its closure left it.
@@ -532,7 +548,7 @@ impl Evaluator {
                 object_pose: truth.scene().object_pose,
             });
             match self.judge {
-                JudgeKind::Estimate => estimate_judge(f),
+                JudgeKind::Estimate | JudgeKind::Classifier => estimate_judge(f),
                 JudgeKind::Oracle => trial::Judge::judge(&mut oracle, f),
             }
         };
@@ -661,6 +677,10 @@ pub fn eval_adjust(args: &EvalArgs) -> Result<()> {
         service: ExperienceQueryService::new(db, args.query.settings()?)
             .with_local_geometry((args.local_geometry == Switch::On).then(Default::default)),
         estimate: stability::StabilityEstimate::default(),
+        classifier: match args.judge {
+            JudgeKind::Classifier => Some(stability::StabilityModel::load(&args.stability_model)?),
+            _ => None,
+        },
         judge: args.judge,
         physics: args.physics,
         settings,
@@ -669,6 +689,7 @@ pub fn eval_adjust(args: &EvalArgs) -> Result<()> {
         JudgeKind::Estimate => {
             "estimate (the stability process's analytic estimate from the tactile frame)"
         }
+        JudgeKind::Classifier => "classifier (the stability process's learned classifier)",
         JudgeKind::Oracle => "oracle (the simulated truth: force closure, lift and shake)",
     };
     eprintln!(

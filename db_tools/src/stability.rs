@@ -21,6 +21,10 @@ pub struct DataArgs {
     pub novel: usize,
     #[arg(long, default_value_t = DataPlan::default().seed)]
     pub seed: u64,
+    /// Rounds of primitive grasps: the first with --seed (then the novel objects), each
+    /// further one with the next seed, primitives only.
+    #[arg(long, default_value_t = DataPlan::default().rounds)]
+    pub rounds: usize,
     /// The database config whose primitives and grid are drawn from.
     #[arg(long, default_value = "configs/db.toml")]
     pub db_config: PathBuf,
@@ -72,9 +76,10 @@ pub fn generate(args: &DataArgs) -> Result<StabilityData> {
         primitives: args.primitives,
         novel: args.novel,
         seed: args.seed,
+        rounds: args.rounds,
         threads,
     };
-    let bar = ProgressBar::new((plan.primitives + plan.novel) as u64);
+    let bar = ProgressBar::new(plan.draws() as u64);
     bar.set_style(ProgressStyle::with_template(
         "stability data [{elapsed_precise}] {wide_bar} {pos}/{len} grasps ({per_sec}, ETA {eta})",
     )?);
@@ -115,6 +120,7 @@ fn data_at(path: &Path) -> Result<StabilityData> {
         primitives: plan.primitives,
         novel: plan.novel,
         seed: plan.seed,
+        rounds: plan.rounds,
         db_config: PathBuf::from("configs/db.toml"),
         threads: None,
     })

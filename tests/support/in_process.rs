@@ -79,8 +79,12 @@ pub fn expected_trial(
 struct ServiceAdvisor<'a>(&'a experience_query::ExperienceQueryService);
 
 impl trial::Advisor for ServiceAdvisor<'_> {
-    fn advise(&mut self, frame: &ipc::TactileFrame) -> ipc::Adjustment {
-        self.0.adjustment_for(frame, 0)
+    fn advise(
+        &mut self,
+        frame: &ipc::TactileFrame,
+        verdict: &ipc::StabilityVerdict,
+    ) -> ipc::Adjustment {
+        self.0.answer_for(frame, verdict, 0)
     }
 
     fn explored(&mut self, exploration: &ipc::ExplorationResult) -> ipc::Adjustment {

@@ -58,6 +58,8 @@ fn answers_an_unstable_frame_across_processes_and_stops_cleanly() {
         .send(StabilityVerdict {
             header,
             stable: 0,
+            confidently_unstable: 1,
+            _pad: 0,
             score: 0.0,
             frame_sent_ns: 5,
             frame_received_ns: 5,

@@ -11,6 +11,10 @@ use std::path::Path;
 const CONFIG: &str = include_str!("../../../tests/data/db-small-2d.toml");
 
 fn service() -> ExperienceQueryService {
+    service_with(QuerySettings::default())
+}
+
+fn service_with(settings: QuerySettings) -> ExperienceQueryService {
     let config = config::DbConfig::parse(CONFIG, Path::new("test.toml")).unwrap();
     let data = experience::build(&config, CONFIG, 2, &experience::Progress::default()).unwrap();
     // One file per call: the tests of this binary run in parallel.
@@ -20,7 +24,7 @@ fn service() -> ExperienceQueryService {
     experience::write_database(&data, &path).unwrap();
     let db = ExperienceDb::open(&path).unwrap();
     std::fs::remove_file(&path).unwrap();
-    ExperienceQueryService::new(db, QuerySettings::default())
+    ExperienceQueryService::new(db, settings)
 }
 
 /// The frame the hand feels on the cylinder with a pose error (on the small grid).
@@ -55,6 +59,8 @@ fn verdict(h: Header, stable: bool) -> StabilityVerdict {
     StabilityVerdict {
         header: h,
         stable: stable as u32,
+        confidently_unstable: !stable as u32,
+        _pad: 0,
         score: 0.0,
         frame_sent_ns: h.sent_ns,
         frame_received_ns: h.sent_ns,
@@ -90,6 +96,47 @@ fn an_unstable_frame_on_the_grid_gets_the_adjustment_that_undoes_it() {
     // A stable verdict needs no answer.
     assert_eq!(s.on_verdict(&verdict(h, true), 2000), Ok(None));
     assert_eq!(s.counters.answered, 1);
+}
+
+#[test]
+fn far_from_experience_the_hand_explores_only_on_a_confident_unstable_verdict() {
+    // t2 = 0: every grasp is farther than t2 from all experience.
+    let far = QuerySettings {
+        t1: 0.0,
+        t2: 0.0,
+        ..QuerySettings::default()
+    };
+    let mut s = service_with(far);
+    let h = header(4, 0, 0);
+    let error = world::PoseError {
+        x_mm: 7.0,
+        y_mm: -3.0,
+        theta_deg: 4.0,
+    };
+    s.on_frame(&frame_on_cylinder(h, error)).unwrap();
+    let answer = |confident: bool, s: &mut ExperienceQueryService| {
+        let v = StabilityVerdict {
+            confidently_unstable: confident as u32,
+            ..verdict(h, false)
+        };
+        s.on_verdict(&v, 2000)
+            .unwrap()
+            .expect("an answer")
+            .decision()
+    };
+    assert_eq!(answer(true, &mut s), Some(ipc::Decision::Explore));
+    // Just unstable: exploring would let go of an object the grasp may yet hold.
+    assert_eq!(
+        answer(false, &mut s),
+        Some(ipc::Decision::NoSimilarExperience)
+    );
+    // Without the path, never explore.
+    let mut s = service_with(far).with_local_geometry(None);
+    s.on_frame(&frame_on_cylinder(h, error)).unwrap();
+    assert_eq!(
+        answer(true, &mut s),
+        Some(ipc::Decision::NoSimilarExperience)
+    );
 }
 
 #[test]

@@ -253,12 +253,16 @@ impl trial::Judge for OracleJudge {
     fn judge(&mut self, frame: &TactileFrame) -> StabilityVerdict {
         let a = self.analyse(frame);
         let now = ipc::now_ns();
+        let stable = a.force_closure && a.lift_ok && a.shake_ok;
         StabilityVerdict {
             header: Header {
                 sent_ns: now,
                 ..frame.header
             },
-            stable: (a.force_closure && a.lift_ok && a.shake_ok) as u32,
+            stable: stable as u32,
+            // The truth is sure of itself.
+            confidently_unstable: !stable as u32,
+            _pad: 0,
             score: a.epsilon as f32,
             frame_sent_ns: frame.header.sent_ns,
             frame_received_ns: now,

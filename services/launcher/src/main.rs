@@ -211,7 +211,7 @@ fn train_stability_model(db_config: &Path, path: &Path) -> Result<()> {
             threads: std::thread::available_parallelism().map_or(1, |n| n.get()),
             ..Default::default()
         };
-        let bar = indicatif::ProgressBar::new((plan.primitives + plan.novel) as u64);
+        let bar = indicatif::ProgressBar::new(plan.draws() as u64);
         bar.set_style(
             indicatif::ProgressStyle::with_template(
                 "stability data [{elapsed_precise}] {wide_bar} {pos}/{len} grasps (ETA {eta})",

@@ -909,6 +909,8 @@ fn a_rogue_publisher_is_refused_and_counted_and_the_real_trials_are_unaffected()
         .send(StabilityVerdict {
             header: h(906),
             stable: 9,
+            confidently_unstable: 0,
+            _pad: 0,
             score: f32::NAN,
             frame_sent_ns: 0,
             frame_received_ns: 0,

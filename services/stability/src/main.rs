@@ -29,7 +29,7 @@ struct Args {
     #[arg(long, value_enum, default_value_t = JudgeArg::Analytic)]
     judge: JudgeArg,
     /// The classifier's model file.
-    #[arg(long, default_value = "models/stability-v1.model")]
+    #[arg(long, default_value = "models/stability-v2.model")]
     model: PathBuf,
     /// The analytic estimate: judged stable at or above this estimated epsilon.
     #[arg(long, default_value_t = stability::EstimateSettings::default().min_epsilon)]

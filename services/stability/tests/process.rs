@@ -98,7 +98,7 @@ fn judges_frames_and_stops_cleanly(idle: &str) {
 }
 
 fn committed_model() -> std::path::PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/stability-v1.model")
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/stability-v2.model")
 }
 
 #[test]

@@ -214,7 +214,7 @@ fn default_stability_model() -> PathBuf {
 }
 
 /// The committed model the classifier loads unless the config names another.
-pub const DEFAULT_STABILITY_MODEL: &str = "models/stability-v1.model";
+pub const DEFAULT_STABILITY_MODEL: &str = "models/stability-v2.model";
 
 /// The whole of `configs/pipeline.toml`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

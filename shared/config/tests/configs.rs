@@ -73,10 +73,10 @@ fn the_stability_judge_defaults_to_the_classifier_and_names_a_bad_choice() {
     let p = Path::new("pipeline.toml");
     let without = good
         .replace("stability = \"classifier\"\n", "")
-        .replace("stability_model = \"models/stability-v1.model\"\n", "");
+        .replace("stability_model = \"models/stability-v2.model\"\n", "");
     let c = config::PipelineConfig::parse(&without, p).unwrap();
     assert_eq!(c.stability, config::StabilityJudge::Classifier);
-    assert_eq!(c.stability_model, Path::new("models/stability-v1.model"));
+    assert_eq!(c.stability_model, Path::new("models/stability-v2.model"));
     let analytic = good.replace("stability = \"classifier\"", "stability = \"analytic\"");
     let c = config::PipelineConfig::parse(&analytic, p).unwrap();
     assert_eq!(

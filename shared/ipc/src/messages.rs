@@ -115,6 +115,12 @@ pub struct StabilityVerdict {
     pub header: Header,
     /// 1 stable, 0 unstable.
     pub stable: u32,
+    /// 1: unstable, and the judge is confident of it (the classifier: a decision below the
+    /// level its training chose for 95% truly unstable; the analytic estimate and the
+    /// simulated truth: whenever unstable). Only then is letting go of the object to explore
+    /// its local geometry worth the risk of dropping it.
+    pub confidently_unstable: u32,
+    pub _pad: u32,
     /// The classifier's confidence or margin (analytic estimate: its score).
     pub score: f32,
     /// When the frame it judges was sent, ns (for the latency breakdown).
@@ -130,7 +136,8 @@ pub enum Decision {
     CloseEnough = 0,
     Adjust = 1,
     /// Farther than t2 from all experience, and no grasp from local geometry either (not
-    /// asked, or nothing could be planned on what the hand felt): lift as it is.
+    /// asked: the path is off or the verdict not confident the grasp fails; or nothing could
+    /// be planned on what the hand felt): lift as it is.
     NoSimilarExperience = 2,
     /// Farther than t2 from all experience: explore the local geometry and send what the
     /// pads felt ([`ExplorationResult`]); the answer to that follows.
@@ -467,7 +474,7 @@ const _: () = assert!(size_of::<TrialSetup>() == 48);
 const _: () = assert!(size_of::<ObjectPoseEstimate>() == 64);
 const _: () = assert!(size_of::<GraspCommand>() == 56);
 const _: () = assert!(size_of::<TactileFrame>() == 1720);
-const _: () = assert!(size_of::<StabilityVerdict>() == 48);
+const _: () = assert!(size_of::<StabilityVerdict>() == 56);
 const _: () = assert!(size_of::<Adjustment>() == 120);
 const _: () = assert!(size_of::<ExplorationResult>() == 88 + 25 * MAX_FELT_POINTS);
 const _: () = assert!(size_of::<AttemptTrace>() == 88);
@@ -816,8 +823,18 @@ impl ObjectPoseEstimate {
 
 impl StabilityVerdict {
     pub fn validate(&self) -> Result<(), MessageError> {
-        flag("StabilityVerdict", "stable", self.stable)?;
-        finite("StabilityVerdict", "score", &[self.score])
+        const M: &str = "StabilityVerdict";
+        flag(M, "stable", self.stable)?;
+        flag(M, "confidently_unstable", self.confidently_unstable)?;
+        if self.stable != 0 && self.confidently_unstable != 0 {
+            return Err(MessageError::OutOfRange {
+                message: M,
+                field: "confidently_unstable",
+                value: 1.0,
+                range: "0 when stable is 1",
+            });
+        }
+        finite(M, "score", &[self.score])
     }
 }
 

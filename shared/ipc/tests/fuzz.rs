@@ -95,14 +95,16 @@ proptest! {
     }
 
     #[test]
-    fn verdicts(w in words(12)) {
+    fn verdicts(w in words(13)) {
         let mut b = Bits(w.iter());
         let v = StabilityVerdict {
-            header: b.header(), stable: b.u32(), score: b.f32(),
+            header: b.header(), stable: b.u32(), confidently_unstable: b.u32(), _pad: 0,
+            score: b.f32(),
             frame_sent_ns: b.u64(), frame_received_ns: b.u64(),
         };
         if v.validate().is_ok() {
             prop_assert!(v.stable <= 1 && v.score.is_finite());
+            prop_assert!(v.stable + v.confidently_unstable <= 1);
         }
     }
 

@@ -200,10 +200,11 @@ json_struct!(TactileFrame, "tgrasp.TactileFrame", {
 json_struct!(StabilityVerdict, "tgrasp.StabilityVerdict", {
     header: Header = "trial, attempt, seq, publish time",
     stable: u32 = "1 stable, 0 unstable",
+    confidently_unstable: u32 = "1 unstable and the judge confident of it (worth exploring)",
     score: f32 = "the classifier's score (analytic estimate: epsilon)",
     frame_sent_ns: u64 = "when the judged frame was sent, ns",
     frame_received_ns: u64 = "when the stability process took the frame, ns",
-});
+}, padding { _pad });
 
 json_struct!(Adjustment, "tgrasp.Adjustment", {
     header: Header = "trial, attempt, seq, publish time",

@@ -41,6 +41,8 @@ fn verdict(trial: u32, attempt: u32, stable: bool) -> StabilityVerdict {
     StabilityVerdict {
         header: header(trial, attempt),
         stable: stable as u32,
+        confidently_unstable: !stable as u32,
+        _pad: 0,
         score: if stable { 0.062 } else { -0.013 },
         frame_sent_ns: 5,
         frame_received_ns: 6,

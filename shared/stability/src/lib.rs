@@ -111,12 +111,16 @@ impl StabilityEstimate {
     ) -> Result<StabilityVerdict, MessageError> {
         frame.validate()?;
         let epsilon = self.epsilon(frame);
+        let stable = epsilon >= self.settings.min_epsilon;
         Ok(StabilityVerdict {
             header: Header {
                 sent_ns: now_ns,
                 ..frame.header
             },
-            stable: (epsilon >= self.settings.min_epsilon) as u32,
+            stable: stable as u32,
+            // No calibration to be confident with: every unstable verdict counts.
+            confidently_unstable: !stable as u32,
+            _pad: 0,
             score: epsilon as f32,
             frame_sent_ns: frame.header.sent_ns,
             frame_received_ns: now_ns,

@@ -17,7 +17,7 @@ use std::path::{Path, PathBuf};
 /// The model file: "TGSTABMD", version 1.
 pub const MODEL_FILE: FileKind = FileKind {
     magic: *b"TGSTABMD",
-    version: 1,
+    version: 2,
     what: "stability model",
 };
 
@@ -138,6 +138,8 @@ pub struct Provenance {
     pub kernel_width: f64,
     /// The precision of "stable" the threshold was chosen for, on the cross-validation.
     pub target_precision: f64,
+    /// The share of truly unstable grasps the "confidently unstable" level was chosen for.
+    pub target_unstable_precision: f64,
 }
 
 /// The trained classifier.
@@ -152,6 +154,9 @@ pub struct StabilityModel {
     pub svm: RbfSvm,
     /// Judged stable when the decision reaches this.
     pub threshold: f32,
+    /// Judged confidently unstable at or below this decision (at most `threshold`): on the
+    /// cross-validation, the grasps there were truly unstable in the target share.
+    pub confidently_unstable_at: f32,
     pub provenance: Provenance,
     pub reference: Vec<ReferenceFrame>,
 }
@@ -173,20 +178,24 @@ impl StabilityModel {
     }
 
     /// The verdict on a frame (it must be valid: a bad frame is not judged). The verdict's
-    /// score is the margin over the threshold.
+    /// score is the margin over the threshold; confidently unstable at or below
+    /// `confidently_unstable_at`.
     pub fn judge(
         &self,
         frame: &TactileFrame,
         now_ns: u64,
     ) -> Result<StabilityVerdict, MessageError> {
         frame.validate()?;
-        let margin = self.decision(frame) - self.threshold;
+        let decision = self.decision(frame);
+        let margin = decision - self.threshold;
         Ok(StabilityVerdict {
             header: Header {
                 sent_ns: now_ns,
                 ..frame.header
             },
             stable: (margin >= 0.0) as u32,
+            confidently_unstable: (margin < 0.0 && decision <= self.confidently_unstable_at) as u32,
+            _pad: 0,
             score: margin,
             frame_sent_ns: frame.header.sent_ns,
             frame_received_ns: now_ns,
@@ -224,7 +233,8 @@ impl StabilityModel {
             && self.svm.kernel_width.is_finite()
             && self.svm.kernel_width > 0.0
             && self.svm.rho.is_finite()
-            && self.threshold.is_finite())
+            && self.threshold.is_finite()
+            && self.confidently_unstable_at.is_finite())
         {
             return Some("a number that is not finite or a scale not positive".into());
         }

@@ -55,12 +55,14 @@ fn model(set: FeatureSet) -> StabilityModel {
             kernel_width: 2.0 * dim as f32,
         },
         threshold: 0.1,
+        confidently_unstable_at: -0.4,
         provenance: Provenance {
             data_crc: 7,
             samples: 3,
             c: 10.0,
             kernel_width: 2.0 * dim as f64,
             target_precision: 0.95,
+            target_unstable_precision: 0.95,
         },
         reference: Vec::new(),
     };
@@ -146,7 +148,8 @@ fn damaged_and_mismatched_model_files_are_refused_clearly() {
     version[8] = 9;
     let e = refused(&bad, &version);
     assert!(
-        e.contains("format version 9") && e.contains("reads 1"),
+        e.contains("format version 9")
+            && e.contains(&format!("reads {}", stability::model::MODEL_FILE.version)),
         "{e}"
     );
 
@@ -170,7 +173,7 @@ fn damaged_and_mismatched_model_files_are_refused_clearly() {
 
 #[test]
 fn the_committed_model_gives_the_training_runs_verdicts_on_its_reference_frames() {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/stability-v1.model");
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/stability-v2.model");
     // `load` recomputes every reference frame's decision and refuses a model that disagrees.
     let m = StabilityModel::load(&path).unwrap();
     assert!(
@@ -186,6 +189,14 @@ fn the_committed_model_gives_the_training_runs_verdicts_on_its_reference_frames(
         let v = m.judge(&f, 0).unwrap();
         assert_eq!(v.stable, (r.decision >= m.threshold) as u32);
         assert!((v.score - (r.decision - m.threshold)).abs() < 1e-4);
+        assert_eq!(
+            v.confidently_unstable,
+            (r.decision <= m.confidently_unstable_at) as u32,
+            "decision {} against the level {}",
+            r.decision,
+            m.confidently_unstable_at
+        );
+        assert_eq!(v.validate(), Ok(()));
         stable += v.stable;
     }
     // The reference set holds both verdicts, so it pins the threshold as well.
@@ -194,6 +205,7 @@ fn the_committed_model_gives_the_training_runs_verdicts_on_its_reference_frames(
         "{stable} stable"
     );
     assert_eq!(m.svm.dim, m.features.len(m.codebook.len()));
+    assert!(m.confidently_unstable_at < m.threshold);
     // An empty frame is a dropped grasp.
     let empty = ipc::TactileFrame::empty(ipc::Header::default());
     assert_eq!(m.judge(&empty, 0).unwrap().stable, 0);

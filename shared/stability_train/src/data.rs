@@ -112,6 +112,10 @@ pub struct DataPlan {
     /// Grasps on the novel objects (held out).
     pub novel: usize,
     pub seed: u64,
+    /// Rounds of `primitives` draws: the first with `seed`, the novel objects' after it;
+    /// round k (from 0) with `seed + k`, primitives only. More rounds, more training grasps,
+    /// and the first round's grasps stay what they were.
+    pub rounds: usize,
     pub threads: usize,
 }
 
@@ -122,8 +126,16 @@ impl Default for DataPlan {
             primitives: 1100,
             novel: 400,
             seed: 1,
+            rounds: 1,
             threads: 1,
         }
+    }
+}
+
+impl DataPlan {
+    /// Grasps drawn in all (some will not start their approach).
+    pub fn draws(&self) -> usize {
+        self.primitives * self.rounds.max(1) + self.novel
     }
 }
 
@@ -145,7 +157,6 @@ fn draws(db_config: &config::DbConfig, plan: &DataPlan) -> Result<Vec<Draw>, Tra
         return Err(TrainError::NoGrasps);
     }
     let dir = world::default_objects_dir();
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(plan.seed);
     let off_grid = |rng: &mut rand_chacha::ChaCha8Rng| {
         let [x, y, t, s] = OFF_GRID;
         let [down, up, roll] = GRASP_OFFSET;
@@ -159,8 +170,53 @@ fn draws(db_config: &config::DbConfig, plan: &DataPlan) -> Result<Vec<Draw>, Tra
             [rng.random_range(-down..=up), rng.random_range(-roll..=roll)],
         )
     };
-    let mut out = Vec::with_capacity(plan.primitives + plan.novel);
-    for k in 0..plan.primitives {
+    let mut out = Vec::with_capacity(plan.draws());
+    for round in 0..plan.rounds.max(1) {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(plan.seed + round as u64);
+        primitive_draws(
+            plan.primitives,
+            &models,
+            &grid,
+            &dir,
+            &mut rng,
+            &off_grid,
+            &mut out,
+        )?;
+        if round > 0 {
+            continue;
+        }
+        for k in 0..plan.novel {
+            let name = world::NOVEL_OBJECTS[k % world::NOVEL_OBJECTS.len()];
+            let item = load_object(&format!("novel:{name}"), &dir)?;
+            let (error, spread_offset, grasp_offset) = off_grid(&mut rng);
+            out.push(Draw {
+                table: item.on_table,
+                item,
+                novel: true,
+                on_grid: false,
+                error,
+                spread_offset,
+                grasp_offset,
+            });
+        }
+    }
+    Ok(out)
+}
+
+/// What an off-grid draw perturbs: the pose error, the spread's offset, the grasp's.
+type OffGrid = (PoseError, f32, [f32; 2]);
+
+/// `count` grasps on the primitive models, every other one on the database's grid.
+fn primitive_draws(
+    count: usize,
+    models: &[world::Primitive],
+    grid: &[[f32; 4]],
+    dir: &std::path::Path,
+    rng: &mut rand_chacha::ChaCha8Rng,
+    off_grid: &dyn Fn(&mut rand_chacha::ChaCha8Rng) -> OffGrid,
+    out: &mut Vec<Draw>,
+) -> Result<(), TrainError> {
+    for k in 0..count {
         let model = &models[rng.random_range(0..models.len())];
         let on_grid = k % 2 == 0;
         let (error, spread_offset, grasp_offset) = if on_grid {
@@ -175,10 +231,10 @@ fn draws(db_config: &config::DbConfig, plan: &DataPlan) -> Result<Vec<Draw>, Tra
                 [0.0, 0.0],
             )
         } else {
-            off_grid(&mut rng)
+            off_grid(rng)
         };
         out.push(Draw {
-            item: load_object(&model.spec(), &dir)?,
+            item: load_object(&model.spec(), dir)?,
             novel: false,
             table: rng.random_bool(0.5),
             on_grid,
@@ -187,21 +243,7 @@ fn draws(db_config: &config::DbConfig, plan: &DataPlan) -> Result<Vec<Draw>, Tra
             grasp_offset,
         });
     }
-    for k in 0..plan.novel {
-        let name = world::NOVEL_OBJECTS[k % world::NOVEL_OBJECTS.len()];
-        let item = load_object(&format!("novel:{name}"), &dir)?;
-        let (error, spread_offset, grasp_offset) = off_grid(&mut rng);
-        out.push(Draw {
-            table: item.on_table,
-            item,
-            novel: true,
-            on_grid: false,
-            error,
-            spread_offset,
-            grasp_offset,
-        });
-    }
-    Ok(out)
+    Ok(())
 }
 
 /// Runs one grasp: the trial loop's first approach, the closure, the lift and the shake.

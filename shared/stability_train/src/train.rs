@@ -27,6 +27,9 @@ pub struct TrainOptions {
     pub folds: usize,
     /// The precision of "stable" the threshold is chosen for (on the cross-validation).
     pub target_precision: f64,
+    /// The share of truly unstable grasps below the "confidently unstable" level (on the
+    /// cross-validation): only then is letting go of the object to explore worth it.
+    pub target_unstable_precision: f64,
     /// Words of the bag-of-words codebook.
     pub words: usize,
     pub feature_sets: Vec<FeatureSet>,
@@ -49,6 +52,9 @@ impl Default for TrainOptions {
             // The target on the novel objects is 0.90; 0.92 on the primitives leaves a margin
             // for the step to shapes the primitives are not (0.95 halved the recall there).
             target_precision: 0.92,
+            // A grasp that would have held, let go of to explore, may fall (the canteen, tipped
+            // by the closure): one in twenty at most.
+            target_unstable_precision: 0.95,
             words: 32,
             feature_sets: FeatureSet::ALL.to_vec(),
             c: vec![1.0, 10.0, 100.0],
@@ -119,6 +125,10 @@ pub struct Candidate {
     /// At the threshold chosen for the target precision.
     pub threshold: f32,
     pub cv: Figures,
+    /// Judged confidently unstable at or below this decision (the target precision of
+    /// "unstable"), and the share of the cross-validation's grasps that are.
+    pub confidently_unstable_at: f32,
+    pub confidently_unstable_share: f64,
     pub mean_support_vectors: f64,
     pub seconds: f64,
 }
@@ -145,11 +155,16 @@ pub struct TrainReport {
     pub c: f64,
     pub kernel_width: f64,
     pub threshold: f32,
+    pub confidently_unstable_at: f32,
+    pub target_unstable_precision: f64,
     pub support_vectors: usize,
     /// The chosen candidate's cross-validated figures on the primitives.
     pub cv: Figures,
     /// The final model on the held-out novel objects' grasps.
     pub novel: Figures,
+    /// "Confidently unstable" on the novel objects: how many, and the share truly unstable.
+    pub novel_confidently_unstable: usize,
+    pub novel_confidently_unstable_precision: f64,
     /// The same per novel object.
     pub novel_per_object: Vec<(String, Figures)>,
     pub analytic: AnalyticFigures,
@@ -398,6 +413,35 @@ fn threshold_for_precision(decisions: &[f32], truth: &[bool], target: f64) -> f3
     best_reaching.unwrap_or(best_precision.1)
 }
 
+/// The highest decision at or below which the share of truly unstable grasps reaches
+/// `target` (ten grasps at least; the lowest decision when no such level exists, so that
+/// almost nothing is "confidently unstable"), never above `threshold`.
+fn unstable_level_for_precision(
+    decisions: &[f32],
+    truth: &[bool],
+    target: f64,
+    threshold: f32,
+) -> f32 {
+    let mut order: Vec<usize> = (0..decisions.len()).collect();
+    order.sort_by(|&a, &b| decisions[a].total_cmp(&decisions[b]));
+    let mut level = order.first().map_or(f32::NEG_INFINITY, |&i| decisions[i]);
+    let (mut unstable, mut counted) = (0usize, 0usize);
+    for (k, &i) in order.iter().enumerate() {
+        counted += 1;
+        unstable += !truth[i] as usize;
+        if order
+            .get(k + 1)
+            .is_some_and(|&j| decisions[j] == decisions[i])
+        {
+            continue;
+        }
+        if counted >= 10 && unstable as f64 / counted as f64 >= target {
+            level = decisions[i];
+        }
+    }
+    level.min(threshold)
+}
+
 /// The folds: every object model in one fold, models dealt out at random.
 fn folds_by_object(samples: &[&Sample], folds: usize, seed: u64) -> Vec<usize> {
     let mut objects: Vec<&str> = samples.iter().map(|s| s.object.as_str()).collect();
@@ -513,7 +557,16 @@ pub fn train(
                 }
                 let threshold =
                     threshold_for_precision(&decisions, &truth, options.target_precision);
+                let unstable_at = unstable_level_for_precision(
+                    &decisions,
+                    &truth,
+                    options.target_unstable_precision,
+                    threshold,
+                );
+                let below = decisions.iter().filter(|d| **d <= unstable_at).count();
                 candidates.push(Candidate {
+                    confidently_unstable_at: unstable_at,
+                    confidently_unstable_share: below as f64 / decisions.len().max(1) as f64,
                     features: set.name(),
                     c,
                     kernel_width: w,
@@ -590,16 +643,25 @@ pub fn train(
         mean: fitted.mean,
         scale: fitted.scale,
         threshold: best.threshold,
+        confidently_unstable_at: best.confidently_unstable_at,
         provenance: Provenance {
             data_crc: data.crc(),
             samples: primitives.len(),
             c: best.c,
             kernel_width: best.kernel_width * fitted.svm.dim as f64,
             target_precision: options.target_precision,
+            target_unstable_precision: options.target_unstable_precision,
         },
         svm: fitted.svm,
         reference,
     };
+    // The truth of the novel grasps judged confidently unstable.
+    let sure: Vec<bool> = novel_truth
+        .iter()
+        .zip(&novel_decisions)
+        .filter(|(_, d)| **d <= best.confidently_unstable_at)
+        .map(|(t, _)| *t)
+        .collect();
     let report = TrainReport {
         primitive_grasps: primitives.len(),
         novel_grasps: novel.len(),
@@ -609,9 +671,14 @@ pub fn train(
         c: best.c,
         kernel_width: model.svm.kernel_width as f64,
         threshold: best.threshold,
+        confidently_unstable_at: best.confidently_unstable_at,
+        target_unstable_precision: options.target_unstable_precision,
         support_vectors: model.svm.coef.len(),
         cv: best.cv,
         novel: Figures::of(&novel_truth, &judged(&novel_decisions, best.threshold)),
+        novel_confidently_unstable: sure.len(),
+        novel_confidently_unstable_precision: sure.iter().filter(|t| !**t).count() as f64
+            / sure.len().max(1) as f64,
         novel_per_object,
         analytic: AnalyticFigures {
             min_epsilon,
@@ -621,4 +688,34 @@ pub fn train(
         candidates,
     };
     Ok((model, report))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::unstable_level_for_precision;
+
+    #[test]
+    fn the_confidently_unstable_level_is_the_highest_reaching_the_target() {
+        // Twenty unstable grasps at -3.0 to -1.1, then alternating from -1.0, stable first.
+        let mut decisions: Vec<f32> = (0..20).map(|k| -3.0 + 0.1 * k as f32).collect();
+        let mut truth = vec![false; 20];
+        for k in 0..10 {
+            decisions.push(-1.0 + 0.1 * k as f32);
+            truth.push(k % 2 == 0);
+        }
+        // At -0.9: 21 of 22 unstable (0.955); at -0.7: 22 of 24 (0.917).
+        let level = unstable_level_for_precision(&decisions, &truth, 0.95, 1.0);
+        assert!((level + 0.9).abs() < 1e-6, "{level}");
+        // Never above the threshold of "stable".
+        assert_eq!(
+            unstable_level_for_precision(&decisions, &truth, 0.95, -2.0),
+            -2.0
+        );
+        // No level reaches it: only the lowest decision.
+        let all_stable = vec![true; decisions.len()];
+        assert_eq!(
+            unstable_level_for_precision(&decisions, &all_stable, 0.95, 1.0),
+            -3.0
+        );
+    }
 }

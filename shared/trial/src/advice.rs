@@ -11,7 +11,9 @@ pub trait Judge {
 
 /// "This grasp is unstable: how should the hand move?" (Algorithm 1, or local geometry.)
 pub trait Advisor {
-    fn advise(&mut self, frame: &TactileFrame) -> Adjustment;
+    /// The answer to `verdict`, unstable, on `frame` (whether it is confident of that
+    /// decides if exploring is worth it).
+    fn advise(&mut self, frame: &TactileFrame, verdict: &StabilityVerdict) -> Adjustment;
 
     /// "Far from all experience, the hand explored and felt this: how should it move?"
     /// (the local-geometry path). An advisor without one answers "no similar experience".
@@ -26,8 +28,9 @@ impl<F: FnMut(&TactileFrame) -> StabilityVerdict> Judge for F {
     }
 }
 
+/// A closure on the frame alone: the same answer whatever the verdict's confidence.
 impl<F: FnMut(&TactileFrame) -> Adjustment> Advisor for F {
-    fn advise(&mut self, frame: &TactileFrame) -> Adjustment {
+    fn advise(&mut self, frame: &TactileFrame, _verdict: &StabilityVerdict) -> Adjustment {
         self(frame)
     }
 }

@@ -22,9 +22,10 @@ pub fn run_in_process<H: Hand>(
         match step {
             Step::Done(record) => return record,
             Step::Frame(frame) => {
-                step = trial.on_verdict(&judge.judge(&frame));
+                let verdict = judge.judge(&frame);
+                step = trial.on_verdict(&verdict);
                 if step == Step::Wait {
-                    step = trial.on_adjustment(&advisor.advise(&frame), 0);
+                    step = trial.on_adjustment(&advisor.advise(&frame, &verdict), 0);
                 }
                 if step == Step::Wait {
                     // The answer was not for this frame (or not valid): the loop cannot go

@@ -93,6 +93,8 @@ fn verdict(frame: &TactileFrame, stable: bool) -> StabilityVerdict {
     StabilityVerdict {
         header: frame.header,
         stable: stable as u32,
+        confidently_unstable: !stable as u32,
+        _pad: 0,
         score: if stable { 0.3 } else { 0.01 },
         frame_sent_ns: 0,
         frame_received_ns: 0,
