@@ -120,13 +120,15 @@ pub struct DataPlan {
 }
 
 impl Default for DataPlan {
-    /// The plan of the committed model's data set (about 1500 dynamic trials, 0.3 s each).
+    /// The plan of the committed model's data set (3700 dynamic trials, 0.3 s each): three
+    /// rounds of primitive grasps, since one left the novel objects' balanced accuracy at
+    /// 0.837 and two at 0.847 (README "Stability from touch").
     fn default() -> Self {
         DataPlan {
             primitives: 1100,
             novel: 400,
             seed: 1,
-            rounds: 1,
+            rounds: 3,
             threads: 1,
         }
     }
@@ -333,4 +335,57 @@ pub fn generate(
         blocked,
         samples,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{draws, DataPlan, Draw};
+
+    fn key(d: &Draw) -> (String, bool, bool, [f32; 3], f32, [f32; 2]) {
+        let e = d.error;
+        (
+            d.item.spec.clone(),
+            d.novel,
+            d.table,
+            [e.x_mm, e.y_mm, e.theta_deg],
+            d.spread_offset,
+            d.grasp_offset,
+        )
+    }
+
+    #[test]
+    fn more_rounds_keep_the_first_rounds_grasps_and_draw_primitives_with_the_next_seed() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/db.toml");
+        let db = config::DbConfig::load(&path).unwrap();
+        let plan = |primitives, novel, seed, rounds| DataPlan {
+            primitives,
+            novel,
+            seed,
+            rounds,
+            threads: 1,
+        };
+        let one: Vec<_> = draws(&db, &plan(6, 5, 1, 1))
+            .unwrap()
+            .iter()
+            .map(key)
+            .collect();
+        let two: Vec<_> = draws(&db, &plan(6, 5, 1, 2))
+            .unwrap()
+            .iter()
+            .map(key)
+            .collect();
+        let seed_two: Vec<_> = draws(&db, &plan(6, 0, 2, 1))
+            .unwrap()
+            .iter()
+            .map(key)
+            .collect();
+        assert_eq!(two.len(), 17);
+        assert_eq!(two[..11], one[..]);
+        assert_eq!(two[11..], seed_two[..]);
+        assert!(
+            two[11..].iter().all(|k| !k.1),
+            "the second round has no novel object"
+        );
+        assert_eq!(two.iter().filter(|k| k.1).count(), 5);
+    }
 }
