@@ -224,7 +224,8 @@ pub struct EvalArgs {
     /// Most adjustments per trial.
     #[arg(long, default_value_t = 3)]
     pub max_adjustments: u32,
-    /// Who judges stability: `estimate` (the pipeline's) or `oracle` (the simulated truth).
+    /// Who judges stability: `estimate` (the analytic estimate), `classifier` (the
+    /// pipeline's default) or `oracle` (the simulated truth).
     #[arg(long, value_enum, default_value_t = JudgeKind::Estimate)]
     pub judge: JudgeKind,
     /// The classifier's model file (`--judge classifier`).
