@@ -270,7 +270,7 @@ struct ServiceAdvisor<'a> {
 impl trial::Advisor for ServiceAdvisor<'_> {
     fn advise(&mut self, frame: &TactileFrame, verdict: &StabilityVerdict) -> ipc::Adjustment {
         let started = Instant::now();
-        let answer = self.service.answer_for(frame, verdict, ipc::now_ns());
+        let answer = self.service.adjustment_for(frame, verdict, ipc::now_ns());
         self.query_us.push(started.elapsed().as_secs_f64() * 1e6);
         answer
     }
@@ -526,7 +526,8 @@ impl Evaluator {
         let trial_loop = TrialLoop::new(&start, hand, self.settings);
         let estimate = self.estimate;
         let classifier = self.classifier.as_ref();
-        let estimate_judge = move |f: &TactileFrame| -> StabilityVerdict {
+        // The stability process's judge: the classifier when loaded, else the estimate.
+        let frame_judge = move |f: &TactileFrame| -> StabilityVerdict {
             match classifier {
                 Some(model) => model.judge(f, ipc::now_ns()),
                 None => estimate.judge(f, ipc::now_ns()),
@@ -549,7 +550,7 @@ impl Evaluator {
                 object_pose: truth.scene().object_pose,
             });
             match self.judge {
-                JudgeKind::Estimate | JudgeKind::Classifier => estimate_judge(f),
+                JudgeKind::Estimate | JudgeKind::Classifier => frame_judge(f),
                 JudgeKind::Oracle => trial::Judge::judge(&mut oracle, f),
             }
         };

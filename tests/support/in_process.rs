@@ -84,7 +84,7 @@ impl trial::Advisor for ServiceAdvisor<'_> {
         frame: &ipc::TactileFrame,
         verdict: &ipc::StabilityVerdict,
     ) -> ipc::Adjustment {
-        self.0.answer_for(frame, verdict, 0)
+        self.0.adjustment_for(frame, verdict, 0)
     }
 
     fn explored(&mut self, exploration: &ipc::ExplorationResult) -> ipc::Adjustment {

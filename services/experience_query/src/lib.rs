@@ -252,26 +252,9 @@ impl ExperienceQueryService {
                 attempt,
                 seq,
             })?;
-        let answer = self.answer_for(frame, verdict, now_ns);
+        let answer = self.adjustment_for(frame, verdict, now_ns);
         self.check_answer(&answer).map_err(Rejected::Unsafe)?;
         Ok(Some(answer))
-    }
-
-    /// Algorithm 1 on the frame an unstable verdict judged. Far from all experience the hand
-    /// is asked to explore only when the verdict is confident the grasp fails: exploring
-    /// lets go of the object, and one the closure has tipped may fall (the canteen), where
-    /// lifting it as it is would have held.
-    pub fn answer_for(
-        &self,
-        frame: &TactileFrame,
-        verdict: &StabilityVerdict,
-        now_ns: u64,
-    ) -> Adjustment {
-        let mut answer = self.adjustment_for(frame, now_ns);
-        if answer.decision == ipc::Decision::Explore as u32 && verdict.confidently_unstable == 0 {
-            answer.decision = ipc::Decision::NoSimilarExperience as u32;
-        }
-        answer
     }
 
     /// What every answer must pass before it is sent: a well-formed message, within the
@@ -281,9 +264,16 @@ impl ExperienceQueryService {
         self.limits.check(answer)
     }
 
-    /// Algorithm 1 on one frame, whatever the verdict ("explore" far from all experience
-    /// when the local-geometry path is on).
-    pub fn adjustment_for(&self, frame: &TactileFrame, now_ns: u64) -> Adjustment {
+    /// Algorithm 1 on the frame an unstable verdict judged. Far from all experience the hand
+    /// is asked to explore (the local-geometry path, when on) only if the verdict is
+    /// confident the grasp fails: exploring lets go of the object, and one the closure has
+    /// tipped may fall (the canteen), where lifting it as it is would have held.
+    pub fn adjustment_for(
+        &self,
+        frame: &TactileFrame,
+        verdict: &StabilityVerdict,
+        now_ns: u64,
+    ) -> Adjustment {
         let (contacts, cells) = frame.active_contacts();
         let query = ExperienceQuery::new(self.db.data(), self.settings);
         let r = query.query(&ActualGrasp {
@@ -301,7 +291,9 @@ impl ExperienceQueryService {
             decision: match r.decision {
                 Decision::CloseEnough => ipc::Decision::CloseEnough,
                 Decision::Adjust => ipc::Decision::Adjust,
-                Decision::NoSimilarExperience if self.local_geometry.is_some() => {
+                Decision::NoSimilarExperience
+                    if self.local_geometry.is_some() && verdict.confidently_unstable != 0 =>
+                {
                     ipc::Decision::Explore
                 }
                 Decision::NoSimilarExperience => ipc::Decision::NoSimilarExperience,

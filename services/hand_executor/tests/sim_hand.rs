@@ -127,7 +127,7 @@ fn the_dynamic_hand_runs_the_trial_loop_the_same_way_twice() {
             trial::TrialLoop::new(&start, hand, trial::LoopSettings::default()),
             &command,
             &mut |f: &ipc::TactileFrame| estimate.judge(f, 0).unwrap(),
-            &mut |f: &ipc::TactileFrame| -> ipc::Adjustment {
+            &mut |f: &ipc::TactileFrame, _: &ipc::StabilityVerdict| -> ipc::Adjustment {
                 panic!("no adjustment in this trial: {:?}", f.header)
             },
         )

@@ -335,7 +335,9 @@ fn with_the_oracle_judge_adjustment_raises_the_mean_score() {
                 ),
                 &command,
                 &mut oracle,
-                &mut |f: &ipc::TactileFrame| service.adjustment_for(f, 0),
+                &mut |f: &ipc::TactileFrame, v: &ipc::StabilityVerdict| {
+                    service.adjustment_for(f, v, 0)
+                },
             );
             score[!adjust as usize] += record.score() / errors.len() as f32;
             adjusted += record.adjustments;

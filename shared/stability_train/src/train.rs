@@ -378,36 +378,52 @@ fn fit(
     Ok(svm)
 }
 
-/// The lowest threshold at which the precision of "stable" reaches `target` (the highest
-/// precision's when none does).
-fn threshold_for_precision(decisions: &[f32], truth: &[bool], target: f64) -> f32 {
+/// The decisions sorted (`descending` or not), and at the last of each run of equal ones:
+/// that decision, the grasps up to it, and how many of them are stable. A level between
+/// two equal decisions would split grasps the classifier cannot tell apart.
+fn running_counts(decisions: &[f32], truth: &[bool], descending: bool) -> Vec<(f32, usize, usize)> {
     let mut order: Vec<usize> = (0..decisions.len()).collect();
-    order.sort_by(|&a, &b| decisions[b].total_cmp(&decisions[a]));
-    let (mut tp, mut fp) = (0usize, 0usize);
-    let mut best_reaching: Option<f32> = None;
-    let mut best_precision = (f64::NEG_INFINITY, f32::INFINITY);
-    for (k, &i) in order.iter().enumerate() {
-        if truth[i] {
-            tp += 1;
+    order.sort_by(|&a, &b| {
+        let ascending = decisions[a].total_cmp(&decisions[b]);
+        if descending {
+            ascending.reverse()
         } else {
-            fp += 1;
+            ascending
         }
-        // Only where the next decision differs: ties share a threshold.
+    });
+    let mut stable = 0usize;
+    let mut out = Vec::new();
+    for (k, &i) in order.iter().enumerate() {
+        stable += truth[i] as usize;
         if order
             .get(k + 1)
             .is_some_and(|&j| decisions[j] == decisions[i])
         {
             continue;
         }
-        let precision = tp as f64 / (tp + fp) as f64;
-        // Ten judged stable at least, so that one lucky grasp does not set it.
-        if tp + fp >= 10 {
-            if precision >= target {
-                best_reaching = Some(decisions[i]);
-            }
-            if precision > best_precision.0 {
-                best_precision = (precision, decisions[i]);
-            }
+        out.push((decisions[i], k + 1, stable));
+    }
+    out
+}
+
+/// Grasps a level must have on its side, so that one lucky grasp does not set it.
+const MIN_GRASPS_FOR_A_LEVEL: usize = 10;
+
+/// The lowest threshold at which the precision of "stable" reaches `target` (the highest
+/// precision's when none does).
+fn threshold_for_precision(decisions: &[f32], truth: &[bool], target: f64) -> f32 {
+    let mut best_reaching: Option<f32> = None;
+    let mut best_precision = (f64::NEG_INFINITY, f32::INFINITY);
+    for (d, judged, stable) in running_counts(decisions, truth, true) {
+        if judged < MIN_GRASPS_FOR_A_LEVEL {
+            continue;
+        }
+        let precision = stable as f64 / judged as f64;
+        if precision >= target {
+            best_reaching = Some(d);
+        }
+        if precision > best_precision.0 {
+            best_precision = (precision, d);
         }
     }
     best_reaching.unwrap_or(best_precision.1)
@@ -422,21 +438,11 @@ fn unstable_level_for_precision(
     target: f64,
     threshold: f32,
 ) -> f32 {
-    let mut order: Vec<usize> = (0..decisions.len()).collect();
-    order.sort_by(|&a, &b| decisions[a].total_cmp(&decisions[b]));
-    let mut level = order.first().map_or(f32::NEG_INFINITY, |&i| decisions[i]);
-    let (mut unstable, mut counted) = (0usize, 0usize);
-    for (k, &i) in order.iter().enumerate() {
-        counted += 1;
-        unstable += !truth[i] as usize;
-        if order
-            .get(k + 1)
-            .is_some_and(|&j| decisions[j] == decisions[i])
-        {
-            continue;
-        }
-        if counted >= 10 && unstable as f64 / counted as f64 >= target {
-            level = decisions[i];
+    let counts = running_counts(decisions, truth, false);
+    let mut level = counts.first().map_or(f32::NEG_INFINITY, |c| c.0);
+    for (d, judged, stable) in counts {
+        if judged >= MIN_GRASPS_FOR_A_LEVEL && (judged - stable) as f64 / judged as f64 >= target {
+            level = d;
         }
     }
     level.min(threshold)

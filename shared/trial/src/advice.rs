@@ -28,9 +28,8 @@ impl<F: FnMut(&TactileFrame) -> StabilityVerdict> Judge for F {
     }
 }
 
-/// A closure on the frame alone: the same answer whatever the verdict's confidence.
-impl<F: FnMut(&TactileFrame) -> Adjustment> Advisor for F {
-    fn advise(&mut self, frame: &TactileFrame, _verdict: &StabilityVerdict) -> Adjustment {
-        self(frame)
+impl<F: FnMut(&TactileFrame, &StabilityVerdict) -> Adjustment> Advisor for F {
+    fn advise(&mut self, frame: &TactileFrame, verdict: &StabilityVerdict) -> Adjustment {
+        self(frame, verdict)
     }
 }
