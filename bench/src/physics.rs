@@ -59,10 +59,10 @@ pub fn run(out: &Path, trials_per_object: usize) -> Result<()> {
             );
             let moved = w.guarded_move(&grasp.hand_in_object, grasp.spread, 120.0);
             let t1 = Instant::now();
-            let closed = moved.is_ok().then(|| w.close());
+            let closed = moved.is_ok().then(|| w.close_to_touch());
             let t2 = Instant::now();
             if closed.is_some() {
-                w.lift_and_shake(&ScoreThresholds::default());
+                w.squeeze_lift_and_shake(&ScoreThresholds::default());
             }
             let t3 = Instant::now();
             dynamic.push(t3 - t0);

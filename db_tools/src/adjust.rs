@@ -288,7 +288,7 @@ impl trial::Advisor for ServiceAdvisor<'_> {
 
 /// One pose error's story, with and without adjustment.
 #[derive(Serialize, Clone, Debug)]
-struct Trial {
+pub(crate) struct Trial {
     object: String,
     pose_error: PoseError,
     /// The first attempt's decision (with adjustment on).
@@ -301,9 +301,9 @@ struct Trial {
     residual_after_one: Option<(f32, f32)>,
     /// Some attempt of the adjusted trial was in force closure.
     force_closure_within_cap: bool,
-    adjustments: u32,
-    score: f32,
-    score_without_adjustment: f32,
+    pub(crate) adjustments: u32,
+    pub(crate) score: f32,
+    pub(crate) score_without_adjustment: f32,
     /// The adjusted trial's trace and the unadjusted one's.
     trace: trial::TrialTrace,
     trace_without_adjustment: trial::TrialTrace,
@@ -360,12 +360,7 @@ fn median(mut v: Vec<f32>) -> f32 {
 }
 
 fn mean(v: impl Iterator<Item = f32>) -> f32 {
-    let (n, sum) = v.fold((0usize, 0.0f32), |(n, s), x| (n + 1, s + x));
-    if n == 0 {
-        f32::NAN
-    } else {
-        sum / n as f32
-    }
+    trial::mean(v).unwrap_or(f32::NAN)
 }
 
 fn frac(n: usize, d: usize) -> f32 {
@@ -465,7 +460,7 @@ fn summarise(trials: &[&Trial]) -> Summary {
 }
 
 /// What eval-adjust holds for every trial: the query service, the estimate, the settings.
-struct Evaluator {
+pub(crate) struct Evaluator {
     service: ExperienceQueryService,
     estimate: stability::StabilityEstimate,
     /// Loaded for `--judge classifier` only.
@@ -473,6 +468,10 @@ struct Evaluator {
     judge: JudgeKind,
     physics: PhysicsKind,
     settings: LoopSettings,
+    /// The dynamic world's figures (the sweep varies the hand's friction).
+    pub(crate) dynamics: world::dynamics::DynamicsSettings,
+    /// Every object's mass times this (the sweep varies it).
+    pub(crate) mass_scale: f32,
 }
 
 /// The simulated truth of one attempt, taken when its frame was judged: the quasi-static
@@ -483,6 +482,35 @@ struct AttemptTruth {
 }
 
 impl Evaluator {
+    /// The in-process pipeline: the database behind the experience query (with the local
+    /// geometry path when asked), the judge, the world, the loop's settings.
+    pub(crate) fn new(
+        db: &std::path::Path,
+        query: &QueryFlags,
+        local_geometry: Switch,
+        judge: JudgeKind,
+        stability_model: &std::path::Path,
+        physics: PhysicsKind,
+        settings: LoopSettings,
+    ) -> Result<Self> {
+        settings.validate().context("--max-adjustments")?;
+        let db = ExperienceDb::open(db)?;
+        Ok(Evaluator {
+            service: ExperienceQueryService::new(db, query.settings()?)
+                .with_local_geometry((local_geometry == Switch::On).then(Default::default)),
+            estimate: stability::StabilityEstimate::default(),
+            classifier: match judge {
+                JudgeKind::Classifier => Some(stability::StabilityModel::load(stability_model)?),
+                _ => None,
+            },
+            judge,
+            physics,
+            settings,
+            dynamics: Default::default(),
+            mass_scale: 1.0,
+        })
+    }
+
     /// One run of the pipeline's trial loop on the simulated hand; also the truth of every
     /// attempt.
     fn run(
@@ -495,19 +523,23 @@ impl Evaluator {
         local_ms: &mut Vec<f64>,
     ) -> Result<(TrialRecord, Vec<AttemptTruth>)> {
         let grasp = item.grasp(None)?.to_pose()?;
+        let object = if self.mass_scale == 1.0 {
+            item.object.clone()
+        } else {
+            let mut heavier = (*item.object).clone();
+            heavier.mass_kg *= self.mass_scale;
+            std::sync::Arc::new(heavier)
+        };
         let hand = match self.physics {
-            PhysicsKind::QuasiStatic => SimHand::new(
-                item.object.clone(),
-                error,
-                item.on_table,
-                WorldSettings::default(),
-            ),
+            PhysicsKind::QuasiStatic => {
+                SimHand::new(object, error, item.on_table, WorldSettings::default())
+            }
             PhysicsKind::Dynamic => SimHand::dynamic(
-                item.object.clone(),
+                object,
                 error,
                 item.on_table,
                 WorldSettings::default(),
-                Default::default(),
+                self.dynamics,
                 Default::default(),
             ),
         };
@@ -563,7 +595,7 @@ impl Evaluator {
         Ok((record, truths))
     }
 
-    fn trial(&self, item: &CatalogObject, error: PoseError, n: u32) -> Result<Trial> {
+    pub(crate) fn trial(&self, item: &CatalogObject, error: PoseError, n: u32) -> Result<Trial> {
         let (mut query_us, mut local_geometry_ms) = (Vec::new(), Vec::new());
         let (with, truths) = self.run(
             item,
@@ -658,34 +690,38 @@ fn opt(v: Option<f32>) -> String {
     v.map_or("-".into(), |v| format!("{v:.2}"))
 }
 
+/// The five novel objects.
+pub(crate) fn novel_objects() -> Result<Vec<CatalogObject>> {
+    let objects_dir = world::default_objects_dir();
+    Ok(world::NOVEL_OBJECTS
+        .iter()
+        .map(|n| load_object(&format!("novel:{n}"), &objects_dir))
+        .collect::<Result<_, _>>()?)
+}
+
 pub fn eval_adjust(args: &EvalArgs) -> Result<()> {
     let settings = LoopSettings {
         max_adjustments: args.max_adjustments,
         ..LoopSettings::default()
     };
-    settings.validate().context("--max-adjustments")?;
-    let db = ExperienceDb::open(&args.db)?;
-    let objects_dir = world::default_objects_dir();
-    let items: Vec<CatalogObject> = match args.objects {
-        ObjectSet::Primitives => (0..db.data().stable.len())
-            .map(|s| load_object(&db.data().model_spec(s), &objects_dir))
-            .collect::<Result<_, _>>()?,
-        ObjectSet::Novel => world::NOVEL_OBJECTS
-            .iter()
-            .map(|n| load_object(&format!("novel:{n}"), &objects_dir))
-            .collect::<Result<_, _>>()?,
-    };
-    let evaluator = Evaluator {
-        service: ExperienceQueryService::new(db, args.query.settings()?)
-            .with_local_geometry((args.local_geometry == Switch::On).then(Default::default)),
-        estimate: stability::StabilityEstimate::default(),
-        classifier: match args.judge {
-            JudgeKind::Classifier => Some(stability::StabilityModel::load(&args.stability_model)?),
-            _ => None,
-        },
-        judge: args.judge,
-        physics: args.physics,
+    let evaluator = Evaluator::new(
+        &args.db,
+        &args.query,
+        args.local_geometry,
+        args.judge,
+        &args.stability_model,
+        args.physics,
         settings,
+    )?;
+    let items: Vec<CatalogObject> = match args.objects {
+        ObjectSet::Primitives => {
+            let db = ExperienceDb::open(&args.db)?;
+            let objects_dir = world::default_objects_dir();
+            (0..db.data().stable.len())
+                .map(|s| load_object(&db.data().model_spec(s), &objects_dir))
+                .collect::<Result<_, _>>()?
+        }
+        ObjectSet::Novel => novel_objects()?,
     };
     let judge_name = match args.judge {
         JudgeKind::Estimate => {

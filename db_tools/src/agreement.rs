@@ -188,8 +188,8 @@ fn run_both(d: &Draw) -> Result<Sample> {
         sample.blocked = true;
         return Ok(sample);
     }
-    dynamic.close();
-    let out = dynamic.lift_and_shake(&ScoreThresholds::default());
+    dynamic.close_to_touch();
+    let out = dynamic.squeeze_lift_and_shake(&ScoreThresholds::default());
     sample.dynamic_score = out.score;
     sample.max_displacement_mm = out.max_displacement_mm;
     sample.max_rotation_deg = out.max_rotation_deg;

@@ -10,6 +10,7 @@ mod plan;
 mod probe;
 mod stability;
 mod svg;
+mod sweep;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -64,6 +65,10 @@ enum Command {
     /// Write one of the project's own test meshes (a bottle of revolution, a torus, a bent
     /// box) as a Wavefront OBJ file in mm.
     Mesh(mesh::MeshArgs),
+    /// Where adjustment pays: the trial loop in-process on the five novel objects, with and
+    /// without adjustment, against the pose error's magnitude, the fingers' friction or the
+    /// objects' mass; a JSON of the scores with 95% intervals and an SVG plot.
+    Sweep(sweep::SweepArgs),
 }
 
 fn main() -> ExitCode {
@@ -87,6 +92,7 @@ fn main() -> ExitCode {
         Command::Explore(args) => explore::run(&args),
         Command::Plan(args) => plan::run(&args),
         Command::Mesh(args) => mesh::run(&args),
+        Command::Sweep(args) => sweep::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -51,16 +51,22 @@ pub struct ProbeArgs {
 /// The dynamic world's outcome of the same grasp.
 #[derive(Serialize)]
 struct PhysicsReport {
-    /// The paper's score, measured: 1 held moving at most 5 mm / 5 deg in the hand, 0.5 held
-    /// but moving more, 0 dropped.
+    /// The paper's score, measured: 1 held, moving at most 5 mm / 5 deg during the closure
+    /// (in the world) and from the squeeze to the end of the shake (in the hand); 0.5 held but
+    /// moving more; 0 dropped.
     score: f32,
+    /// Largest displacement and rotation in the hand from the start of the squeeze on.
     max_displacement_mm: f32,
     max_rotation_deg: f32,
+    /// How far the closure to touch pushed the object (its centre of mass), mm, and turned
+    /// it, deg, in the world.
+    closure_push_mm: f32,
+    closure_turn_deg: f32,
+    /// `closure`, `squeeze`, `lift` or `shake`: where the object first moved more than the
+    /// thresholds; null when it did not.
+    moved_during: Option<world::dynamics::Phase>,
     /// `lift` or `shake` when the object fell; null when it was held to the end.
     dropped_at: Option<world::dynamics::Phase>,
-    /// How far the closure pushed the object (its centre of mass), mm, and turned it, deg.
-    pushed_by_closure_mm: f32,
-    turned_by_closure_deg: f32,
     finger_stops: [world::FingerStop; 3],
     active_cells: Vec<usize>,
     /// The quasi-static analysis of the dynamic closure, where the object ended up.
@@ -88,8 +94,6 @@ fn run_physics(
         settings,
         world::dynamics::DynamicsSettings::default(),
     );
-    let com = |w: &world::dynamics::DynamicWorld| w.object_pose() * item.object.centre_of_mass;
-    let (before, turned_from) = (com(&dynamic), dynamic.object_pose().rotation);
     dynamic
         .guarded_move(goal, spread, settings.closure.approach_backoff_mm)
         .with_context(|| {
@@ -98,24 +102,19 @@ fn run_physics(
                 item.spec
             )
         })?;
-    let closed = dynamic.close();
+    let closed = dynamic.close_to_touch();
     let scene = dynamic.scene();
     let analysis = dynamic.analyse(&closed);
-    let pushed = (com(&dynamic) - before).norm();
-    let turned = dynamic
-        .object_pose()
-        .rotation
-        .angle_to(&turned_from)
-        .to_degrees();
-    let outcome = dynamic.lift_and_shake(&world::dynamics::ScoreThresholds::default());
+    let outcome = dynamic.squeeze_lift_and_shake(&world::dynamics::ScoreThresholds::default());
     Ok((
         PhysicsReport {
             score: outcome.score,
             max_displacement_mm: outcome.max_displacement_mm,
             max_rotation_deg: outcome.max_rotation_deg,
+            closure_push_mm: outcome.closure.push_mm,
+            closure_turn_deg: outcome.closure.turn_deg,
+            moved_during: outcome.moved_during,
             dropped_at: outcome.dropped_at,
-            pushed_by_closure_mm: pushed,
-            turned_by_closure_deg: turned,
             finger_stops: closed.finger_stops,
             active_cells: closed.tactile.active_cells(),
             epsilon: analysis.epsilon,
@@ -346,13 +345,14 @@ pub fn run(args: &ProbeArgs) -> Result<()> {
         );
         if let Some(p) = &report.physics {
             println!(
-                "physics       score {} (moved {:.1} mm / {:.1} deg in the hand, dropped at {}), closure pushed it {:.1} mm / {:.1} deg, fingers {:?}",
+                "physics       score {} (moved {:.1} mm / {:.1} deg in the hand from the squeeze on, past the thresholds during {}, dropped at {}), closure to touch pushed it {:.1} mm / {:.1} deg, fingers {:?}",
                 p.score,
                 p.max_displacement_mm,
                 p.max_rotation_deg,
+                p.moved_during.map_or("-".to_string(), |d| format!("{d:?}").to_lowercase()),
                 p.dropped_at.map_or("-".to_string(), |d| format!("{d:?}").to_lowercase()),
-                p.pushed_by_closure_mm,
-                p.turned_by_closure_deg,
+                p.closure_push_mm,
+                p.closure_turn_deg,
                 p.finger_stops
             );
         }

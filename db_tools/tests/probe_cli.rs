@@ -127,14 +127,36 @@ fn physics_prints_the_dynamic_outcome_beside_the_quasi_static_one() {
     let v = json(&["--object", CYLINDER, "--physics", "--json"]);
     let p = &v["physics"];
     assert_eq!(p["score"], 1.0, "{p}");
-    assert!(p["dropped_at"].is_null());
+    assert!(
+        p["dropped_at"].is_null() && p["moved_during"].is_null(),
+        "{p}"
+    );
     assert!(p["max_displacement_mm"].as_f64().unwrap() < 5.0);
     assert!(p["max_rotation_deg"].as_f64().unwrap() < 5.0);
+    // Closed to touch, the object felt where it stood.
+    assert!(p["closure_push_mm"].as_f64().unwrap() < 1.0, "{p}");
+    assert!(p["closure_turn_deg"].as_f64().unwrap() < 1.0, "{p}");
     // Lift (0.5 s at 100 mm/s... 1 s) and the shake (480 deg at 120 deg/s: 4 s) were simulated.
     assert!(p["simulated_s"].as_f64().unwrap() > 5.0, "{p}");
     assert_eq!(p["finger_stops"].as_array().unwrap().len(), 3);
     // The quasi-static fields are still there.
     assert_eq!(v["force_closure"], true);
+    // 25 mm off-centre: the closure to touch leaves the cylinder where it stands, the
+    // squeeze shoves it, and the score says when.
+    let v = json(&[
+        "--object",
+        CYLINDER,
+        "--physics",
+        "--json",
+        "--pose-error=25,0,0",
+    ]);
+    let p = &v["physics"];
+    assert!(p["closure_push_mm"].as_f64().unwrap() < 2.0, "{p}");
+    assert_eq!(
+        (&p["score"], &p["moved_during"]),
+        (&0.5.into(), &"squeeze".into()),
+        "{p}"
+    );
     // Without --physics there is no physics object.
     assert!(json(&["--object", CYLINDER, "--json"])["physics"].is_null());
 }

@@ -4,11 +4,11 @@
 //! measured). It alone (with the oracle judge beside it) touches the truth.
 
 use crate::tactile_frame;
-use ipc::{Header, StabilityVerdict, TactileFrame};
+use ipc::{Header, MotionPhase, StabilityVerdict, TactileFrame};
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
 use std::sync::{Arc, Mutex};
-use trial::{Hand, HandError, HoldOutcome};
-use world::dynamics::{DynamicWorld, DynamicsSettings, ScoreThresholds};
+use trial::{ClosureMotion, Hand, HandError, HoldOutcome};
+use world::dynamics::{DynamicWorld, DynamicsSettings, Phase, ScoreThresholds};
 use world::{GraspAnalysis, GraspOutcome, Object, PoseError, Scene, SimWorld, WorldSettings};
 
 /// Which world the simulated hand acts in.
@@ -146,9 +146,20 @@ impl Hand for SimHand {
                 let (pose, spread) = at.ok_or(HandError::NotClosed)?;
                 (world.close_at(pose, spread), world.scene.clone())
             }
-            Model::Dynamic { world, .. } => (world.close(), world.scene()),
+            Model::Dynamic { world, .. } => (world.close_to_touch(), world.scene()),
         };
         Ok(self.remember(outcome, scene))
+    }
+
+    fn last_closure_motion(&self) -> Option<ClosureMotion> {
+        match &self.model {
+            // The quasi-static object never moves.
+            Model::QuasiStatic { .. } => None,
+            Model::Dynamic { world, .. } => world.last_closure_motion().map(|m| ClosureMotion {
+                push_mm: m.push_mm,
+                turn_deg: m.turn_deg,
+            }),
+        }
     }
 
     fn open(&mut self) {
@@ -160,20 +171,12 @@ impl Hand for SimHand {
         self.scene().table
     }
 
-    fn touch(&mut self) -> Result<TactileFrame, HandError> {
-        let (outcome, scene) = match &mut self.model {
-            Model::QuasiStatic { .. } => return self.close(),
-            Model::Dynamic { world, .. } => (world.touch(), world.scene()),
-        };
-        Ok(self.remember(outcome, scene))
-    }
-
-    fn lift_and_shake(&mut self) -> Result<HoldOutcome, HandError> {
+    fn squeeze_lift_and_shake(&mut self) -> Result<HoldOutcome, HandError> {
         let analysis = self.analysis().ok_or(HandError::NotClosed)?;
         match &mut self.model {
             Model::QuasiStatic { .. } => Ok(hold_outcome(&analysis)),
             Model::Dynamic { world, thresholds } => {
-                let measured = world.lift_and_shake(thresholds);
+                let measured = world.squeeze_lift_and_shake(thresholds);
                 Ok(HoldOutcome {
                     lifted: measured.lifted,
                     held_through_shake: measured.held_through_shake,
@@ -182,9 +185,21 @@ impl Hand for SimHand {
                     epsilon: Some(analysis.epsilon as f32),
                     max_displacement_mm: Some(measured.max_displacement_mm),
                     max_rotation_deg: Some(measured.max_rotation_deg),
+                    moved_during: Some(measured.moved_during.map_or(MotionPhase::Never, phase)),
+                    dropped_at: measured.dropped_at.map_or(MotionPhase::Never, phase),
                 })
             }
         }
+    }
+}
+
+/// The world's phase as the wire names it.
+fn phase(p: Phase) -> MotionPhase {
+    match p {
+        Phase::Closure => MotionPhase::Closure,
+        Phase::Squeeze => MotionPhase::Squeeze,
+        Phase::Lift => MotionPhase::Lift,
+        Phase::Shake => MotionPhase::Shake,
     }
 }
 
@@ -199,6 +214,12 @@ pub fn hold_outcome(a: &GraspAnalysis) -> HoldOutcome {
         epsilon: Some(a.epsilon as f32),
         max_displacement_mm: None,
         max_rotation_deg: None,
+        moved_during: None,
+        dropped_at: match (a.lift_ok, a.shake_ok) {
+            (false, _) => MotionPhase::Lift,
+            (true, false) => MotionPhase::Shake,
+            (true, true) => MotionPhase::Never,
+        },
     }
 }
 

@@ -21,7 +21,7 @@ fn trial(spec: &str, error: PoseError) -> (f32, world::GraspAnalysis, u32) {
         .unwrap();
     let felt = hand.close().unwrap();
     let analysis = hand.analysis().unwrap();
-    let hold = hand.lift_and_shake().unwrap();
+    let hold = hand.squeeze_lift_and_shake().unwrap();
     assert_eq!(hold.epsilon, Some(analysis.epsilon as f32));
     (hold.score(), analysis, felt.contact_count)
 }
@@ -77,7 +77,10 @@ fn the_hand_refuses_what_it_cannot_do() {
         WorldSettings::default(),
     );
     assert_eq!(hand.close().unwrap_err(), HandError::NotClosed);
-    assert_eq!(hand.lift_and_shake().unwrap_err(), HandError::NotClosed);
+    assert_eq!(
+        hand.squeeze_lift_and_shake().unwrap_err(),
+        HandError::NotClosed
+    );
     // A goal inside the object, and no room to back off: blocked.
     let inside = nalgebra::Isometry3::translation(0.0, 0.0, 50.0);
     assert!(matches!(
@@ -139,4 +142,18 @@ fn the_dynamic_hand_runs_the_trial_loop_the_same_way_twice() {
     assert!(hold.max_displacement_mm.unwrap().is_finite());
     assert!(hold.max_rotation_deg.unwrap().is_finite());
     assert_eq!(a.attempts.len(), 1);
+    // Felt at touch, scored on the paper's criterion: where it moved is known, and the
+    // closure's own push is traced.
+    assert_eq!(
+        a.attempts[0].frame.closure_phase,
+        ipc::ClosurePhase::Touch as u32
+    );
+    let push = a.attempts[0].closure_motion.unwrap();
+    assert!(push.push_mm.is_finite() && push.push_mm < 5.0, "{push:?}");
+    let moved = hold.moved_during.unwrap();
+    assert_eq!(
+        moved == ipc::MotionPhase::Never,
+        a.score() == 1.0,
+        "{hold:?}"
+    );
 }

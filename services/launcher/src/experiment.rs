@@ -305,6 +305,8 @@ impl Driver {
                             epsilon: None,
                             max_displacement_mm: None,
                             max_rotation_deg: None,
+                            moved_during: None,
+                            dropped_at: None,
                             reason: Some(FailReason::NoReport.name().to_string()),
                         },
                     },

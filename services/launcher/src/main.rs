@@ -65,6 +65,11 @@ enum Cmd {
         /// `tgrasp replay` replays it).
         #[arg(long)]
         record: Option<PathBuf>,
+        /// Pose errors per object instead of the config's `trials_per_object` (the README's
+        /// headline table uses 100). The config run is then written to OUT/experiment.toml
+        /// and handed to the processes from there.
+        #[arg(long, value_name = "N")]
+        trials_per_object: Option<usize>,
     },
     /// Record every message of a running pipeline into an MCAP file until SIGINT or SIGTERM.
     Record(record::RecordArgs),
@@ -272,14 +277,50 @@ fn build_database(db_config: &Path, path: &Path) -> Result<()> {
     Ok(())
 }
 
+/// The experiment config with `trials_per_object` replaced, checked as a file would be and
+/// written to `out/experiment.toml`, whose path is returned.
+fn override_trials(
+    config: &Path,
+    experiment: &mut config::ExperimentConfig,
+    trials_per_object: usize,
+    out: &Path,
+) -> Result<PathBuf> {
+    experiment.trials_per_object = trials_per_object;
+    let text = toml::to_string(experiment)?;
+    let written = out.join("experiment.toml");
+    *experiment = config::ExperimentConfig::parse(&text, &written).with_context(|| {
+        format!(
+            "{} with --trials-per-object {trials_per_object}",
+            config.display()
+        )
+    })?;
+    std::fs::create_dir_all(out)?;
+    let header = format!(
+        "# {} with trials_per_object = {trials_per_object} (tgrasp experiment --trials-per-object)\n",
+        config.display()
+    );
+    std::fs::write(&written, header + &text)
+        .with_context(|| format!("writing {}", written.display()))?;
+    Ok(written)
+}
+
 fn experiment(
     config: &Path,
     pipeline: &Path,
     db_config: &Path,
     out: &Path,
     record: Option<PathBuf>,
+    trials_per_object: Option<usize>,
 ) -> Result<()> {
-    let experiment = config::ExperimentConfig::load(config)?;
+    let mut experiment = config::ExperimentConfig::load(config)?;
+    let overridden;
+    let config = match trials_per_object {
+        Some(n) => {
+            overridden = override_trials(config, &mut experiment, n, out)?;
+            overridden.as_path()
+        }
+        None => config,
+    };
     // Every object is loaded (and its grasp checked) before any process starts.
     let objects_dir = world::default_objects_dir();
     for (i, spec) in experiment.objects.iter().enumerate() {
@@ -570,7 +611,15 @@ fn main() -> std::process::ExitCode {
             db_config,
             out,
             record,
-        } => experiment(&config, &pipeline, &db_config, &out, record),
+            trials_per_object,
+        } => experiment(
+            &config,
+            &pipeline,
+            &db_config,
+            &out,
+            record,
+            trials_per_object,
+        ),
         Cmd::Record(args) => record::record(&args),
         Cmd::Replay(args) => replay::replay(&args),
         Cmd::Status(args) => status::status(&args),

@@ -6,7 +6,7 @@ use anyhow::Result;
 use config::ExperimentConfig;
 use serde::Serialize;
 use std::path::Path;
-use trial::{Breakdown, Ending};
+use trial::{wilson_ci95, Breakdown, Ending};
 
 /// An object's short name in the tables.
 fn short_name(spec: &str) -> String {
@@ -23,23 +23,23 @@ fn of_object(
         .filter(move |r| r.plan.object == object as u32 && r.plan.adjust == adjust)
 }
 
+/// A table's mean: 0 for an object with no trials yet.
 fn mean(v: impl Iterator<Item = f32>) -> f32 {
-    let (n, sum) = v.fold((0usize, 0.0f32), |(n, s), x| (n + 1, s + x));
-    if n == 0 {
-        0.0
-    } else {
-        sum / n as f32
-    }
+    trial::mean(v).unwrap_or(0.0)
 }
 
 #[derive(Serialize)]
 struct Row {
     object: String,
     grasps: usize,
-    avg_adjustments: f32,
+    /// Adjustments per grasp (with adjustment).
+    adjustments_mean: f32,
     lift_up: usize,
     score: f32,
+    /// The Wilson interval at 95% of `score`.
+    score_ci95: [f32; 2],
     score_without_adjustment: f32,
+    score_without_adjustment_ci95: [f32; 2],
     /// Trials (with adjustment) that took the local-geometry path: far from all experience,
     /// the hand explored (and adjusted when a grasp could be planned on the patches).
     local_geometry: usize,
@@ -55,14 +55,19 @@ pub fn write_table1(results: &[TrialResult], config: &ExperimentConfig, out: &Pa
         .enumerate()
         .map(|(i, name)| {
             let with: Vec<&TrialResult> = of_object(results, i, true).collect();
+            let without: Vec<&TrialResult> = of_object(results, i, false).collect();
+            // Mean score per grasp, as the paper's Table I gives it.
+            let score = mean(with.iter().map(|r| r.score));
+            let score_without_adjustment = mean(without.iter().map(|r| r.score));
             Row {
                 object: short_name(name),
                 grasps: with.len(),
-                avg_adjustments: mean(with.iter().map(|r| r.adjustments as f32)),
+                adjustments_mean: mean(with.iter().map(|r| r.adjustments as f32)),
                 lift_up: with.iter().filter(|r| r.outcome.lifted).count(),
-                // Mean score per grasp, as the paper's Table I gives it.
-                score: mean(with.iter().map(|r| r.score)),
-                score_without_adjustment: mean(of_object(results, i, false).map(|r| r.score)),
+                score,
+                score_ci95: wilson_ci95(score, with.len()),
+                score_without_adjustment,
+                score_without_adjustment_ci95: wilson_ci95(score_without_adjustment, without.len()),
                 local_geometry: with
                     .iter()
                     .filter(|r| r.attempts.iter().any(|a| a.local_geometry.is_some()))
@@ -78,16 +83,20 @@ pub fn write_table1(results: &[TrialResult], config: &ExperimentConfig, out: &Pa
         out.join("table1.json"),
         serde_json::to_string_pretty(&rows)? + "\n",
     )?;
-    let mut md = String::from("| Object | # of grasps | Avg. # adj. | Lift-up | Score | Score without adjustment | Local geometry (planned) |\n|---|---|---|---|---|---|---|\n");
+    let mut md = String::from("| Object | # of grasps | Avg. # adj. | Lift-up | Score (95% CI) | Score without adjustment (95% CI) | Local geometry (planned) |\n|---|---|---|---|---|---|---|\n");
     for r in &rows {
         md += &format!(
-            "| {} | {} | {:.1} | {} | {:.2} | {:.2} | {} ({}) |\n",
+            "| {} | {} | {:.1} | {} | {:.2} ({:.2}-{:.2}) | {:.2} ({:.2}-{:.2}) | {} ({}) |\n",
             r.object,
             r.grasps,
-            r.avg_adjustments,
+            r.adjustments_mean,
             r.lift_up,
             r.score,
+            r.score_ci95[0],
+            r.score_ci95[1],
             r.score_without_adjustment,
+            r.score_without_adjustment_ci95[0],
+            r.score_without_adjustment_ci95[1],
             r.local_geometry,
             r.local_geometry_planned
         );
@@ -97,23 +106,30 @@ pub fn write_table1(results: &[TrialResult], config: &ExperimentConfig, out: &Pa
     Ok(())
 }
 
-/// Fig. 7: bars per object, with (blue) and without (red) adjustment.
+/// Fig. 7: bars per object, with (blue) and without (red) adjustment, with their 95%
+/// intervals as error bars.
 fn fig7(rows: &[Row]) -> String {
     let (w, h, pad) = (120.0 * rows.len() as f32 + 80.0, 320.0f32, 40.0f32);
     let top = 1.0f32;
     let y = |v: f32| h - pad - (h - 2.0 * pad) * v / top;
-    let mut svg = format!("<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" font-family=\"sans-serif\" font-size=\"12\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n<text x=\"{pad}\" y=\"20\">Mean score per object (1 = stable throughout): with adjustment (blue), without (red)</text>\n<line x1=\"{pad}\" y1=\"{0}\" x2=\"{1}\" y2=\"{0}\" stroke=\"black\"/>\n", h - pad, w - 20.0);
+    let mut svg = format!("<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" font-family=\"sans-serif\" font-size=\"12\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n<text x=\"{pad}\" y=\"20\">Mean score per object (1 = stable throughout): with adjustment (blue), without (red); bars: 95% Wilson interval</text>\n<line x1=\"{pad}\" y1=\"{0}\" x2=\"{1}\" y2=\"{0}\" stroke=\"black\"/>\n", h - pad, w - 20.0);
     for (i, r) in rows.iter().enumerate() {
         let x = pad + 20.0 + 120.0 * i as f32;
-        for (k, (v, colour)) in [
-            (r.score, "#2b6cb0"),
-            (r.score_without_adjustment, "#c53030"),
+        for (k, (v, [lo, hi], colour)) in [
+            (r.score, r.score_ci95, "#2b6cb0"),
+            (
+                r.score_without_adjustment,
+                r.score_without_adjustment_ci95,
+                "#c53030",
+            ),
         ]
         .into_iter()
         .enumerate()
         {
             let bx = x + 40.0 * k as f32;
-            svg += &format!("<rect x=\"{bx}\" y=\"{:.1}\" width=\"34\" height=\"{:.1}\" fill=\"{colour}\"/>\n<text x=\"{:.1}\" y=\"{:.1}\">{v:.2}</text>\n", y(v), h - pad - y(v), bx + 4.0, y(v) - 4.0);
+            let mid = bx + 17.0;
+            svg += &format!("<rect x=\"{bx}\" y=\"{:.1}\" width=\"34\" height=\"{:.1}\" fill=\"{colour}\"/>\n<text x=\"{:.1}\" y=\"{:.1}\">{v:.2}</text>\n", y(v), h - pad - y(v), bx + 4.0, y(hi) - 4.0);
+            svg += &format!("<path d=\"M{:.1} {:.1} H{:.1} M{mid:.1} {:.1} V{:.1} M{:.1} {:.1} H{:.1}\" stroke=\"black\" fill=\"none\"/>\n", mid - 5.0, y(hi), mid + 5.0, y(hi), y(lo), mid - 5.0, y(lo), mid + 5.0);
         }
         svg += &format!(
             "<text x=\"{x}\" y=\"{:.1}\">{}</text>\n",
@@ -181,8 +197,8 @@ pub fn write_breakdown(
     for e in Ending::ALL {
         md += &format!(" {} |", e.heading());
     }
-    md += " Verdict precision | Verdict recall |\n|---|---|---|---|";
-    md += &"---|".repeat(Ending::ALL.len() + 2);
+    md += " Verdict precision | Verdict recall | Moved during (closure / squeeze / lift / shake) | Dropped at (lift / shake) |\n|---|---|---|---|";
+    md += &"---|".repeat(Ending::ALL.len() + 4);
     md += "\n";
     for r in &rows {
         let b = &r.breakdown;
@@ -196,10 +212,18 @@ pub fn write_breakdown(
         for e in Ending::ALL {
             md += &format!(" {} |", cell(b, e));
         }
+        let count =
+            |m: &std::collections::BTreeMap<String, usize>, k: &str| m.get(k).copied().unwrap_or(0);
         md += &format!(
-            " {} | {} |\n",
+            " {} | {} | {} / {} / {} / {} | {} / {} |\n",
             share(b.verdict_precision),
-            share(b.verdict_recall)
+            share(b.verdict_recall),
+            count(&b.moved_during, "closure"),
+            count(&b.moved_during, "squeeze"),
+            count(&b.moved_during, "lift"),
+            count(&b.moved_during, "shake"),
+            count(&b.dropped_at, "lift"),
+            count(&b.dropped_at, "shake"),
         );
     }
     std::fs::write(out.join("breakdown.md"), md)?;

@@ -402,7 +402,13 @@ fn the_experiment_writes_table_and_figure_and_resumes() {
     assert_eq!(table[1]["object"], "mug");
     assert_eq!(table[0]["grasps"], 1);
     let md = std::fs::read_to_string(out.join("table1.md")).unwrap();
-    assert!(md.starts_with("| Object | # of grasps | Avg. # adj. | Lift-up | Score |"));
+    assert!(md.starts_with(
+        "| Object | # of grasps | Avg. # adj. | Lift-up | Score (95% CI) | Score without adjustment (95% CI) |"
+    ));
+    // Each score with its interval, which holds it.
+    let ci = table[0]["score_ci95"].as_array().unwrap();
+    let score = table[0]["score"].as_f64().unwrap();
+    assert!(ci[0].as_f64().unwrap() <= score && score <= ci[1].as_f64().unwrap());
     assert!(std::fs::read_to_string(out.join("fig7.svg"))
         .unwrap()
         .starts_with("<svg"));
@@ -682,6 +688,8 @@ fn empty_report() -> TrialReport {
         max_rotation_deg: f32::NAN,
         fail_reason: 0,
         attempt_count: 0,
+        moved_during: 0,
+        dropped_at: 0,
         attempts: [ipc::AttemptTrace::EMPTY; ipc::MAX_ATTEMPTS],
     }
 }
@@ -983,12 +991,21 @@ fn a_rogue_publisher_is_refused_and_counted_and_the_real_trials_are_unaffected()
 }
 
 /// The last line of each trial in a results file, by trial.
+/// Each trial's result, its measured times (the local-geometry path's) left out: what two
+/// runs of the same trials must agree on.
 fn results_by_trial(path: &Path) -> std::collections::BTreeMap<u64, serde_json::Value> {
     std::fs::read_to_string(path)
         .unwrap()
         .lines()
         .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap())
-        .map(|v| (v["plan"]["trial"].as_u64().unwrap(), v))
+        .map(|mut v| {
+            for a in v["attempts"].as_array_mut().into_iter().flatten() {
+                if let Some(local) = a.get_mut("local_geometry").and_then(|l| l.as_object_mut()) {
+                    local.remove("time_ms");
+                }
+            }
+            (v["plan"]["trial"].as_u64().unwrap(), v)
+        })
         .collect()
 }
 

@@ -24,6 +24,8 @@ fn shipped_configs_load() {
     assert_eq!(e.objects.len(), 5);
     assert_eq!(e.trials_per_object, 10);
     assert_eq!((e.pose_error.x_mm, e.pose_error.theta_deg), (30.0, 20.0));
+    let meshes = ExperimentConfig::load(&shipped("experiment-meshes.toml")).unwrap();
+    assert_eq!((meshes.objects.len(), meshes.trials_per_object), (4, 100));
 }
 
 #[test]
@@ -246,6 +248,22 @@ fn out_of_range_values_are_errors_naming_file_field_and_value() {
             "trials_per_object = 10",
             "trials_per_object = 100000000",
             "trials_per_object",
+        ),
+        // The score's thresholds and the closure to touch.
+        (
+            "held_max_displacement_mm = 5.0",
+            "held_max_displacement_mm = -5.0",
+            "score.held_max_displacement_mm = -5",
+        ),
+        (
+            "held_max_rotation_deg = 5.0",
+            "held_max_rotation_deg = 500.0",
+            "score.held_max_rotation_deg = 500",
+        ),
+        (
+            "[dynamics]",
+            "[dynamics]\ntouch_proximal_torque_nm = 0.0",
+            "dynamics.touch_proximal_torque_nm = 0",
         ),
     ] {
         let e = ExperimentConfig::parse(&exp.replacen(from, to, 1), p)

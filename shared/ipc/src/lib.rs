@@ -2,6 +2,8 @@
 //! names (`names`). Services are iceoryx2 publish-subscribe services in shared memory.
 
 pub mod channel;
+pub mod codes;
+pub mod limits;
 pub mod messages;
 pub mod names;
 pub mod node;
@@ -11,6 +13,8 @@ pub mod serve;
 pub mod testing;
 
 pub use channel::{open_node, Receiver, Sender, Tap, TransportError};
+pub use codes::{AttemptDecision, ClosurePhase, FailReason, MotionPhase};
+pub use limits::AdjustmentLimits;
 pub use messages::*;
 pub use names::{PrefixError, ServiceNames};
 pub use node::{

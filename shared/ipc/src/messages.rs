@@ -6,6 +6,7 @@
 //! Units: mm, radians, nanoseconds since the UNIX epoch (CLOCK_REALTIME, shared by every
 //! process on the machine). Poses are `[x, y, z, qw, qx, qy, qz]`.
 
+use crate::codes::{AttemptDecision, ClosurePhase, FailReason, MotionPhase};
 use iceoryx2::prelude::ZeroCopySend;
 
 /// Tactile cells on the Barrett hand (K = 96).
@@ -104,7 +105,9 @@ pub struct TactileFrame {
     pub contact_cells: [u8; CELLS],
     /// Where the hand is (world) when it felt this.
     pub hand_pose: [f32; 7],
-    pub _pad: u32,
+    /// A [`ClosurePhase`] as u32: read at touch (0, what the pipeline judges) or after the
+    /// squeeze (1).
+    pub closure_phase: u32,
 }
 
 /// The stability classifier's verdict on a frame.
@@ -213,155 +216,6 @@ pub struct ExplorationResult {
     pub pads: [u8; MAX_FELT_POINTS],
 }
 
-/// How a trial ended, with the reason for a score below 1 in words. One enum for the whole
-/// pipeline: the executor, the runner and the results file use these numbers and names.
-///
-/// | n | name | meaning |
-/// |---|---|---|
-/// | 0 | (none) | held firmly through lift and shake: score 1 |
-/// | 1 | `approach_blocked` | the first guarded move could not start (hand would start in the object or table) |
-/// | 2 | `adjustment_blocked` | an adjusted guarded move could not start |
-/// | 3 | `hand_error` | the hand could not close or read its pads |
-/// | 4 | `timeout` | no verdict or answer came after every retry |
-/// | 5 | `dropped_on_lift` | the object fell during the lift |
-/// | 6 | `dropped_on_shake` | the object fell during the shake |
-/// | 7 | `not_force_closure` | held through the shake, but not in force closure (quasi-static 0.5) |
-/// | 8 | `moved_in_hand` | held through the shake, but it moved in the hand (dynamic 0.5) |
-/// | 9 | `unknown_object` | the executor has no object of that index |
-/// | 10 | `no_report` | the runner heard nothing of the trial within its timeout |
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
-#[repr(u32)]
-pub enum FailReason {
-    None = 0,
-    ApproachBlocked = 1,
-    AdjustmentBlocked = 2,
-    HandError = 3,
-    Timeout = 4,
-    DroppedOnLift = 5,
-    DroppedOnShake = 6,
-    NotForceClosure = 7,
-    MovedInHand = 8,
-    UnknownObject = 9,
-    NoReport = 10,
-}
-
-impl FailReason {
-    pub const ALL: [FailReason; 11] = [
-        FailReason::None,
-        FailReason::ApproachBlocked,
-        FailReason::AdjustmentBlocked,
-        FailReason::HandError,
-        FailReason::Timeout,
-        FailReason::DroppedOnLift,
-        FailReason::DroppedOnShake,
-        FailReason::NotForceClosure,
-        FailReason::MovedInHand,
-        FailReason::UnknownObject,
-        FailReason::NoReport,
-    ];
-
-    pub fn from_u32(n: u32) -> Option<Self> {
-        Self::ALL.get(n as usize).copied()
-    }
-
-    /// The reason in words, as the results file writes it (`none` for a firm hold).
-    pub fn name(self) -> &'static str {
-        match self {
-            FailReason::None => "none",
-            FailReason::ApproachBlocked => "approach_blocked",
-            FailReason::AdjustmentBlocked => "adjustment_blocked",
-            FailReason::HandError => "hand_error",
-            FailReason::Timeout => "timeout",
-            FailReason::DroppedOnLift => "dropped_on_lift",
-            FailReason::DroppedOnShake => "dropped_on_shake",
-            FailReason::NotForceClosure => "not_force_closure",
-            FailReason::MovedInHand => "moved_in_hand",
-            FailReason::UnknownObject => "unknown_object",
-            FailReason::NoReport => "no_report",
-        }
-    }
-
-    pub fn from_name(name: &str) -> Option<Self> {
-        Self::ALL.into_iter().find(|r| r.name() == name)
-    }
-}
-
-/// What happened to one attempt's frame: the step of the trial loop it led to.
-///
-/// | n | name | meaning |
-/// |---|---|---|
-/// | 0 | `judged_stable` | the stability verdict said stable: lift |
-/// | 1 | `close_enough` | unstable, but closer than t1 to experience: lift |
-/// | 2 | `adjust` | unstable: the adjustment was applied (the next attempt follows) |
-/// | 3 | `no_similar_experience` | unstable, farther than t2 from all experience: lift |
-/// | 4 | `cap_reached` | unstable, but the per-trial cap on adjustments was reached: lift |
-/// | 5 | `adjustment_off` | unstable, but the trial runs without adjustment: lift |
-/// | 6 | `no_answer` | the verdict or the answer never came (the trial timed out) |
-/// | 7 | `local_geometry` | unstable, far from experience: explored, and the adjustment planned on the fitted patches was applied |
-/// | 8 | `no_local_plan` | unstable, far from experience, explored, but nothing could be planned on what was felt: re-grasp as before and lift |
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
-#[repr(u32)]
-pub enum AttemptDecision {
-    JudgedStable = 0,
-    CloseEnough = 1,
-    Adjust = 2,
-    NoSimilarExperience = 3,
-    CapReached = 4,
-    AdjustmentOff = 5,
-    NoAnswer = 6,
-    LocalGeometry = 7,
-    NoLocalPlan = 8,
-}
-
-impl AttemptDecision {
-    pub const ALL: [AttemptDecision; 9] = [
-        AttemptDecision::JudgedStable,
-        AttemptDecision::CloseEnough,
-        AttemptDecision::Adjust,
-        AttemptDecision::NoSimilarExperience,
-        AttemptDecision::CapReached,
-        AttemptDecision::AdjustmentOff,
-        AttemptDecision::NoAnswer,
-        AttemptDecision::LocalGeometry,
-        AttemptDecision::NoLocalPlan,
-    ];
-
-    pub fn from_u32(n: u32) -> Option<Self> {
-        Self::ALL.get(n as usize).copied()
-    }
-
-    pub fn name(self) -> &'static str {
-        match self {
-            AttemptDecision::JudgedStable => "judged_stable",
-            AttemptDecision::CloseEnough => "close_enough",
-            AttemptDecision::Adjust => "adjust",
-            AttemptDecision::NoSimilarExperience => "no_similar_experience",
-            AttemptDecision::CapReached => "cap_reached",
-            AttemptDecision::AdjustmentOff => "adjustment_off",
-            AttemptDecision::NoAnswer => "no_answer",
-            AttemptDecision::LocalGeometry => "local_geometry",
-            AttemptDecision::NoLocalPlan => "no_local_plan",
-        }
-    }
-
-    pub fn from_name(name: &str) -> Option<Self> {
-        Self::ALL.into_iter().find(|d| d.name() == name)
-    }
-}
-
-impl From<Decision> for AttemptDecision {
-    fn from(d: Decision) -> Self {
-        match d {
-            Decision::CloseEnough => AttemptDecision::CloseEnough,
-            Decision::Adjust => AttemptDecision::Adjust,
-            Decision::NoSimilarExperience => AttemptDecision::NoSimilarExperience,
-            // The loop records the exploration's outcome in place of the request.
-            Decision::Explore => AttemptDecision::NoLocalPlan,
-            Decision::LocalGeometry => AttemptDecision::LocalGeometry,
-        }
-    }
-}
-
 /// Attempts a trial report can describe: the first grasp and up to 7 adjustments.
 pub const MAX_ATTEMPTS: usize = 8;
 
@@ -400,6 +254,10 @@ pub struct AttemptTrace {
     pub patches: u32,
     pub patch_residual_mm: [f32; MAX_PATCHES],
     pub local_geometry_ms: f32,
+    /// How far this attempt's closure to touch moved the object in the world: its centre of
+    /// mass, mm, and its orientation, deg; NaN when not measured.
+    pub closure_push_mm: f32,
+    pub closure_turn_deg: f32,
 }
 
 impl AttemptTrace {
@@ -419,6 +277,8 @@ impl AttemptTrace {
         patches: 0,
         patch_residual_mm: [0.0; MAX_PATCHES],
         local_geometry_ms: 0.0,
+        closure_push_mm: f32::NAN,
+        closure_turn_deg: f32::NAN,
     };
 }
 
@@ -453,6 +313,12 @@ pub struct TrialReport {
     pub fail_reason: u32,
     /// Attempts traced: the first `attempt_count` of `attempts`.
     pub attempt_count: u32,
+    /// A [`MotionPhase`] as u32: the first phase of the final attempt in which the object
+    /// moved more than the score's thresholds (its closure, the squeeze, the lift, the
+    /// shake), `Never`, or `Unknown`.
+    pub moved_during: u32,
+    /// A [`MotionPhase`] as u32: where the object fell (`Lift`, `Shake`), or `Never`.
+    pub dropped_at: u32,
     pub attempts: [AttemptTrace; MAX_ATTEMPTS],
 }
 
@@ -464,6 +330,16 @@ impl TrialReport {
 
     pub fn reason(&self) -> Option<FailReason> {
         FailReason::from_u32(self.fail_reason)
+    }
+
+    /// Where the object moved more than the thresholds (None: the field is damaged).
+    pub fn moved_during(&self) -> Option<MotionPhase> {
+        MotionPhase::from_u32(self.moved_during)
+    }
+
+    /// Where the object fell (None: the field is damaged).
+    pub fn dropped_at(&self) -> Option<MotionPhase> {
+        MotionPhase::from_u32(self.dropped_at)
     }
 }
 
@@ -477,8 +353,8 @@ const _: () = assert!(size_of::<TactileFrame>() == 1720);
 const _: () = assert!(size_of::<StabilityVerdict>() == 56);
 const _: () = assert!(size_of::<Adjustment>() == 120);
 const _: () = assert!(size_of::<ExplorationResult>() == 88 + 25 * MAX_FELT_POINTS);
-const _: () = assert!(size_of::<AttemptTrace>() == 88);
-const _: () = assert!(size_of::<TrialReport>() == 776);
+const _: () = assert!(size_of::<AttemptTrace>() == 96);
+const _: () = assert!(size_of::<TrialReport>() == 848);
 
 /// A message that must not go further: what is wrong with it.
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -552,7 +428,7 @@ impl TactileFrame {
             contacts: [[0.0; 3]; CELLS],
             contact_cells: [0; CELLS],
             hand_pose: [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
-            _pad: 0,
+            closure_phase: ClosurePhase::Touch as u32,
         }
     }
 
@@ -591,6 +467,14 @@ impl TactileFrame {
                 field: "contact_cells",
                 value: c as f64,
                 range: "0..96",
+            });
+        }
+        if ClosurePhase::from_u32(self.closure_phase).is_none() {
+            return Err(MessageError::OutOfRange {
+                message: M,
+                field: "closure_phase",
+                value: self.closure_phase as f64,
+                range: "a ClosurePhase (0 touch, 1 squeeze)",
             });
         }
         unit_quaternion(M, "hand_pose", &self.hand_pose[3..])?;
@@ -872,6 +756,19 @@ impl TrialReport {
                 range: "a FailReason (0..=10)",
             });
         }
+        for (field, value) in [
+            ("moved_during", self.moved_during),
+            ("dropped_at", self.dropped_at),
+        ] {
+            if MotionPhase::from_u32(value).is_none() {
+                return Err(MessageError::OutOfRange {
+                    message: M,
+                    field,
+                    value: value as f64,
+                    range: "a MotionPhase (0..=5)",
+                });
+            }
+        }
         if self.attempt_count as usize > MAX_ATTEMPTS || self.adjustments as usize >= MAX_ATTEMPTS {
             return Err(MessageError::OutOfRange {
                 message: M,
@@ -879,79 +776,6 @@ impl TrialReport {
                 value: self.attempt_count.max(self.adjustments) as f64,
                 range: "0..=8",
             });
-        }
-        Ok(())
-    }
-}
-
-/// The largest adjustment a database can give: its synthesised adjustments are weighted
-/// averages of the stored ones, so none is larger than the largest stored (plus rounding).
-/// Anything beyond came from a damaged database or a forged message and must never reach
-/// the hand.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct AdjustmentLimits {
-    /// Largest |position|, mm.
-    pub position_mm: f32,
-    /// Largest rotation angle, rad.
-    pub rotation_rad: f32,
-    /// Largest |spread change|, rad.
-    pub spread_rad: f32,
-}
-
-impl AdjustmentLimits {
-    /// The envelope without a database at hand (the hand executor's default): ten times the
-    /// paper's perturbation grid (+-30 mm, +-20 deg, +-5 deg spread) in position, and the
-    /// joint's range in angle. Still stops a damaged number from throwing the hand.
-    pub const HAND: AdjustmentLimits = AdjustmentLimits {
-        position_mm: 300.0,
-        rotation_rad: std::f32::consts::FRAC_PI_2,
-        spread_rad: std::f32::consts::FRAC_PI_2,
-    };
-
-    /// Rounding allowed over the envelope (the eigenvector average, f32 arithmetic).
-    const SLACK: f32 = 1e-3;
-
-    /// The rotation angle of a unit quaternion `[w, x, y, z]`, rad.
-    pub fn rotation_angle(q: &[f32; 4]) -> f32 {
-        let v = (q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).sqrt();
-        2.0 * v.atan2(q[0].abs())
-    }
-
-    /// Checks an adjustment (already `validate`d) against the envelope.
-    pub fn check(&self, a: &Adjustment) -> Result<(), MessageError> {
-        const M: &str = "Adjustment";
-        let out = |field, value: f32, range| {
-            Err(MessageError::OutOfRange {
-                message: M,
-                field,
-                value: value as f64,
-                range,
-            })
-        };
-        let p = a.position;
-        let norm = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt();
-        if norm.is_nan() || norm > self.position_mm * (1.0 + Self::SLACK) + Self::SLACK {
-            return out(
-                "position",
-                norm,
-                "|position| within the database's largest adjustment",
-            );
-        }
-        let angle = Self::rotation_angle(&a.orientation);
-        if angle.is_nan() || angle > self.rotation_rad * (1.0 + Self::SLACK) + Self::SLACK {
-            return out(
-                "orientation",
-                angle,
-                "rotation within the database's largest adjustment",
-            );
-        }
-        if a.spread.is_nan() || a.spread.abs() > self.spread_rad * (1.0 + Self::SLACK) + Self::SLACK
-        {
-            return out(
-                "spread",
-                a.spread,
-                "|spread| within the database's largest adjustment",
-            );
         }
         Ok(())
     }

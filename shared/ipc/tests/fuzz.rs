@@ -184,6 +184,7 @@ proptest! {
             adjustments: b.u32(), lifted: b.u32(), held_through_shake: b.u32(),
             force_closure: b.u32(), epsilon: b.f32(), max_displacement_mm: b.f32(),
             max_rotation_deg: b.f32(), fail_reason: b.u32(), attempt_count: b.u32(),
+            moved_during: b.u32(), dropped_at: b.u32(),
             attempts: [AttemptTrace::EMPTY; MAX_ATTEMPTS],
         };
         for a in r.attempts.iter_mut() {
@@ -193,6 +194,7 @@ proptest! {
         }
         if r.validate().is_ok() {
             prop_assert!((0.0..=1.0).contains(&r.score) && r.reason().is_some());
+            prop_assert!(r.moved_during().is_some() && r.dropped_at().is_some());
             prop_assert!(r.traced_attempts().len() == r.attempt_count as usize);
         }
     }

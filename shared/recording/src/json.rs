@@ -195,7 +195,8 @@ json_struct!(TactileFrame, "tgrasp.TactileFrame", {
     contacts: [[f32; 3]; 96] = "active cell centres, hand frame, mm",
     contact_cells: [u8; 96] = "the cell of each contact",
     hand_pose: [f32; 7] = "where the hand is, world: x, y, z mm, qw, qx, qy, qz",
-}, padding { _pad });
+    closure_phase: u32 = "the closure it was read in: 0 touch (judged), 1 after the squeeze",
+});
 
 json_struct!(StabilityVerdict, "tgrasp.StabilityVerdict", {
     header: Header = "trial, attempt, seq, publish time",
@@ -252,6 +253,8 @@ json_struct!(AttemptTrace, "tgrasp.AttemptTrace", {
     patches: u32 = "local geometry: patches fitted",
     patch_residual_mm: [f32; 4] = "local geometry: the first patches' residuals, mm",
     local_geometry_ms: f32 = "local geometry: time to explore, fit and plan, ms",
+    closure_push_mm: f32 = "how far this attempt's closure to touch moved the object, mm; null when not measured",
+    closure_turn_deg: f32 = "how far it turned the object, deg; null when not measured",
 });
 
 json_struct!(TrialReport, "tgrasp.TrialReport", {
@@ -268,6 +271,8 @@ json_struct!(TrialReport, "tgrasp.TrialReport", {
     max_rotation_deg: f32 = "largest rotation in the hand, deg; null when not measured",
     fail_reason: u32 = "ipc::FailReason as a number (0: held firmly)",
     attempt_count: u32 = "attempts traced: the first attempt_count of attempts",
+    moved_during: u32 = "ipc::MotionPhase: where the object first moved past the thresholds (0 never)",
+    dropped_at: u32 = "ipc::MotionPhase: where the object fell (0 never)",
     attempts: [AttemptTrace; 8] = "the trace of every attempt",
 });
 
@@ -279,7 +284,10 @@ mod tests {
     fn schemas_list_every_field_and_decoding_names_the_bad_one() {
         let s = TactileFrame::schema();
         assert_eq!(s["title"], "tgrasp.TactileFrame");
-        assert_eq!(s["required"].as_array().map(Vec::len), Some(7));
+        assert_eq!(s["required"].as_array().map(Vec::len), Some(8));
+        assert!(s["properties"]["closure_phase"]["description"]
+            .as_str()
+            .is_some_and(|d| d.contains("touch")));
         assert_eq!(s["properties"]["readings"]["maxItems"], 96);
         let mut v = TactileFrame::empty(Header::default()).to_json();
         v["joints"][3] = json!("x");

@@ -270,7 +270,7 @@ fn run(d: &Draw, estimate: &StabilityEstimate) -> Result<Option<Sample>, TrainEr
     if hand.guarded_move(&goal, spread, backoff).is_err() {
         return Ok(None);
     }
-    let (Ok(frame), Ok(hold)) = (hand.close(), hand.lift_and_shake()) else {
+    let (Ok(frame), Ok(hold)) = (hand.close(), hand.squeeze_lift_and_shake()) else {
         return Ok(None);
     };
     Ok(Some(Sample {

@@ -1,6 +1,6 @@
 //! Exploring the local geometry around a grasp (the paper's Section IV-C): a pattern of small
 //! hand motions around the current grasp, each a guarded approach and a light closure
-//! (`Hand::touch`), and the points the tactile cells felt, with the pads' normals from the
+//! (`Hand::close`, to touch), and the points the tactile cells felt, with the pads' normals from the
 //! joints (never from the object), all in the hand frame of the grasp being explored.
 //!
 //! The pattern shifts the hand across the pads (along the palm's x), along the fingers'
@@ -173,7 +173,7 @@ pub fn explore<H: Hand>(
             }
             Err(e) => return Err(e),
         }
-        let frame = hand.touch()?;
+        let frame = hand.close()?;
         out.points
             .extend(felt_points(&frame, base, pattern.sensing_range_mm));
         out.moves += 1;

@@ -1,7 +1,13 @@
 //! The hand (and arm) the trial loop drives. The simulated hand implements it; a real
 //! Barrett driver can replace it without touching the loop.
+//!
+//! A grasp closes in two phases: `close` closes to touch (each finger stops at its first
+//! tactile contact, or where its joint stalls at a light torque: the object is felt where it
+//! stands, and that frame is judged), and only when the loop leaves to lift does
+//! `squeeze_lift_and_shake` close on at the full drive torque, lift and shake. A real Barrett
+//! does the same with its pads and its strain gauges.
 
-use ipc::TactileFrame;
+use ipc::{MotionPhase, TactileFrame};
 use nalgebra::Isometry3;
 
 /// A motion or reading the hand could not make.
@@ -35,6 +41,19 @@ pub struct HoldOutcome {
     pub max_displacement_mm: Option<f32>,
     /// Largest rotation of the object in the hand over the same time, deg, when measured.
     pub max_rotation_deg: Option<f32>,
+    /// The first phase in which the object moved more than the score's thresholds (the final
+    /// closure, the squeeze, the lift, the shake; `Never`), when measured.
+    pub moved_during: Option<MotionPhase>,
+    /// Where it fell (`Lift`, `Shake`, or `Never`).
+    pub dropped_at: MotionPhase,
+}
+
+/// How far a closure to touch moved the object in the world: its centre of mass, mm, and its
+/// orientation, deg (the simulation's truth; a real hand with a camera could tell).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ClosureMotion {
+    pub push_mm: f32,
+    pub turn_deg: f32,
 }
 
 impl HoldOutcome {
@@ -78,19 +97,20 @@ pub trait Hand {
         spread: f32,
         backoff_mm: f32,
     ) -> Result<(), HandError>;
-    /// Closes the fingers until they are blocked and reads the pads: joints, readings,
-    /// contacts and hand pose (the loop stamps the header).
+    /// Closes to touch: each finger closes until its tactile cells register contact (or its
+    /// joint stalls at a light torque) and stops there, without squeezing; reads the pads:
+    /// joints, readings, contacts and hand pose (the loop stamps the header; the frame's
+    /// `closure_phase` is `Touch`).
     fn close(&mut self) -> Result<TactileFrame, HandError>;
+    /// How far the last `close` moved the object, when the hand can know it.
+    fn last_closure_motion(&self) -> Option<ClosureMotion> {
+        None
+    }
     /// Opens the fingers.
     fn open(&mut self);
-    /// Closes the fingers until each is stopped by what it touches, without squeezing (an
-    /// exploration touch: the object should not be pushed away). A hand that cannot close
-    /// gently closes as it always does.
-    fn touch(&mut self) -> Result<TactileFrame, HandError> {
-        self.close()
-    }
-    /// Lifts the object and shakes it (the last arm joint through +-60 deg).
-    fn lift_and_shake(&mut self) -> Result<HoldOutcome, HandError>;
+    /// Squeezes with the full drive torque from where the fingers touched, lifts the object
+    /// and shakes it (the last arm joint through +-60 deg).
+    fn squeeze_lift_and_shake(&mut self) -> Result<HoldOutcome, HandError>;
     /// Whether the object stands on the work table, the plane z = 0 of the world frame
     /// (the robot's own set-up, not the object's pose).
     fn on_table(&self) -> bool {

@@ -25,10 +25,10 @@ pub mod summary;
 pub mod trial_loop;
 
 pub use advice::{Advisor, Judge};
-pub use hand::{Hand, HandError, HoldOutcome};
+pub use hand::{ClosureMotion, Hand, HandError, HoldOutcome};
 pub use in_process::run_in_process;
 pub use record::{
     AdjustmentTrace, AttemptJson, AttemptRecord, OutcomeTrace, TrialRecord, TrialTrace,
 };
-pub use summary::{Breakdown, Ending, EndingCount};
+pub use summary::{mean, wilson_ci95, Breakdown, Ending, EndingCount};
 pub use trial_loop::{LoopSettings, SettingsError, Step, TrialLoop};

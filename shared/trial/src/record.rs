@@ -3,10 +3,10 @@
 //! the hand executor publishes) and its JSON trace (`TrialTrace`, one line of
 //! `trials.jsonl`).
 
-use crate::hand::HoldOutcome;
+use crate::hand::{ClosureMotion, HoldOutcome};
 use ipc::{
-    Adjustment, AttemptDecision, AttemptTrace, FailReason, Header, TactileFrame, TrialReport,
-    MAX_ATTEMPTS, MAX_PATCHES,
+    Adjustment, AttemptDecision, AttemptTrace, FailReason, Header, MotionPhase, TactileFrame,
+    TrialReport, MAX_ATTEMPTS, MAX_PATCHES,
 };
 use serde::{Deserialize, Serialize};
 
@@ -72,6 +72,8 @@ pub struct AttemptRecord {
     pub adjustment: Option<AdjustmentTrace>,
     /// The local-geometry path, when this attempt took it.
     pub local_geometry: Option<LocalGeometryTrace>,
+    /// How far this attempt's closure to touch moved the object (None: not measured).
+    pub closure_motion: Option<ClosureMotion>,
 }
 
 impl AttemptRecord {
@@ -85,6 +87,7 @@ impl AttemptRecord {
             nearest_experience: None,
             adjustment: None,
             local_geometry: None,
+            closure_motion: None,
         }
     }
 
@@ -116,6 +119,8 @@ impl AttemptRecord {
             patches: local.map_or(0, |l| l.patch_residuals_mm.len().min(MAX_PATCHES) as u32),
             patch_residual_mm,
             local_geometry_ms: local.map_or(0.0, |l| l.time_ms),
+            closure_push_mm: self.closure_motion.map_or(f32::NAN, |m| m.push_mm),
+            closure_turn_deg: self.closure_motion.map_or(f32::NAN, |m| m.turn_deg),
         }
     }
 }
@@ -166,6 +171,10 @@ impl TrialRecord {
             max_rotation_deg: hold.and_then(|h| h.max_rotation_deg).unwrap_or(f32::NAN),
             fail_reason: self.reason as u32,
             attempt_count: self.attempts.len().min(MAX_ATTEMPTS) as u32,
+            moved_during: hold.map_or(MotionPhase::Never, |h| {
+                h.moved_during.unwrap_or(MotionPhase::Unknown)
+            }) as u32,
+            dropped_at: hold.map_or(MotionPhase::Never, |h| h.dropped_at) as u32,
             attempts,
         }
     }
@@ -197,6 +206,13 @@ pub struct AttemptJson {
     pub adjustment: Option<AdjustmentTrace>,
     /// Active tactile cells.
     pub contacts: u32,
+    /// How far this attempt's closure to touch moved the object in the world: its centre of
+    /// mass, mm, and its orientation, deg (null: not measured). Traced for every attempt,
+    /// scored for the final one only.
+    #[serde(default)]
+    pub closure_push_mm: Option<f32>,
+    #[serde(default)]
+    pub closure_turn_deg: Option<f32>,
     /// The local-geometry path (decisions `local_geometry` and `no_local_plan`); absent
     /// otherwise.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -214,13 +230,21 @@ pub struct OutcomeTrace {
     pub force_closure: Option<bool>,
     /// The simulated truth (null: unknown).
     pub epsilon: Option<f32>,
-    /// Largest displacement of the object in the hand from the end of the closure to the end
-    /// of the shake, mm (null: not measured, the quasi-static world, or never lifted).
+    /// Largest displacement of the object in the hand from the start of the squeeze to the
+    /// end of the shake, mm (null: not measured, the quasi-static world, or never lifted).
     #[serde(default)]
     pub max_displacement_mm: Option<f32>,
     /// Largest rotation of the object in the hand, deg (null: not measured).
     #[serde(default)]
     pub max_rotation_deg: Option<f32>,
+    /// The first phase in which the object moved more than the score's thresholds:
+    /// `closure` (the final attempt's closure to touch), `squeeze`, `lift` or `shake`; null
+    /// when it did not, or when it was not measured (see `reason`).
+    #[serde(default)]
+    pub moved_during: Option<String>,
+    /// Where the object fell: `lift` or `shake`; null when it did not.
+    #[serde(default)]
+    pub dropped_at: Option<String>,
     /// Why the score is below 1, in words (`ipc::FailReason`); null when it is 1.
     pub reason: Option<String>,
 }
@@ -235,6 +259,12 @@ pub struct TrialTrace {
 
 fn finite(v: f32) -> Option<f32> {
     v.is_finite().then_some(v)
+}
+
+/// A phase the trace names: null for `never` and `unknown`.
+fn phase_name(p: Option<MotionPhase>) -> Option<String> {
+    p.filter(|p| !matches!(p, MotionPhase::Never | MotionPhase::Unknown))
+        .map(|p| p.name().to_string())
 }
 
 impl TrialTrace {
@@ -262,6 +292,8 @@ impl TrialTrace {
                     spread_rad: a.spread,
                 }),
                 contacts: a.contacts,
+                closure_push_mm: finite(a.closure_push_mm),
+                closure_turn_deg: finite(a.closure_turn_deg),
                 local_geometry: (a.exploration_moves > 0).then(|| LocalGeometryTrace {
                     exploration_moves: a.exploration_moves,
                     patch_residuals_mm: a.patch_residual_mm
@@ -286,6 +318,8 @@ impl TrialTrace {
                 epsilon: finite(r.epsilon),
                 max_displacement_mm: finite(r.max_displacement_mm),
                 max_rotation_deg: finite(r.max_rotation_deg),
+                moved_during: phase_name(r.moved_during()),
+                dropped_at: phase_name(r.dropped_at()),
                 reason: (reason != FailReason::None).then(|| reason.name().to_string()),
             },
         }

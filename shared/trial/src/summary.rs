@@ -106,6 +106,10 @@ pub struct Breakdown {
     pub verdict_precision: Option<f32>,
     /// Of the final grasps that scored 1, the share judged stable (null: none scored 1).
     pub verdict_recall: Option<f32>,
+    /// Trials by where the object first moved past the score's thresholds (`closure`,
+    /// `squeeze`, `lift`, `shake`), and by where it fell (`lift`, `shake`).
+    pub moved_during: BTreeMap<String, usize>,
+    pub dropped_at: BTreeMap<String, usize>,
 }
 
 fn share(n: usize, d: usize) -> Option<f32> {
@@ -128,6 +132,12 @@ impl Breakdown {
             e.trials += 1;
             e.held += firm as usize;
             *sums.entry(ending).or_default() += score;
+            if let Some(p) = &t.outcome.moved_during {
+                *b.moved_during.entry(p.clone()).or_default() += 1;
+            }
+            if let Some(p) = &t.outcome.dropped_at {
+                *b.dropped_at.entry(p.clone()).or_default() += 1;
+            }
             if let Some(stable) = t.final_verdict() {
                 judged_stable += stable as usize;
                 held += firm as usize;
@@ -149,5 +159,50 @@ impl Breakdown {
 
     pub fn count(&self, ending: Ending) -> EndingCount {
         self.endings.get(&ending).copied().unwrap_or_default()
+    }
+}
+
+/// The mean of `values`; None when there are none (each caller says what an empty set shows:
+/// a table's 0, a summary's NaN).
+pub fn mean(values: impl IntoIterator<Item = f32>) -> Option<f32> {
+    let (n, sum) = values
+        .into_iter()
+        .fold((0usize, 0.0f32), |(n, s), x| (n + 1, s + x));
+    (n > 0).then(|| sum / n as f32)
+}
+
+/// The Wilson score interval at 95% of a mean score `p` over `n` trials (each 0, 0.5 or 1,
+/// taken as a proportion): it stays within [0, 1] and is not empty at p = 1, unlike the
+/// normal approximation. `[0, 1]` for no trials.
+pub fn wilson_ci95(p: f32, n: usize) -> [f32; 2] {
+    if n == 0 {
+        return [0.0, 1.0];
+    }
+    let (p, n, z) = (p.clamp(0.0, 1.0) as f64, n as f64, 1.959_964f64);
+    let z2 = z * z;
+    let centre = (p + z2 / (2.0 * n)) / (1.0 + z2 / n);
+    let half = z / (1.0 + z2 / n) * (p * (1.0 - p) / n + z2 / (4.0 * n * n)).sqrt();
+    [
+        (centre - half).max(0.0) as f32,
+        (centre + half).min(1.0) as f32,
+    ]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::wilson_ci95;
+
+    #[test]
+    fn wilson_interval_matches_the_formula_worked_by_hand() {
+        // 9 of 10: 0.596 to 0.982 by the formula of Wilson (1927).
+        let [lo, hi] = wilson_ci95(0.9, 10);
+        assert!(
+            (lo - 0.596).abs() < 1e-3 && (hi - 0.982).abs() < 1e-3,
+            "{lo} {hi}"
+        );
+        // All held: the interval is not empty and tops at 1.
+        let [lo, hi] = wilson_ci95(1.0, 100);
+        assert!((lo - 0.963).abs() < 1e-3 && hi == 1.0, "{lo} {hi}");
+        assert_eq!(wilson_ci95(0.5, 0), [0.0, 1.0]);
     }
 }

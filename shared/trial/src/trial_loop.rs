@@ -2,8 +2,8 @@
 //! over iceoryx2 (the hand executor: frames published, verdicts and answers arriving later)
 //! and in-process (`run_in_process`: the judge and the advisor called at once).
 //!
-//! close, frame -> verdict "stable" (or adjustment off, or the cap reached) -> lift, shake,
-//! score; "unstable" -> wait for the advisor's answer; "adjust" -> open, set the spread, move
+//! close to touch, frame -> verdict "stable" (or adjustment off, or the cap reached) ->
+//! squeeze, lift, shake, score; "unstable" -> wait for the advisor's answer; "adjust" -> open, set the spread, move
 //! to the adjustment back-off from the new goal, guarded approach, close, next frame
 //! (attempt + 1; from the first approach's back-off when the adjusted one cannot start);
 //! "close enough" or "no similar experience" -> lift, shake, score; "explore" (far from all
@@ -205,6 +205,7 @@ impl<H: Hand> TrialLoop<H> {
         let Ok(mut frame) = self.hand.close() else {
             return self.finish(FailReason::HandError, false);
         };
+        let closure_motion = self.hand.last_closure_motion();
         let attempt = self.attempts.len() as u32;
         frame.header = Header {
             trial: self.trial(),
@@ -213,7 +214,9 @@ impl<H: Hand> TrialLoop<H> {
             _reserved: 0,
             sent_ns: now_ns,
         };
-        self.attempts.push(AttemptRecord::new(frame));
+        let mut record = AttemptRecord::new(frame);
+        record.closure_motion = closure_motion;
+        self.attempts.push(record);
         self.waiting = Waiting::Verdict;
         self.sent_at_ns = now_ns;
         self.retries = 0;
@@ -455,11 +458,13 @@ impl<H: Hand> TrialLoop<H> {
         self.finish(FailReason::Timeout, false)
     }
 
-    /// Lifts and shakes (when the grasp got that far) and records the trial.
+    /// Squeezes, lifts and shakes (when the grasp got that far) and records the trial. The
+    /// only place the hand squeezes: every decision that ends a trial comes here, an
+    /// adjustment or an exploration opens from touch.
     fn finish(&mut self, reason: FailReason, grasped: bool) -> Step {
         self.waiting = Waiting::Finished;
         let hold = if grasped {
-            match self.hand.lift_and_shake() {
+            match self.hand.squeeze_lift_and_shake() {
                 Ok(hold) => Some(hold),
                 Err(_) => return self.finish(FailReason::HandError, false),
             }

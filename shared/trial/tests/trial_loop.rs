@@ -5,11 +5,11 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly by design
 
 use ipc::{
-    Adjustment, AttemptDecision, Decision, FailReason, GraspCommand, Header, StabilityVerdict,
-    TactileFrame, TrialStart,
+    Adjustment, AttemptDecision, Decision, FailReason, GraspCommand, Header, MotionPhase,
+    StabilityVerdict, TactileFrame, TrialStart,
 };
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
-use trial::{Hand, HandError, HoldOutcome, LoopSettings, Step, TrialLoop};
+use trial::{ClosureMotion, Hand, HandError, HoldOutcome, LoopSettings, Step, TrialLoop};
 
 /// A hand that records its goals, feels `contacts` cells on every closure and holds as told.
 #[derive(Debug, Default)]
@@ -20,6 +20,8 @@ struct ScriptedHand {
     contacts: u32,
     opened: usize,
     lifted: usize,
+    /// Every call, in order: `move`, `close`, `open`, `squeeze`.
+    log: Vec<&'static str>,
 }
 
 const FIRM: HoldOutcome = HoldOutcome {
@@ -30,6 +32,8 @@ const FIRM: HoldOutcome = HoldOutcome {
     epsilon: Some(0.2),
     max_displacement_mm: None,
     max_rotation_deg: None,
+    moved_during: Some(MotionPhase::Never),
+    dropped_at: MotionPhase::Never,
 };
 
 impl Hand for ScriptedHand {
@@ -40,6 +44,7 @@ impl Hand for ScriptedHand {
         backoff_mm: f32,
     ) -> Result<(), HandError> {
         self.goals.push((*goal, spread, backoff_mm));
+        self.log.push("move");
         if self.blocked_moves.contains(&(self.goals.len() - 1)) {
             return Err(HandError::Blocked {
                 why: "scripted".into(),
@@ -57,15 +62,26 @@ impl Hand for ScriptedHand {
         }
         // Each closure feels one more cell, so attempts can be told apart.
         self.contacts += 1;
+        self.log.push("close");
         Ok(f)
+    }
+
+    /// The n-th closure pushed the object n mm.
+    fn last_closure_motion(&self) -> Option<ClosureMotion> {
+        Some(ClosureMotion {
+            push_mm: self.contacts as f32,
+            turn_deg: 0.5,
+        })
     }
 
     fn open(&mut self) {
         self.opened += 1;
+        self.log.push("open");
     }
 
-    fn lift_and_shake(&mut self) -> Result<HoldOutcome, HandError> {
+    fn squeeze_lift_and_shake(&mut self) -> Result<HoldOutcome, HandError> {
         self.lifted += 1;
+        self.log.push("squeeze");
         Ok(FIRM)
     }
 }
@@ -191,6 +207,67 @@ fn an_unstable_grasp_is_adjusted_by_the_answer_then_lifted() {
         [10.0, 0.0, 0.0]
     );
     assert_eq!((r.attempts[0].contacts(), r.attempts[1].contacts()), (0, 1));
+}
+
+#[test]
+fn the_hand_squeezes_only_when_the_loop_leaves_to_lift() {
+    const TOUCH: [&str; 2] = ["move", "close"];
+    const ADJUSTED: [&str; 5] = ["move", "close", "open", "move", "close"];
+    // Unstable and waiting for the answer: felt, not squeezed.
+    let mut t = TrialLoop::new(&start(true), ScriptedHand::default(), settings(1));
+    let f0 = frame_of(t.on_command(&command(), 0));
+    assert_eq!(t.on_verdict(&verdict(&f0, false)), Step::Wait);
+    assert_eq!(t.hand().log, TOUCH);
+    // An adjustment opens from touch; only the cap, reached on the next frame, squeezes.
+    let f1 = frame_of(t.on_adjustment(&answer(&f0, Decision::Adjust), 0));
+    assert_eq!(t.hand().log, ADJUSTED);
+    let r = record_of(t.on_verdict(&verdict(&f1, false)));
+    assert_eq!(r.attempts[1].decision, AttemptDecision::CapReached);
+    assert_eq!(t.hand().log, [&ADJUSTED[..], &["squeeze"]].concat());
+    // Each attempt keeps how far its own closure moved the object.
+    let pushes: Vec<_> = r
+        .attempts
+        .iter()
+        .map(|a| a.closure_motion.unwrap().push_mm)
+        .collect();
+    assert_eq!(pushes, [1.0, 2.0]);
+    let json = r.trace();
+    assert_eq!(json.attempts[1].closure_push_mm, Some(2.0));
+    assert_eq!(json.outcome.moved_during, None, "it never moved");
+
+    // Every other way out of the loop: one squeeze, after the last closure.
+    let lifted_after = |adjust: bool, stable: bool, answer_with: Option<Decision>| {
+        let mut t = TrialLoop::new(&start(adjust), ScriptedHand::default(), settings(3));
+        let f = frame_of(t.on_command(&command(), 0));
+        let mut step = t.on_verdict(&verdict(&f, stable));
+        if let Some(d) = answer_with {
+            assert_eq!(t.hand().log, TOUCH);
+            step = t.on_adjustment(&answer(&f, d), 0);
+        }
+        let r = record_of(step);
+        (r.attempts[0].decision, t.hand().log.clone())
+    };
+    for (adjust, stable, answer_with, decision) in [
+        (true, true, None, AttemptDecision::JudgedStable),
+        (false, false, None, AttemptDecision::AdjustmentOff),
+        (
+            true,
+            false,
+            Some(Decision::CloseEnough),
+            AttemptDecision::CloseEnough,
+        ),
+        (
+            true,
+            false,
+            Some(Decision::NoSimilarExperience),
+            AttemptDecision::NoSimilarExperience,
+        ),
+    ] {
+        assert_eq!(
+            lifted_after(adjust, stable, answer_with),
+            (decision, vec!["move", "close", "squeeze"])
+        );
+    }
 }
 
 #[test]
@@ -397,6 +474,8 @@ fn scores_and_reasons_follow_how_the_object_held() {
         epsilon: None,
         max_displacement_mm: measured,
         max_rotation_deg: measured,
+        moved_during: measured.map(|_| MotionPhase::Never),
+        dropped_at: MotionPhase::Never,
     };
     let cases = [
         (

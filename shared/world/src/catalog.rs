@@ -190,7 +190,13 @@ pub fn load_object(spec: &str, objects_dir: &Path) -> Result<CatalogObject, Spec
         "mesh" => load_mesh_spec(spec, body),
         _ => {
             let primitive = parse_primitive(spec)?;
-            let object = Arc::new(Object::from_primitive(&primitive)?);
+            let mut object = Object::from_primitive(&primitive)?;
+            object.symmetric_about_vertical = matches!(
+                primitive,
+                Primitive::Cylinder { .. } | Primitive::Sphere { .. }
+            );
+            let vertical_symmetry = object.symmetric_about_vertical;
+            let object = Arc::new(object);
             let grasps = PRIMITIVE_GRASPS
                 .iter()
                 .filter_map(|&n| primitive_grasp(&primitive, n).map(|g| (n.to_string(), g)))
@@ -200,10 +206,7 @@ pub fn load_object(spec: &str, objects_dir: &Path) -> Result<CatalogObject, Spec
                 object,
                 grasps,
                 on_table: false,
-                vertical_symmetry: matches!(
-                    primitive,
-                    Primitive::Cylinder { .. } | Primitive::Sphere { .. }
-                ),
+                vertical_symmetry,
             })
         }
     }
@@ -333,6 +336,7 @@ pub fn load_novel_file(name: &str, path: &Path) -> Result<CatalogObject, SpecErr
         g.to_pose()
             .map_err(|e| file_error(format!("grasps.{n}: {e}")))?;
     }
+    object.symmetric_about_vertical = file.symmetric_about_vertical;
     Ok(CatalogObject {
         spec: format!("novel:{name}"),
         object: Arc::new(object),

@@ -285,6 +285,9 @@ pub struct Object {
     pub aabb_max: Point3<f32>,
     /// Triangles of the surface for drawing, object frame.
     pub outline: Arc<Vec<[Point3<f32>; 3]>>,
+    /// A body of revolution about its z axis (cylinders, spheres, bottles): spinning about
+    /// that axis leaves it where it was, so the score does not count that spin as motion.
+    pub symmetric_about_vertical: bool,
     /// The parts as rigid-body colliders, made once on first use (`dynamic_parts`).
     dynamic: Arc<OnceLock<Vec<(parry3d::math::Pose, SharedShape)>>>,
 }
@@ -565,6 +568,7 @@ impl Object {
             aabb_min: from_glam_point(aabb.mins),
             aabb_max: from_glam_point(aabb.maxs),
             outline: Arc::new(outline),
+            symmetric_about_vertical: false,
             dynamic: Arc::new(OnceLock::new()),
         })
     }

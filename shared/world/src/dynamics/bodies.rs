@@ -353,6 +353,27 @@ impl Physics {
             .any(|(_, c)| self.collider_touches_object(*c))
     }
 
+    /// Whether the object lies within `mm` of a hand link now (a contact point of the
+    /// narrow phase at most that far apart, touching or about to).
+    pub fn link_within_mm(&self, link: LinkId, mm: f32) -> bool {
+        self.hand
+            .colliders
+            .iter()
+            .filter(|(l, _)| *l == link)
+            .any(|(_, c)| {
+                self.object.colliders.iter().any(|o| {
+                    self.world
+                        .narrow_phase
+                        .contact_pair(*c, *o)
+                        .is_some_and(|p| {
+                            p.manifolds()
+                                .iter()
+                                .any(|m| m.points.iter().any(|pt| pt.dist <= mm))
+                        })
+                })
+            })
+    }
+
     fn collider_touches_object(&self, collider: ColliderHandle) -> bool {
         self.object.colliders.iter().any(|o| {
             self.world

@@ -8,6 +8,11 @@
 //!
 //! Blocking is judged from a joint's progress over a short window, not from its speed, which
 //! jitters with the contacts.
+//!
+//! A closure is one of two kinds (`Closing`): *to touch*, where a link also stops as soon as
+//! the object lies within the tactile cells' reach of it (a real Barrett stops its motor on
+//! the pads' first reading), or the *squeeze*, which closes on from where the fingers stand
+//! until the drive torque is blocked.
 
 use super::bodies::Physics;
 use super::{DynamicsSettings, N_M};
@@ -26,6 +31,10 @@ const COUPLING_STIFFNESS: f32 = 1e4;
 const COUPLING_DAMPING: f32 = 1e2;
 /// The distal lags its coupled angle by more than this when its link is blocked, rad.
 const COUPLING_LAG_RAD: f32 = 0.02;
+/// A closing joint pushed back open by more than this is blocked at once, rad (0.3 deg, half
+/// a millimetre at the fingertip): the BH8's worm gear cannot be turned back, so what pushes
+/// a closing finger open meets a stalled motor, not a yielding one.
+const PUSHED_BACK_RAD: f32 = 0.005;
 
 /// Where a finger is in its closure.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -40,12 +49,26 @@ pub enum DrivePhase {
     Holding,
 }
 
+/// What ends a closure besides a blocked drive.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Closing {
+    /// Each link also stops when the object comes within this distance of it, mm (the
+    /// tactile cells' reach): the object is felt, not pushed.
+    ToTouch { within_mm: f32 },
+    /// On from where the finger stands until its drive is blocked.
+    Squeeze,
+}
+
 /// The drive of one finger.
 #[derive(Clone, Debug)]
 pub struct FingerDrive {
     pub finger: Finger,
     pub phase: DrivePhase,
     pub stop: FingerStop,
+    closing: Closing,
+    /// The distal's coupled angle never goes below this (its angle when this closure began:
+    /// a squeeze after a touch must not open a distal that closed alone).
+    distal_floor: f32,
     /// (time s, angle rad) of the joint being watched for blocking.
     window: VecDeque<(f32, f32)>,
     proximal: ImpulseJointHandle,
@@ -99,6 +122,8 @@ impl FingerDrive {
             finger,
             phase: DrivePhase::Open,
             stop: FingerStop::Free,
+            closing: Closing::Squeeze,
+            distal_floor: 0.0,
             window: VecDeque::new(),
             proximal: physics.hand.proximal_joints[finger.index()],
             distal: physics.hand.distal_joints[finger.index()],
@@ -121,10 +146,12 @@ impl FingerDrive {
         }
     }
 
-    /// Starts closing.
-    pub fn close(&mut self, physics: &mut Physics, settings: &DynamicsSettings) {
+    /// Starts closing from where the finger stands.
+    pub fn close(&mut self, physics: &mut Physics, settings: &DynamicsSettings, closing: Closing) {
         self.phase = DrivePhase::Coupled;
+        self.closing = closing;
         self.window.clear();
+        self.distal_floor = physics.joint_angle(self.distal);
         set_velocity(
             physics,
             self.proximal,
@@ -135,13 +162,26 @@ impl FingerDrive {
         set_coupled(
             physics,
             self.distal,
-            p * barrett::DISTAL_COUPLING,
+            (p * barrett::DISTAL_COUPLING).max(self.distal_floor),
             settings.hold_torque_nm,
         );
     }
 
-    /// Whether the watched joint advanced less than the stall threshold over the window.
+    /// Whether this closure stops at touch and `link` is within reach of the object.
+    fn touched(&self, physics: &Physics, link: LinkId) -> bool {
+        match self.closing {
+            Closing::ToTouch { within_mm } => physics.link_within_mm(link, within_mm),
+            Closing::Squeeze => false,
+        }
+    }
+
+    /// Whether the watched joint advanced less than the stall threshold over the window, or
+    /// is being pushed back open.
     fn blocked(&mut self, t: f32, angle: f32, settings: &DynamicsSettings) -> bool {
+        let furthest = self.window.iter().map(|w| w.1).fold(angle, f32::max);
+        if furthest - angle > PUSHED_BACK_RAD {
+            return true;
+        }
         self.window.push_back((t, angle));
         while self
             .window
@@ -165,13 +205,17 @@ impl FingerDrive {
         match self.phase {
             DrivePhase::Open | DrivePhase::Holding => true,
             DrivePhase::Coupled => {
-                let coupled = (p * barrett::DISTAL_COUPLING).min(barrett::DISTAL_RANGE.1);
+                let coupled = (p * barrett::DISTAL_COUPLING)
+                    .max(self.distal_floor)
+                    .min(barrett::DISTAL_RANGE.1);
                 set_coupled(physics, self.distal, coupled, settings.hold_torque_nm);
-                if !self.blocked(t, p, settings) {
+                let tip_touched = self.touched(physics, LinkId::Distal(self.finger));
+                let proximal_touched = self.touched(physics, LinkId::Proximal(self.finger));
+                if !tip_touched && !proximal_touched && !self.blocked(t, p, settings) {
                     return false;
                 }
                 self.window.clear();
-                if coupled - d > COUPLING_LAG_RAD {
+                if tip_touched || (!proximal_touched && coupled - d > COUPLING_LAG_RAD) {
                     // The distal link is blocked: the finger stops, pushing with its motor.
                     self.stop = FingerStop::TipOnly;
                     self.hold(physics, settings, p, settings.proximal_torque_nm, d);
@@ -196,7 +240,8 @@ impl FingerDrive {
             }
             DrivePhase::Breakaway => {
                 let at_limit = d >= barrett::DISTAL_RANGE.1 - 1e-3;
-                if !at_limit && !self.blocked(t, d, settings) {
+                let tip_touched = self.touched(physics, LinkId::Distal(self.finger));
+                if !at_limit && !tip_touched && !self.blocked(t, d, settings) {
                     return false;
                 }
                 let touches = |l| physics.link_touches_object(l);
@@ -225,19 +270,24 @@ impl FingerDrive {
         d: f32,
     ) {
         self.phase = DrivePhase::Holding;
-        let lead = |nm: f32| if nm > 0.0 { HOLD_PRELOAD_RAD } else { 0.0 };
+        // The worm gear holds: a stiff spring that gives the whole hold torque once pushed
+        // back `PUSHED_BACK_RAD`. A finger stopped at touch stays where it touched (the motor
+        // stopped); after a squeeze it presses on with its drive torque where it stopped.
+        let stiffness = settings.hold_torque_nm / PUSHED_BACK_RAD;
+        let pressing = self.closing == Closing::Squeeze;
+        let lead = |nm: f32| if pressing { nm / stiffness } else { 0.0 };
         set_hold(
             physics,
             self.proximal,
             p + lead(proximal_nm),
-            proximal_nm.max(settings.proximal_torque_nm),
+            stiffness * HOLD_PRELOAD_RAD,
             settings.hold_torque_nm,
         );
         set_hold(
             physics,
             self.distal,
-            (d + HOLD_PRELOAD_RAD).min(barrett::DISTAL_RANGE.1),
-            settings.distal_torque_nm,
+            (d + lead(settings.distal_torque_nm)).min(barrett::DISTAL_RANGE.1),
+            stiffness * HOLD_PRELOAD_RAD,
             settings.hold_torque_nm,
         );
     }

@@ -18,7 +18,7 @@ pub mod bodies;
 pub mod fingers;
 pub mod trial;
 
-pub use trial::{DynamicOutcome, DynamicWorld, Phase};
+pub use trial::{ClosureMotion, DynamicOutcome, DynamicWorld, Phase};
 
 use serde::{Deserialize, Serialize};
 
@@ -52,6 +52,20 @@ pub struct DynamicsSettings {
     /// Closing speed of the proximal joint, rad/s (the BH8-280 closes fully, 140 deg, in about
     /// one second: 2.4 rad/s; a bit slower here so that the first touch pushes gently).
     pub closing_speed_rad_s: f32,
+    /// The closure to touch: largest torque on a proximal joint, N m (0.03 N m is about 0.3 N
+    /// at the fingertip, under the 0.5 N a 100 g object on a table with friction 0.5 needs
+    /// to slide: the first finger to touch does not push the object). The real hand stops
+    /// its motors on the pads' first reading; this light drive is the stall that ends a
+    /// closure where no cell reads anything (at 0.1 N m a 400 g canteen on its 30 mm foot
+    /// rocked between touches).
+    pub touch_proximal_torque_nm: f32,
+    /// The closure to touch: largest torque on a distal joint, N m (half the proximal's, as
+    /// the full drive's 0.9 to 1.8).
+    pub touch_distal_torque_nm: f32,
+    /// The closure to touch: closing speed of the proximal joint, rad/s (slower than the full
+    /// closure's, so that a link reaching the object stops within a step or two: at 0.8 rad/s
+    /// and 2 ms a fingertip 150 mm out moves 0.24 mm a step).
+    pub touch_closing_speed_rad_s: f32,
     /// Mass of each finger link, kg (GraspIt!'s BarrettBH8_280_Tactile: 100 g).
     pub link_mass_kg: f32,
     /// Rotational inertia added to each finger link for its motor and gears seen through the
@@ -97,6 +111,9 @@ impl Default for DynamicsSettings {
             distal_torque_nm: 0.9,
             hold_torque_nm: 10.0,
             closing_speed_rad_s: 1.5,
+            touch_proximal_torque_nm: 0.03,
+            touch_distal_torque_nm: 0.015,
+            touch_closing_speed_rad_s: 0.8,
             link_mass_kg: 0.1,
             link_armature_kg_mm2: 1000.0,
             hand_friction: 0.5,
@@ -189,6 +206,19 @@ impl DynamicsSettings {
         ] {
             within(field, v as f64, 0.01, 100.0, "a torque of 0.01 to 100 N m")?;
         }
+        for (field, v) in [
+            ("touch_proximal_torque_nm", self.touch_proximal_torque_nm),
+            ("touch_distal_torque_nm", self.touch_distal_torque_nm),
+        ] {
+            within(field, v as f64, 0.001, 10.0, "a torque of 0.001 to 10 N m")?;
+        }
+        within(
+            "touch_closing_speed_rad_s",
+            self.touch_closing_speed_rad_s as f64,
+            0.01,
+            20.0,
+            "0.01 to 20 rad/s",
+        )?;
         within(
             "closing_speed_rad_s",
             self.closing_speed_rad_s as f64,

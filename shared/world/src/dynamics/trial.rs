@@ -4,19 +4,24 @@
 //!   free space is not simulated) and the palm then moves along its normal at
 //!   `approach_speed_mm_s`, each step no farther than its clearance to the object as it
 //!   stands now (and the table), so it stops touching, not pushing.
-//! - Closure: every finger's drive (`fingers`) until all have stopped; the object may be
-//!   pushed, slide or tip meanwhile. The tactile frame is then read where the object really
-//!   is.
+//! - Closure to touch (`close_to_touch`): every finger closes slowly with a light torque and
+//!   each link stops once the object lies within the tactile cells' reach (or the light drive
+//!   stalls), so the object is felt where it stands; the tactile frame is read then. How far
+//!   the object moved in the world meanwhile is measured (`ClosureMotion`).
 //! - Opening (before an adjustment): the fingers open while the palm backs off, and the
 //!   object is left to settle.
-//! - Lift and shake: the palm rises `lift_mm`, then the wrist turns about the approach axis to
-//!   +`shake_deg` and -`shake_deg`, `shake_cycles` times, and back. The object's pose in the
-//!   palm frame is tracked from the end of the closure; it is dropped once it touches the
-//!   table again after leaving it, touches no link for `lost_contact_s`, or moves farther
-//!   than `dropped_displacement_mm` in the hand.
+//! - Squeeze, lift and shake (`squeeze_lift_and_shake`): the fingers close on at the full
+//!   drive torque from where they touched, the palm rises `lift_mm`, then the wrist turns
+//!   about the approach axis to +`shake_deg` and -`shake_deg`, `shake_cycles` times, and back.
+//!   The object's pose in the palm frame is tracked from the start of the squeeze; it is
+//!   dropped once it touches the table again after leaving it, touches no link for
+//!   `lost_contact_s`, or moves farther than `dropped_displacement_mm` in the hand.
+//! - The paper's score: 0 dropped; 0.5 held, but the object moved more than the thresholds
+//!   during the last closure to touch (in the world), the squeeze, the lift or the shake (in
+//!   the hand); 1 otherwise. `moved_during` names the first phase where it did.
 
 use super::bodies::Physics;
-use super::fingers::{DrivePhase, FingerDrive};
+use super::fingers::{Closing, DrivePhase, FingerDrive};
 use super::{DynamicsSettings, ScoreThresholds};
 use crate::closure::{FingerStop, HandSimulator, MotionError};
 use crate::execute::{GraspOutcome, WorldSettings};
@@ -28,28 +33,52 @@ use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use serde::Serialize;
 use std::sync::Arc;
 
-/// The phase of the trial in which the object fell.
+/// A phase of the grasp's end: where the object moved too much, or fell (only in the lift or
+/// the shake).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Phase {
+    /// The closure to touch (the object on the table, measured in the world).
+    Closure,
+    /// The full-torque squeeze (measured in the hand, as from here on).
+    Squeeze,
     Lift,
     Shake,
 }
 
-/// What the lift and the shake did to the object.
+/// How far a closure moved the object in the world: the displacement of its origin and its turn,
+/// from where it stood when the closure began to where the closure left it.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct ClosureMotion {
+    pub push_mm: f32,
+    pub turn_deg: f32,
+}
+
+impl ClosureMotion {
+    fn exceeds(&self, thresholds: &ScoreThresholds) -> bool {
+        self.push_mm > thresholds.held_max_displacement_mm
+            || self.turn_deg > thresholds.held_max_rotation_deg
+    }
+}
+
+/// What the squeeze, the lift and the shake did to the object.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct DynamicOutcome {
-    /// The paper's score: 1 held, moving at most the thresholds in the hand; 0.5 held to the
-    /// end but moved more; 0 dropped.
+    /// The paper's score: 1 held, moving at most the thresholds; 0.5 held to the end but
+    /// moved more (during the last closure, the squeeze, the lift or the shake); 0 dropped.
     pub score: f32,
     pub lifted: bool,
     pub held_through_shake: bool,
-    /// Largest displacement of the object's centre of mass in the palm frame since the end of
-    /// the closure, mm.
+    /// Largest displacement of the object's centre of mass in the palm frame from the start
+    /// of the squeeze to the end of the shake, mm.
     pub max_displacement_mm: f32,
-    /// Largest rotation of the object in the palm frame since the end of the closure, deg.
+    /// Largest rotation of the object in the palm frame over the same time, deg.
     pub max_rotation_deg: f32,
-    /// Where it fell, if it did.
+    /// How far the last closure to touch moved the object (zero when no closure preceded).
+    pub closure: ClosureMotion,
+    /// The first phase in which the object moved more than the thresholds, if it did.
+    pub moved_during: Option<Phase>,
+    /// Where it fell, if it did (`Lift` or `Shake`).
     pub dropped_at: Option<Phase>,
 }
 
@@ -64,6 +93,8 @@ pub struct DynamicWorld {
     simulator: HandSimulator,
     fingers: [FingerDrive; 3],
     spread: f32,
+    /// How far the last closure to touch moved the object.
+    last_closure: Option<ClosureMotion>,
     /// Simulated time, s.
     time_s: f32,
     steps: u64,
@@ -91,6 +122,7 @@ impl DynamicWorld {
             world_settings,
             fingers,
             spread: 0.0,
+            last_closure: None,
             time_s: 0.0,
             steps: 0,
         };
@@ -208,32 +240,50 @@ impl DynamicWorld {
         Ok(at(travelled))
     }
 
-    /// Closes every finger until all have stopped (or `max_closure_s` passed) and reads the
-    /// pads where the object is now.
-    pub fn close(&mut self) -> GraspOutcome {
+    /// Closes every finger the way `closing` says until all have stopped (or
+    /// `max_closure_s` passed), calling `each_step` after every step.
+    fn run_closure(&mut self, closing: Closing, mut each_step: impl FnMut(&Self)) {
         for f in 0..3 {
-            self.fingers[f].close(&mut self.physics, &self.settings);
+            self.fingers[f].close(&mut self.physics, &self.settings, closing);
         }
         for _ in 0..self.steps_for(self.settings.max_closure_s) {
-            if self.step() {
+            let done = self.step();
+            each_step(self);
+            if done {
                 break;
             }
         }
+    }
+
+    /// The closure to touch: the fingers close slowly with a light torque
+    /// (`touch_proximal_torque_nm`) and each link stops where the object comes within the
+    /// tactile cells' reach, so that the object is felt where it stands, not pushed. Reads the
+    /// pads, and measures how far the object moved in the world (`last_closure_motion`).
+    pub fn close_to_touch(&mut self) -> GraspOutcome {
+        let full = self.settings;
+        self.settings.proximal_torque_nm = full.touch_proximal_torque_nm;
+        self.settings.distal_torque_nm = full.touch_distal_torque_nm;
+        self.settings.closing_speed_rad_s = full.touch_closing_speed_rad_s;
+        let start = self.object_pose();
+        let within_mm = self.world_settings.tactile.active_distance_mm;
+        self.run_closure(Closing::ToTouch { within_mm }, |_| {});
+        // The object's pose where the closure left it against where it stood (its origin on
+        // the table, as the pose error is given, and its orientation): a tall object on a
+        // small foot jitters by a degree or two while touched, which a maximum over the steps,
+        // or its high centre of mass, would count as a push.
+        let now = self.object_pose();
+        let motion = ClosureMotion {
+            push_mm: (now.translation.vector - start.translation.vector).norm(),
+            turn_deg: self.turn_deg(&start.rotation, &now.rotation),
+        };
+        self.settings = full;
+        self.last_closure = Some(motion);
         self.outcome()
     }
 
-    /// A light closure for exploring: the fingers close slowly with a small torque (0.03 N m
-    /// on the proximal, about 0.3 N at the tip) and stop where they touch, so that the object
-    /// is felt, not pushed away (at 0.1 N m a 400 g canteen on its small foot rocked enough
-    /// between touches to make patches of 1 to 2 mm residual).
-    pub fn touch(&mut self) -> GraspOutcome {
-        let full = self.settings;
-        self.settings.proximal_torque_nm = 0.03;
-        self.settings.distal_torque_nm = 0.015;
-        self.settings.closing_speed_rad_s = full.closing_speed_rad_s.min(0.8);
-        let felt = self.close();
-        self.settings = full;
-        felt
+    /// How far the last closure to touch moved the object in the world (None before any).
+    pub fn last_closure_motion(&self) -> Option<ClosureMotion> {
+        self.last_closure
     }
 
     /// What the hand feels now: joints, finger stops, the tactile reading.
@@ -266,15 +316,40 @@ impl DynamicWorld {
         )
     }
 
+    /// How far the object turned from `from` to `to`, deg; for a body of revolution, only
+    /// how far its axis tipped (a spin about the axis leaves it where it was: fingertips
+    /// sliding round a cylinder spin it by a few degrees).
+    fn turn_deg(&self, from: &UnitQuaternion<f32>, to: &UnitQuaternion<f32>) -> f32 {
+        let angle = if self.object.symmetric_about_vertical {
+            let axis = Vector3::z_axis();
+            (from * axis).angle(&(to * axis))
+        } else {
+            to.angle_to(from)
+        };
+        angle.to_degrees()
+    }
+
     /// The object's centre of mass and orientation in the palm frame.
     fn object_in_palm(&self) -> (Point3<f32>, UnitQuaternion<f32>) {
         let rel = self.hand_pose().inverse() * self.object_pose();
         (rel * self.object.centre_of_mass, rel.rotation)
     }
 
-    /// Lifts and shakes, and measures what happened to the object.
-    pub fn lift_and_shake(&mut self, thresholds: &ScoreThresholds) -> DynamicOutcome {
+    /// Squeezes at the full drive torque from where the fingers touched, lifts and shakes,
+    /// and measures what happened to the object (with the last closure's motion, the paper's
+    /// score).
+    pub fn squeeze_lift_and_shake(&mut self, thresholds: &ScoreThresholds) -> DynamicOutcome {
+        let closure = self.last_closure.unwrap_or_default();
         let mut track = Tracker::new(self.object_in_palm());
+        if closure.exceeds(thresholds) {
+            track.moved_during = Some(Phase::Closure);
+        }
+        // The object still stands on the table: only its motion counts here, not a drop.
+        let mut squeezed = Vec::new();
+        self.run_closure(Closing::Squeeze, |w| squeezed.push(track.offset(w)));
+        for at in squeezed {
+            track.record_motion(at, Phase::Squeeze, thresholds);
+        }
         let s = self.settings;
         let start = self.hand_pose();
         let lift_steps = self.steps_for(s.lift_mm / s.lift_speed_mm_s);
@@ -284,7 +359,7 @@ impl DynamicWorld {
             self.physics
                 .move_palm(&(Translation3::new(0.0, 0.0, up) * start));
             self.step();
-            if track.update(self, thresholds) {
+            if track.update(self, Phase::Lift, thresholds) {
                 dropped = Some(Phase::Lift);
                 break;
             }
@@ -310,7 +385,7 @@ impl DynamicWorld {
                     angle += (target - angle).clamp(-per_step, per_step);
                     self.physics.move_palm(&wrist(angle));
                     self.step();
-                    if track.update(self, thresholds) {
+                    if track.update(self, Phase::Shake, thresholds) {
                         dropped = Some(Phase::Shake);
                         break 'shake;
                     }
@@ -319,10 +394,8 @@ impl DynamicWorld {
         }
         let lifted = dropped != Some(Phase::Lift);
         let held = dropped.is_none();
-        let moved = track.max_displacement_mm > thresholds.held_max_displacement_mm
-            || track.max_rotation_deg > thresholds.held_max_rotation_deg;
         DynamicOutcome {
-            score: match (held, moved) {
+            score: match (held, track.moved_during.is_some()) {
                 (false, _) => 0.0,
                 (true, true) => 0.5,
                 (true, false) => 1.0,
@@ -331,16 +404,20 @@ impl DynamicWorld {
             held_through_shake: held,
             max_displacement_mm: track.max_displacement_mm,
             max_rotation_deg: track.max_rotation_deg,
+            closure,
+            moved_during: track.moved_during,
             dropped_at: dropped,
         }
     }
 }
 
-/// The object in the hand, from the end of the closure on.
+/// The object in the hand, from the start of the squeeze on.
 struct Tracker {
     start: (Point3<f32>, UnitQuaternion<f32>),
     max_displacement_mm: f32,
     max_rotation_deg: f32,
+    /// The first phase in which it moved more than the thresholds.
+    moved_during: Option<Phase>,
     /// It has been off the table for `lost_contact_s` since the lift began (a squeezed object
     /// can leave the table for a step or two before the lift: that is not leaving it).
     left_table: bool,
@@ -356,20 +433,45 @@ impl Tracker {
             start,
             max_displacement_mm: 0.0,
             max_rotation_deg: 0.0,
+            moved_during: None,
             left_table: false,
             off_table_s: 0.0,
             untouched_s: 0.0,
         }
     }
 
-    /// Records the step; true when the object has been dropped.
-    fn update(&mut self, world: &DynamicWorld, thresholds: &ScoreThresholds) -> bool {
+    /// How far the object is in the palm from where it started: its centre of mass, mm, and
+    /// its turn, deg.
+    fn offset(&self, world: &DynamicWorld) -> (f32, f32) {
         let (com, rotation) = world.object_in_palm();
-        let moved = (com - self.start.0).norm();
+        (
+            (com - self.start.0).norm(),
+            world.turn_deg(&self.start.1, &rotation),
+        )
+    }
+
+    /// Records how far the object is in the palm during `phase`; returns how far it is from
+    /// where it started, mm.
+    fn record_motion(
+        &mut self,
+        (moved, turned): (f32, f32),
+        phase: Phase,
+        thresholds: &ScoreThresholds,
+    ) -> f32 {
         self.max_displacement_mm = self.max_displacement_mm.max(moved);
-        self.max_rotation_deg = self
-            .max_rotation_deg
-            .max(rotation.angle_to(&self.start.1).to_degrees());
+        self.max_rotation_deg = self.max_rotation_deg.max(turned);
+        if self.moved_during.is_none()
+            && (self.max_displacement_mm > thresholds.held_max_displacement_mm
+                || self.max_rotation_deg > thresholds.held_max_rotation_deg)
+        {
+            self.moved_during = Some(phase);
+        }
+        moved
+    }
+
+    /// Records a step of the lift or the shake; true when the object has been dropped.
+    fn update(&mut self, world: &DynamicWorld, phase: Phase, thresholds: &ScoreThresholds) -> bool {
+        let moved = self.record_motion(self.offset(world), phase, thresholds);
         let on_table = world.physics.object_touches_table();
         let back_on_table = self.left_table && on_table;
         self.off_table_s = if on_table {

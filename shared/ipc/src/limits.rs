@@ -1,0 +1,76 @@
+//! The limits an adjustment must keep before it may reach the hand.
+
+use crate::messages::{Adjustment, MessageError};
+
+/// The largest adjustment a database can give: its synthesised adjustments are weighted
+/// averages of the stored ones, so none is larger than the largest stored (plus rounding).
+/// Anything beyond came from a damaged database or a forged message and must never reach
+/// the hand.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AdjustmentLimits {
+    /// Largest |position|, mm.
+    pub position_mm: f32,
+    /// Largest rotation angle, rad.
+    pub rotation_rad: f32,
+    /// Largest |spread change|, rad.
+    pub spread_rad: f32,
+}
+
+impl AdjustmentLimits {
+    /// The envelope without a database at hand (the hand executor's default): ten times the
+    /// paper's perturbation grid (+-30 mm, +-20 deg, +-5 deg spread) in position, and the
+    /// joint's range in angle. Still stops a damaged number from throwing the hand.
+    pub const HAND: AdjustmentLimits = AdjustmentLimits {
+        position_mm: 300.0,
+        rotation_rad: std::f32::consts::FRAC_PI_2,
+        spread_rad: std::f32::consts::FRAC_PI_2,
+    };
+
+    /// Rounding allowed over the envelope (the eigenvector average, f32 arithmetic).
+    const SLACK: f32 = 1e-3;
+
+    /// The rotation angle of a unit quaternion `[w, x, y, z]`, rad.
+    pub fn rotation_angle(q: &[f32; 4]) -> f32 {
+        let v = (q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).sqrt();
+        2.0 * v.atan2(q[0].abs())
+    }
+
+    /// Checks an adjustment (already `validate`d) against the envelope.
+    pub fn check(&self, a: &Adjustment) -> Result<(), MessageError> {
+        const M: &str = "Adjustment";
+        let out = |field, value: f32, range| {
+            Err(MessageError::OutOfRange {
+                message: M,
+                field,
+                value: value as f64,
+                range,
+            })
+        };
+        let p = a.position;
+        let norm = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt();
+        if norm.is_nan() || norm > self.position_mm * (1.0 + Self::SLACK) + Self::SLACK {
+            return out(
+                "position",
+                norm,
+                "|position| within the database's largest adjustment",
+            );
+        }
+        let angle = Self::rotation_angle(&a.orientation);
+        if angle.is_nan() || angle > self.rotation_rad * (1.0 + Self::SLACK) + Self::SLACK {
+            return out(
+                "orientation",
+                angle,
+                "rotation within the database's largest adjustment",
+            );
+        }
+        if a.spread.is_nan() || a.spread.abs() > self.spread_rad * (1.0 + Self::SLACK) + Self::SLACK
+        {
+            return out(
+                "spread",
+                a.spread,
+                "|spread| within the database's largest adjustment",
+            );
+        }
+        Ok(())
+    }
+}
