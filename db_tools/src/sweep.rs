@@ -132,7 +132,10 @@ fn check_points(over: SweepOver, points: &[f32]) -> Result<()> {
         .iter()
         .find(|v| !(v.is_finite() && (lo..=hi).contains(*v)))
     {
-        bail!("--points: {v} is out of range for --over {over:?}: {what}");
+        bail!(
+            "--points: {v} is out of range for --over {}: {what}",
+            over.name()
+        );
     }
     Ok(())
 }
@@ -338,7 +341,7 @@ mod tests {
         let e = check_points(SweepOver::Friction, &[0.5, 9.0]).unwrap_err();
         assert_eq!(
             e.to_string(),
-            "--points: 9 is out of range for --over Friction: a friction coefficient of 0.05 to 2"
+            "--points: 9 is out of range for --over friction: a friction coefficient of 0.05 to 2"
         );
         assert!(check_points(SweepOver::PoseError, &[-1.0]).is_err());
         assert!(check_points(SweepOver::Mass, &[]).is_err());

@@ -1,7 +1,7 @@
 //! `tgrasp record` and the launcher's watcher: every message of a pipeline's services, counted
 //! (for `tgrasp status`) and, when asked, recorded into an MCAP file (`recording`).
 
-use crate::RunOptions;
+use crate::supervisor::RunOptions;
 use anyhow::{Context, Result};
 use recording::{Recorder, RecordingWriter, SceneBuilder, Service};
 use std::collections::BTreeMap;

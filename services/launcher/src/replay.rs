@@ -260,11 +260,11 @@ fn run_replay(recorded: &mut Recorded, prefix: &str, timeout: Duration) -> Resul
 }
 
 /// Starts stability and experience_query from the pipeline config on a prefix of their own.
-fn start_processes(pipeline: &Path) -> Result<(String, Vec<crate::Running>, Duration)> {
+fn start_processes(pipeline: &Path) -> Result<(String, Vec<crate::supervisor::Running>, Duration)> {
     let config = PipelineConfig::load(pipeline)?;
     let prefix = format!("{}_replay_{}", config.prefix, std::process::id());
-    crate::build_missing_binaries(&config)?;
-    let options = crate::RunOptions {
+    crate::supervisor::build_missing_binaries(&config)?;
+    let options = crate::supervisor::RunOptions {
         experiment: PathBuf::from("configs/experiment.toml"),
         record: None,
     };
@@ -276,15 +276,15 @@ fn start_processes(pipeline: &Path) -> Result<(String, Vec<crate::Running>, Dura
             .processes
             .get(name)
             .with_context(|| format!("{}: no process {name} to replay into", pipeline.display()))?;
-        let exe = crate::find_binary(&process.binary)?;
-        match crate::start(name, &exe, &config, &options, &prefix, timeout) {
-            Ok(child) => running.push(crate::Running {
+        let exe = crate::supervisor::find_binary(&process.binary)?;
+        match crate::supervisor::start(name, &exe, &config, &options, &prefix, timeout) {
+            Ok(child) => running.push(crate::supervisor::Running {
                 name: name.to_string(),
                 child,
                 restarts: 0,
             }),
             Err(e) => {
-                crate::stop_all(&mut running, grace);
+                crate::supervisor::stop_all(&mut running, grace);
                 let _ = ipc::remove_pipeline_files(Path::new("/dev/shm"), &prefix);
                 return Err(e);
             }
@@ -304,7 +304,7 @@ pub fn replay(args: &ReplayArgs) -> Result<()> {
         None => {
             let (prefix, mut running, grace) = start_processes(&args.pipeline)?;
             let outcome = run_replay(&mut recorded, &prefix, timeout);
-            crate::stop_all(&mut running, grace);
+            crate::supervisor::stop_all(&mut running, grace);
             ipc::remove_pipeline_files(Path::new("/dev/shm"), &prefix)?;
             outcome?
         }

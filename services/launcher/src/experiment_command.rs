@@ -1,0 +1,206 @@
+//! `tgrasp experiment`: what the experiment needs before it starts (the database, the
+//! stability model, the config with its trial count), the run through the pipeline, and the
+//! tables after it.
+
+use crate::supervisor::{run_with, RunOptions};
+use crate::{experiment, tables};
+use anyhow::{Context, Result};
+use config::{PipelineConfig, StabilityJudge};
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+/// Trains the stability classifier into `path` (generating its data set first when
+/// `data/stability-train.bin` is missing), as `tgrasp-db train-stability` does.
+fn train_stability_model(db_config: &Path, path: &Path) -> Result<()> {
+    let data_path = Path::new(stability_train::DEFAULT_DATA);
+    let data = if data_path.is_file() {
+        stability_train::StabilityData::load(data_path)?
+    } else {
+        eprintln!(
+            "tgrasp: {} is missing: generating {} (a few minutes)",
+            path.display(),
+            data_path.display()
+        );
+        let plan = stability_train::DataPlan {
+            threads: std::thread::available_parallelism().map_or(1, |n| n.get()),
+            ..Default::default()
+        };
+        let bar = indicatif::ProgressBar::new(plan.draws() as u64);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template(
+                "stability data [{elapsed_precise}] {wide_bar} {pos}/{len} grasps (ETA {eta})",
+            )
+            .expect("a valid template"),
+        );
+        let data = stability_train::data::generate(
+            &config::DbConfig::load(db_config)?,
+            &plan,
+            &|done, _| bar.set_position(done as u64),
+        )?;
+        bar.finish_and_clear();
+        data.save(data_path)?;
+        data
+    };
+    eprintln!("tgrasp: training {}", path.display());
+    let (model, _) = stability_train::train(&data, &Default::default(), &|_| {})?;
+    model.save(path)?;
+    Ok(())
+}
+
+/// The database the pipeline's experience_query opens (its `--db` argument).
+fn database_path(config: &PipelineConfig) -> Option<PathBuf> {
+    let args = &config.processes.get("experience_query")?.args;
+    let at = args.iter().position(|a| a == "--db")?;
+    args.get(at + 1).map(PathBuf::from)
+}
+
+/// Builds the database from `db_config` into `path`, with a progress bar.
+fn build_database(db_config: &Path, path: &Path) -> Result<()> {
+    let config = config::DbConfig::load(db_config)?;
+    let text = std::fs::read_to_string(db_config)?;
+    eprintln!(
+        "tgrasp: building {} from {}",
+        path.display(),
+        db_config.display()
+    );
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let bar = indicatif::ProgressBar::new(1);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "database [{elapsed_precise}] {wide_bar} {pos}/{len} ({per_sec}, ETA {eta})",
+        )
+        .expect("a valid template"),
+    );
+    let data = experience::build_reporting(
+        &config,
+        &text,
+        threads,
+        Duration::from_millis(200),
+        |done, total| {
+            bar.set_length(total.max(1) as u64);
+            bar.set_position(done as u64);
+        },
+    )?;
+    bar.finish_and_clear();
+    experience::write_database(&data, path)?;
+    Ok(())
+}
+
+/// The experiment config with `trials_per_object` replaced, checked as a file would be and
+/// written to `out/experiment.toml`, whose path is returned.
+fn override_trials(
+    config: &Path,
+    experiment: &mut config::ExperimentConfig,
+    trials_per_object: usize,
+    out: &Path,
+) -> Result<PathBuf> {
+    experiment.trials_per_object = trials_per_object;
+    let text = toml::to_string(experiment)?;
+    let written = out.join("experiment.toml");
+    *experiment = config::ExperimentConfig::parse(&text, &written).with_context(|| {
+        format!(
+            "{} with --trials-per-object {trials_per_object}",
+            config.display()
+        )
+    })?;
+    std::fs::create_dir_all(out)?;
+    let header = format!(
+        "# {} with trials_per_object = {trials_per_object} (tgrasp experiment --trials-per-object)\n",
+        config.display()
+    );
+    std::fs::write(&written, header + &text)
+        .with_context(|| format!("writing {}", written.display()))?;
+    Ok(written)
+}
+
+pub(crate) fn experiment(
+    config: &Path,
+    pipeline: &Path,
+    db_config: &Path,
+    out: &Path,
+    record: Option<PathBuf>,
+    trials_per_object: Option<usize>,
+) -> Result<()> {
+    let mut experiment = config::ExperimentConfig::load(config)?;
+    let overridden;
+    let config = match trials_per_object {
+        Some(n) => {
+            overridden = override_trials(config, &mut experiment, n, out)?;
+            overridden.as_path()
+        }
+        None => config,
+    };
+    // Every object is loaded (and its grasp checked) before any process starts.
+    let objects_dir = world::default_objects_dir();
+    for (i, spec) in experiment.objects.iter().enumerate() {
+        world::load_object(spec, &objects_dir)
+            .and_then(|item| item.grasp(None).map(|_| ()))
+            .with_context(|| format!("config {}: objects[{i}] = {spec:?}", config.display()))?;
+    }
+    let pipeline_config = PipelineConfig::load(pipeline)?;
+    if let Some(db) = database_path(&pipeline_config) {
+        // Missing, or written by an older build (the format changed since): build it anew.
+        // Damaged: refused here, before anything starts (experience_query would refuse it).
+        let opened = experience::ExperienceDb::open(&db);
+        let outdated = matches!(opened, Err(experience::file::DbError::OlderVersion { .. }));
+        match opened {
+            Ok(_) | Err(experience::file::DbError::OlderVersion { .. }) => {}
+            Err(experience::file::DbError::Io { source, .. })
+                if source.kind() == std::io::ErrorKind::NotFound => {}
+            Err(e) => return Err(e.into()),
+        }
+        if outdated {
+            eprintln!(
+                "tgrasp: {} has an older format: rebuilding it",
+                db.display()
+            );
+        }
+        if outdated || !db.is_file() {
+            build_database(db_config, &db)?;
+        }
+    }
+    if pipeline_config.stability == StabilityJudge::Classifier
+        && !pipeline_config.stability_model.is_file()
+    {
+        train_stability_model(db_config, &pipeline_config.stability_model)?;
+    }
+    let mut driver: Option<experiment::Driver> = None;
+    let bar = indicatif::ProgressBar::new(0);
+    let options = RunOptions {
+        experiment: config.to_path_buf(),
+        record,
+    };
+    run_with(pipeline, &options, &mut |prefix| {
+        let d = match driver.as_mut() {
+            Some(d) => d,
+            None => {
+                let d = experiment::Driver::new(experiment.clone(), prefix, out)?;
+                bar.set_length((experiment::plan(&experiment).len()) as u64);
+                driver.insert(d)
+            }
+        };
+        let done = d.step()?;
+        bar.set_position(
+            bar.length()
+                .unwrap_or(0)
+                .saturating_sub(d.remaining() as u64),
+        );
+        Ok(done)
+    })?;
+    bar.finish_and_clear();
+    let driver = driver.context("the pipeline stopped before the experiment began")?;
+    if driver.remaining() > 0 {
+        eprintln!(
+            "tgrasp: stopped with {} trials to go (run again to resume)",
+            driver.remaining()
+        );
+    }
+    let results = driver.results();
+    tables::write_table1(&results, driver.config(), out)?;
+    tables::write_breakdown(&results, driver.config(), out)?;
+    eprintln!(
+        "tgrasp: wrote {}/table1.md, table1.json, fig7.svg, breakdown.md, breakdown.json and trials.jsonl",
+        out.display()
+    );
+    Ok(())
+}
