@@ -112,7 +112,7 @@ fn fig7(rows: &[Row]) -> String {
     let (w, h, pad) = (120.0 * rows.len() as f32 + 80.0, 320.0f32, 40.0f32);
     let top = 1.0f32;
     let y = |v: f32| h - pad - (h - 2.0 * pad) * v / top;
-    let mut svg = format!("<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" font-family=\"sans-serif\" font-size=\"12\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n<text x=\"{pad}\" y=\"20\">Mean score per object (1 = stable throughout): with adjustment (blue), without (red); bars: 95% Wilson interval</text>\n<line x1=\"{pad}\" y1=\"{0}\" x2=\"{1}\" y2=\"{0}\" stroke=\"black\"/>\n", h - pad, w - 20.0);
+    let mut svg = format!("<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" font-family=\"sans-serif\" font-size=\"12\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n<text x=\"{pad}\" y=\"20\">Mean score per object: with adjustment (blue), without (red), 95% intervals</text>\n<line x1=\"{pad}\" y1=\"{0}\" x2=\"{1}\" y2=\"{0}\" stroke=\"black\"/>\n", h - pad, w - 20.0);
     for (i, r) in rows.iter().enumerate() {
         let x = pad + 20.0 + 120.0 * i as f32;
         for (k, (v, [lo, hi], colour)) in [
