@@ -12,7 +12,7 @@ use plotters::prelude::*;
 use rand::{Rng, SeedableRng};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
-use trial::{wilson_ci95, LoopSettings};
+use trial::{AdjustmentGain, LoopSettings};
 use world::PoseError;
 
 /// The condition a sweep varies.
@@ -105,11 +105,8 @@ pub struct SweepArgs {
 struct SweepPoint {
     value: f32,
     trials: usize,
-    score: f32,
-    score_ci95: [f32; 2],
-    score_without_adjustment: f32,
-    score_without_adjustment_ci95: [f32; 2],
-    adjustments_mean: f32,
+    #[serde(flatten)]
+    gain: AdjustmentGain,
 }
 
 #[derive(Serialize)]
@@ -138,10 +135,6 @@ fn check_points(over: SweepOver, points: &[f32]) -> Result<()> {
         );
     }
     Ok(())
-}
-
-fn mean(v: impl Iterator<Item = f32>) -> f32 {
-    trial::mean(v).unwrap_or(f32::NAN)
 }
 
 pub fn run(args: &SweepArgs) -> Result<()> {
@@ -210,16 +203,15 @@ pub fn run(args: &SweepArgs) -> Result<()> {
             );
             bar.inc(1);
         }
-        let score = mean(trials.iter().map(|t| t.score));
-        let without = mean(trials.iter().map(|t| t.score_without_adjustment));
+        let of = |f: fn(&crate::adjust::Trial) -> f32| trials.iter().map(f).collect::<Vec<_>>();
         report.push(SweepPoint {
             value,
             trials: trials.len(),
-            score,
-            score_ci95: wilson_ci95(score, trials.len()),
-            score_without_adjustment: without,
-            score_without_adjustment_ci95: wilson_ci95(without, trials.len()),
-            adjustments_mean: mean(trials.iter().map(|t| t.adjustments as f32)),
+            gain: AdjustmentGain::of(
+                &of(|t| t.score),
+                &of(|t| t.score_without_adjustment),
+                &of(|t| t.adjustments as f32),
+            ),
         });
     }
     bar.finish_and_clear();
@@ -252,13 +244,13 @@ pub fn run(args: &SweepArgs) -> Result<()> {
             "| {} | {} | {:.2} | {:.2}-{:.2} | {:.2} | {:.2}-{:.2} | {:.2} |",
             p.value,
             p.trials,
-            p.score,
-            p.score_ci95[0],
-            p.score_ci95[1],
-            p.score_without_adjustment,
-            p.score_without_adjustment_ci95[0],
-            p.score_without_adjustment_ci95[1],
-            p.adjustments_mean
+            p.gain.score,
+            p.gain.score_ci95[0],
+            p.gain.score_ci95[1],
+            p.gain.score_without_adjustment,
+            p.gain.score_without_adjustment_ci95[0],
+            p.gain.score_without_adjustment_ci95[1],
+            p.gain.adjustments_mean
         );
     }
     eprintln!(
@@ -300,9 +292,14 @@ fn plot(path: &Path, over: SweepOver, points: &[SweepPoint]) -> Result<()> {
         .draw()
         .map_err(|e| err(&e))?;
     let lines: [(RGBColor, ScoreOf); 2] = [
-        (RGBColor(0x2b, 0x6c, 0xb0), |p| (p.score, p.score_ci95)),
+        (RGBColor(0x2b, 0x6c, 0xb0), |p| {
+            (p.gain.score, p.gain.score_ci95)
+        }),
         (RGBColor(0xc5, 0x30, 0x30), |p| {
-            (p.score_without_adjustment, p.score_without_adjustment_ci95)
+            (
+                p.gain.score_without_adjustment,
+                p.gain.score_without_adjustment_ci95,
+            )
         }),
     ];
     for (k, (colour, of)) in lines.into_iter().enumerate() {

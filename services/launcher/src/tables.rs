@@ -6,7 +6,7 @@ use anyhow::Result;
 use config::ExperimentConfig;
 use serde::Serialize;
 use std::path::Path;
-use trial::{wilson_ci95, Breakdown, Ending};
+use trial::{AdjustmentGain, Breakdown, Ending};
 
 /// An object's short name in the tables.
 fn short_name(spec: &str) -> String {
@@ -23,23 +23,13 @@ fn of_object(
         .filter(move |r| r.plan.object == object as u32 && r.plan.adjust == adjust)
 }
 
-/// A table's mean: 0 for an object with no trials yet.
-fn mean(v: impl Iterator<Item = f32>) -> f32 {
-    trial::mean(v).unwrap_or(0.0)
-}
-
 #[derive(Serialize)]
 struct Row {
     object: String,
     grasps: usize,
-    /// Adjustments per grasp (with adjustment).
-    adjustments_mean: f32,
     lift_up: usize,
-    score: f32,
-    /// The Wilson interval at 95% of `score`.
-    score_ci95: [f32; 2],
-    score_without_adjustment: f32,
-    score_without_adjustment_ci95: [f32; 2],
+    #[serde(flatten)]
+    gain: AdjustmentGain,
     /// Trials (with adjustment) that took the local-geometry path: far from all experience,
     /// the hand explored (and adjusted when a grasp could be planned on the patches).
     local_geometry: usize,
@@ -57,17 +47,13 @@ pub fn write_table1(results: &[TrialResult], config: &ExperimentConfig, out: &Pa
             let with: Vec<&TrialResult> = of_object(results, i, true).collect();
             let without: Vec<&TrialResult> = of_object(results, i, false).collect();
             // Mean score per grasp, as the paper's Table I gives it.
-            let score = mean(with.iter().map(|r| r.score));
-            let score_without_adjustment = mean(without.iter().map(|r| r.score));
+            let scores = |rs: &[&TrialResult]| rs.iter().map(|r| r.score).collect::<Vec<_>>();
+            let adjustments: Vec<f32> = with.iter().map(|r| r.adjustments as f32).collect();
             Row {
                 object: short_name(name),
                 grasps: with.len(),
-                adjustments_mean: mean(with.iter().map(|r| r.adjustments as f32)),
                 lift_up: with.iter().filter(|r| r.outcome.lifted).count(),
-                score,
-                score_ci95: wilson_ci95(score, with.len()),
-                score_without_adjustment,
-                score_without_adjustment_ci95: wilson_ci95(score_without_adjustment, without.len()),
+                gain: AdjustmentGain::of(&scores(&with), &scores(&without), &adjustments),
                 local_geometry: with
                     .iter()
                     .filter(|r| r.attempts.iter().any(|a| a.local_geometry.is_some()))
@@ -89,14 +75,14 @@ pub fn write_table1(results: &[TrialResult], config: &ExperimentConfig, out: &Pa
             "| {} | {} | {:.1} | {} | {:.2} ({:.2}-{:.2}) | {:.2} ({:.2}-{:.2}) | {} ({}) |\n",
             r.object,
             r.grasps,
-            r.adjustments_mean,
+            r.gain.adjustments_mean,
             r.lift_up,
-            r.score,
-            r.score_ci95[0],
-            r.score_ci95[1],
-            r.score_without_adjustment,
-            r.score_without_adjustment_ci95[0],
-            r.score_without_adjustment_ci95[1],
+            r.gain.score,
+            r.gain.score_ci95[0],
+            r.gain.score_ci95[1],
+            r.gain.score_without_adjustment,
+            r.gain.score_without_adjustment_ci95[0],
+            r.gain.score_without_adjustment_ci95[1],
             r.local_geometry,
             r.local_geometry_planned
         );
@@ -116,10 +102,10 @@ fn fig7(rows: &[Row]) -> String {
     for (i, r) in rows.iter().enumerate() {
         let x = pad + 20.0 + 120.0 * i as f32;
         for (k, (v, [lo, hi], colour)) in [
-            (r.score, r.score_ci95, "#2b6cb0"),
+            (r.gain.score, r.gain.score_ci95, "#2b6cb0"),
             (
-                r.score_without_adjustment,
-                r.score_without_adjustment_ci95,
+                r.gain.score_without_adjustment,
+                r.gain.score_without_adjustment_ci95,
                 "#c53030",
             ),
         ]

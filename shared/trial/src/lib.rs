@@ -30,5 +30,5 @@ pub use in_process::run_in_process;
 pub use record::{
     AdjustmentTrace, AttemptJson, AttemptRecord, OutcomeTrace, TrialRecord, TrialTrace,
 };
-pub use summary::{mean, wilson_ci95, Breakdown, Ending, EndingCount};
+pub use summary::{mean, wilson_ci95, AdjustmentGain, Breakdown, Ending, EndingCount};
 pub use trial_loop::{LoopSettings, SettingsError, Step, TrialLoop};

@@ -171,6 +171,35 @@ pub fn mean(values: impl IntoIterator<Item = f32>) -> Option<f32> {
     (n > 0).then(|| sum / n as f32)
 }
 
+/// The mean scores with and without adjustment over a set of trials, each with its Wilson
+/// interval, and the adjustments a grasp: what Table I and the sweep report.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct AdjustmentGain {
+    pub score: f32,
+    /// The Wilson interval at 95% of `score`.
+    pub score_ci95: [f32; 2],
+    pub score_without_adjustment: f32,
+    pub score_without_adjustment_ci95: [f32; 2],
+    /// Adjustments per grasp (with adjustment).
+    pub adjustments_mean: f32,
+}
+
+impl AdjustmentGain {
+    /// From each trial's score with adjustment, without, and its adjustments (with); the
+    /// mean of no trials is 0.
+    pub fn of(with: &[f32], without: &[f32], adjustments: &[f32]) -> Self {
+        let mean_of = |v: &[f32]| mean(v.iter().copied()).unwrap_or(0.0);
+        let (score, score_without_adjustment) = (mean_of(with), mean_of(without));
+        AdjustmentGain {
+            score,
+            score_ci95: wilson_ci95(score, with.len()),
+            score_without_adjustment,
+            score_without_adjustment_ci95: wilson_ci95(score_without_adjustment, without.len()),
+            adjustments_mean: mean_of(adjustments),
+        }
+    }
+}
+
 /// The Wilson score interval at 95% of a mean score `p` over `n` trials (each 0, 0.5 or 1,
 /// taken as a proportion): it stays within [0, 1] and is not empty at p = 1, unlike the
 /// normal approximation. `[0, 1]` for no trials.
