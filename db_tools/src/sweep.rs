@@ -235,21 +235,16 @@ pub fn run(args: &SweepArgs) -> Result<()> {
         .with_context(|| format!("writing {}", json_path.display()))?;
     plot(&svg_path, args.over, &report)?;
     println!(
-        "| {} | trials | score | 95% CI | without | 95% CI | adj. per grasp |",
+        "| {} | trials | score (95% CI) | without adjustment (95% CI) | adj. per grasp |",
         args.over.axis()
     );
-    println!("|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|");
     for p in &report {
         println!(
-            "| {} | {} | {:.2} | {:.2}-{:.2} | {:.2} | {:.2}-{:.2} | {:.2} |",
+            "| {} | {} | {} | {:.2} |",
             p.value,
             p.trials,
-            p.gain.score,
-            p.gain.score_ci95[0],
-            p.gain.score_ci95[1],
-            p.gain.score_without_adjustment,
-            p.gain.score_without_adjustment_ci95[0],
-            p.gain.score_without_adjustment_ci95[1],
+            p.gain.markdown_cells(),
             p.gain.adjustments_mean
         );
     }

@@ -72,17 +72,12 @@ pub fn write_table1(results: &[TrialResult], config: &ExperimentConfig, out: &Pa
     let mut md = String::from("| Object | # of grasps | Avg. # adj. | Lift-up | Score (95% CI) | Score without adjustment (95% CI) | Local geometry (planned) |\n|---|---|---|---|---|---|---|\n");
     for r in &rows {
         md += &format!(
-            "| {} | {} | {:.1} | {} | {:.2} ({:.2}-{:.2}) | {:.2} ({:.2}-{:.2}) | {} ({}) |\n",
+            "| {} | {} | {:.1} | {} | {} | {} ({}) |\n",
             r.object,
             r.grasps,
             r.gain.adjustments_mean,
             r.lift_up,
-            r.gain.score,
-            r.gain.score_ci95[0],
-            r.gain.score_ci95[1],
-            r.gain.score_without_adjustment,
-            r.gain.score_without_adjustment_ci95[0],
-            r.gain.score_without_adjustment_ci95[1],
+            r.gain.markdown_cells(),
             r.local_geometry,
             r.local_geometry_planned
         );

@@ -198,6 +198,19 @@ impl AdjustmentGain {
             adjustments_mean: mean_of(adjustments),
         }
     }
+
+    /// The two scores as a Markdown table's cells: `0.77 (0.73-0.80) | 0.64 (0.60-0.68)`.
+    pub fn markdown_cells(&self) -> String {
+        let cell = |v: f32, [lo, hi]: [f32; 2]| format!("{v:.2} ({lo:.2}-{hi:.2})");
+        format!(
+            "{} | {}",
+            cell(self.score, self.score_ci95),
+            cell(
+                self.score_without_adjustment,
+                self.score_without_adjustment_ci95
+            )
+        )
+    }
 }
 
 /// The Wilson score interval at 95% of a mean score `p` over `n` trials (each 0, 0.5 or 1,
@@ -233,5 +246,24 @@ mod tests {
         let [lo, hi] = wilson_ci95(1.0, 100);
         assert!((lo - 0.963).abs() < 1e-3 && hi == 1.0, "{lo} {hi}");
         assert_eq!(wilson_ci95(0.5, 0), [0.0, 1.0]);
+    }
+
+    #[test]
+    fn a_gain_is_both_means_with_their_intervals() {
+        let g =
+            super::AdjustmentGain::of(&[1.0, 1.0, 0.5, 1.0], &[0.5, 0.0], &[1.0, 2.0, 0.0, 1.0]);
+        assert_eq!(
+            (g.score, g.score_without_adjustment, g.adjustments_mean),
+            (0.875, 0.25, 1.0)
+        );
+        assert_eq!(g.score_ci95, wilson_ci95(0.875, 4));
+        assert_eq!(g.score_without_adjustment_ci95, wilson_ci95(0.25, 2));
+        assert!(
+            g.markdown_cells().starts_with("0.88 (0."),
+            "{}",
+            g.markdown_cells()
+        );
+        let none = super::AdjustmentGain::of(&[], &[], &[]);
+        assert_eq!((none.score, none.score_ci95), (0.0, [0.0, 1.0]));
     }
 }
