@@ -203,6 +203,7 @@ fn all(common: &Common) -> anyhow::Result<()> {
 }
 
 fn main() -> anyhow::Result<()> {
+    ipc::process::end_quietly_on_broken_pipe();
     let cli = Cli::parse();
     if matches!(
         cli.part,

@@ -68,18 +68,17 @@ pub struct QueryFlags {
 
 impl QueryFlags {
     pub fn settings(&self) -> Result<QuerySettings> {
-        anyhow::ensure!(self.k >= 1, "--k must be at least 1");
-        anyhow::ensure!(
-            self.alpha >= 0.0 && self.t1 >= 0.0 && self.t2 >= self.t1,
-            "need alpha >= 0 and 0 <= t1 <= t2"
-        );
-        Ok(QuerySettings {
+        let settings = QuerySettings {
             alpha: self.alpha,
             k: self.k,
             t1: self.t1,
             t2: self.t2,
             ..QuerySettings::default()
-        })
+        };
+        if let Err((field, why)) = settings.validate() {
+            anyhow::bail!("--{field} {why}");
+        }
+        Ok(settings)
     }
 }
 
@@ -665,11 +664,11 @@ fn grasp_command(start: &TrialStart, grasp: &world::GraspPose) -> ipc::GraspComm
         grasp.hand_in_object.translation.vector,
         grasp.hand_in_object.rotation.quaternion(),
     );
-    ipc::GraspCommand {
-        header: start.header,
-        hand_pose: [t.x, t.y, t.z, r.w, r.i, r.j, r.k],
-        spread: grasp.spread,
-    }
+    ipc::GraspCommand::planned(
+        start.header,
+        [t.x, t.y, t.z, r.w, r.i, r.j, r.k],
+        grasp.spread,
+    )
 }
 
 fn hand_pose_of(f: &TactileFrame) -> nalgebra::Isometry3<f32> {

@@ -72,6 +72,8 @@ enum Command {
 }
 
 fn main() -> ExitCode {
+    ipc::process::end_quietly_on_broken_pipe();
+    ipc::process::private_files();
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "warn".into()),

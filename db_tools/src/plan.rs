@@ -18,7 +18,7 @@ pub struct PlanArgs {
     #[arg(long, value_name = "S", default_value_t = 1)]
     pub seed: u64,
     /// Wall-clock cap of the search, ms.
-    #[arg(long, value_name = "N", default_value_t = PlannerSettings::default().budget_ms)]
+    #[arg(long, value_name = "N", default_value_t = PlannerSettings::default().budget_ms, value_parser = config::parse_budget_ms)]
     pub budget_ms: u64,
     /// How many distinct grasps to report, best first.
     #[arg(long, value_name = "K", default_value_t = 3)]

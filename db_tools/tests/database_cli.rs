@@ -71,6 +71,7 @@ fn refuses(command: &str, path: &Path, needle: &str) {
 fn bad_files_exit_1_with_a_one_line_error() {
     let truncated = damaged("trunc", |b| b.truncate(b.len() / 2));
     let magic = damaged("magic", |b| b[0] = b'X');
+    // A version field changed without the header's CRC: damage, not a newer file.
     let version = damaged("version", |b| b[8] = 7);
     let checksum = damaged("sum", |b| b[57] ^= 1);
     let flipped = damaged("flip", |b| {
@@ -81,7 +82,7 @@ fn bad_files_exit_1_with_a_one_line_error() {
     for command in ["inspect", "verify"] {
         refuses(command, &truncated, "truncated");
         refuses(command, &magic, "bad magic");
-        refuses(command, &version, "newer than this build");
+        refuses(command, &version, "damaged header");
         refuses(command, &empty, "empty file");
     }
     refuses("verify", &checksum, "checksum mismatch");

@@ -18,7 +18,14 @@ fn meshes() -> PathBuf {
 }
 
 fn plan_json(object: &str) -> serde_json::Value {
-    let out = run(&["plan", "--object", object, "--json", "--budget-ms", "60000"]);
+    let out = run(&[
+        "plan",
+        "--object",
+        object,
+        "--json",
+        "--budget-ms",
+        "3600000",
+    ]);
     assert!(
         out.status.success(),
         "{}",
@@ -47,7 +54,8 @@ fn assert_holds(v: &serde_json::Value, what: &str) {
             ],
             "{what}"
         );
-        // With this budget every returned grasp was checked under the displacements.
+        // With a budget no search reaches (the counts end it) every returned grasp was
+        // checked under the displacements.
         let held = g["robustness"].as_f64().expect("checked");
         assert!((0.0..=1.0).contains(&held), "{what}: robustness {held}");
         assert_eq!(g["force_closure"], true, "{what}");

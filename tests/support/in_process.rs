@@ -53,11 +53,11 @@ pub fn expected_trial(
         grasp.hand_in_object.translation.vector,
         grasp.hand_in_object.rotation.quaternion(),
     );
-    let command = ipc::GraspCommand {
-        header: setup.header,
-        hand_pose: [t.x, t.y, t.z, r.w, r.i, r.j, r.k],
-        spread: grasp.spread,
-    };
+    let command = ipc::GraspCommand::planned(
+        setup.header,
+        [t.x, t.y, t.z, r.w, r.i, r.j, r.k],
+        grasp.spread,
+    );
     let settings = trial::LoopSettings {
         max_adjustments,
         ..trial::LoopSettings::default()

@@ -39,26 +39,21 @@ struct Args {
 }
 
 fn run(args: &Args) -> Result<()> {
-    // Checked whole (checksum, build hash, offsets) before anything is served; the check
-    // reads every byte, which also maps the pages in before the first query.
-    let db = experience::ExperienceDb::open(&args.db)?;
-    for (flag, t) in [("--t1", args.t1), ("--t2", args.t2)] {
-        if !(t.is_finite() && t >= 0.0) {
-            anyhow::bail!("{flag} {t}: must be a finite number >= 0 (Eq. 1 distance)");
-        }
-    }
     let threads = args
         .threads
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get().min(2)));
-    if !(1..=64).contains(&threads) {
-        anyhow::bail!("--threads {threads}: must be 1 to 64");
-    }
     let settings = QuerySettings {
         t1: args.t1,
         t2: args.t2,
         threads,
         ..QuerySettings::default()
     };
+    if let Err((field, why)) = settings.validate() {
+        anyhow::bail!("--{field} {why}");
+    }
+    // Checked whole (checksum, build hash, offsets) before anything is served; the check
+    // reads every byte, which also maps the pages in before the first query.
+    let db = experience::ExperienceDb::open(&args.db)?;
     let local = (!args.no_local_geometry).then(Default::default);
     let mut service = ExperienceQueryService::new(db, settings).with_local_geometry(local);
     tracing::debug!(limits = ?service.limits(), "experience database verified");

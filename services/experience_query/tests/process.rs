@@ -134,3 +134,28 @@ fn a_database_with_one_bit_flipped_is_refused_at_start() {
     );
     assert!(ipc::leftover_files(Path::new("/dev/shm"), &prefix).is_empty());
 }
+
+#[test]
+fn thresholds_out_of_order_are_refused_before_anything_starts() {
+    // t1 (close enough) beyond t2 (no similar experience) was accepted; tgrasp-db refused it.
+    for (t1, t2, needle) in [
+        ("50", "10", "t1 50 > t2 10"),
+        ("nan", "10", "must be finite"),
+        ("-1", "10", "must be finite"),
+    ] {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_experience_query"))
+            .args(["--db", "/nonexistent.rkyv"])
+            .arg(format!("--t1={t1}"))
+            .arg(format!("--t2={t2}"))
+            .args(["--prefix", "thresholds_never_started"])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{err}");
+        assert!(
+            err.contains(needle) && !err.contains("nonexistent"),
+            "{err}"
+        );
+        assert!(out.stdout.is_empty(), "never ready");
+    }
+}

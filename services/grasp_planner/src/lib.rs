@@ -184,17 +184,29 @@ impl GraspPlanner {
                     .unwrap_or(f32::NAN),
             }));
         }
-        let grasp = self.grasp(estimate.object as usize, &object)?;
+        let grasp = match self.grasp(estimate.object as usize, &object) {
+            Ok(g) => g,
+            // Said to the executor, which ends the trial with that reason: a trial never
+            // waits for a command that will not come.
+            Err(PlanError::NoGrasp { spec, why }) => {
+                tracing::warn!(object = %spec, "grasp_planner: no grasp found: {why}");
+                return Ok(GraspCommand::no_grasp_found(Header {
+                    sent_ns: now_ns,
+                    ..estimate.header
+                }));
+            }
+            Err(e) => return Err(e),
+        };
         let hand = object * grasp.hand_in_object;
         let (t, r) = (hand.translation.vector, hand.rotation.quaternion());
-        let command = GraspCommand {
-            header: Header {
+        let command = GraspCommand::planned(
+            Header {
                 sent_ns: now_ns,
                 ..estimate.header
             },
-            hand_pose: [t.x, t.y, t.z, r.w, r.i, r.j, r.k],
-            spread: grasp.spread,
-        };
+            [t.x, t.y, t.z, r.w, r.i, r.j, r.k],
+            grasp.spread,
+        );
         command.validate()?;
         Ok(command)
     }

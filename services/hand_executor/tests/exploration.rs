@@ -103,12 +103,21 @@ fn a_box_face_is_flat() {
     }
 }
 
+/// The default settings with a planner budget no search reaches: the search's counts end it,
+/// so the outcome is the same however loaded the machine (the default's 5 s is a cap for
+/// the running pipeline, not for a test to race).
+fn counted() -> LocalGeometrySettings {
+    let mut settings = LocalGeometrySettings::default();
+    settings.planner.budget_ms = config::MAX_BUDGET_MS;
+    settings
+}
+
 #[test]
 fn an_explored_grasp_that_holds_on_its_patches_is_kept_against_a_plan_not_clearly_better() {
     // The tea box's own grasp, no pose error: it holds, and nothing planned near it is 1.5
     // times better.
     let found = exploration("novel:box", "default", PoseError::default());
-    let settings = LocalGeometrySettings::default();
+    let settings = counted();
     let patches = fitted_patches(&found, &settings);
     match plan_on_patches(&found, &patches, &settings) {
         Err(LocalGeometryError::NotBetter { kept, planned }) => {
@@ -142,7 +151,7 @@ fn a_plan_on_patches_is_taken_only_if_it_holds_under_their_uncertainty() {
             theta_deg: -15.0,
         },
     );
-    let settings = LocalGeometrySettings::default();
+    let settings = counted();
     let patches = fitted_patches(&found, &settings);
     let Err(LocalGeometryError::Uncertain {
         needed,

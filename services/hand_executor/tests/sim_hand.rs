@@ -120,11 +120,11 @@ fn the_dynamic_hand_runs_the_trial_loop_the_same_way_twice() {
             object: 0,
             adjust: 0,
         };
-        let command = ipc::GraspCommand {
-            header: start.header,
-            hand_pose: [t.x, t.y, t.z, r.w, r.i, r.j, r.k],
-            spread: grasp.spread,
-        };
+        let command = ipc::GraspCommand::planned(
+            start.header,
+            [t.x, t.y, t.z, r.w, r.i, r.j, r.k],
+            grasp.spread,
+        );
         let estimate = stability::StabilityEstimate::default();
         trial::run_in_process(
             trial::TrialLoop::new(&start, hand, trial::LoopSettings::default()),

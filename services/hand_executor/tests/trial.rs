@@ -198,14 +198,14 @@ fn an_unstable_grasp_is_adjusted_within_the_cap() {
     }
     assert!(adjusted >= 1, "no trial was adjusted");
     // Messages of another trial are ignored.
-    let stray = ipc::GraspCommand {
-        header: Header {
+    let stray = ipc::GraspCommand::planned(
+        Header {
             trial: 99,
             ..Default::default()
         },
-        hand_pose: [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
-        spread: 0.0,
-    };
+        [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+        0.0,
+    );
     assert!(p.executor.on_command(&stray).is_empty());
 }
 
@@ -319,11 +319,11 @@ fn with_the_oracle_judge_adjustment_raises_the_mean_score() {
                 Default::default(),
             );
             let mut oracle = hand.oracle_judge();
-            let command = ipc::GraspCommand {
-                header: s.header,
-                hand_pose: [t.x, t.y, t.z, r.w, r.i, r.j, r.k],
-                spread: grasp.spread,
-            };
+            let command = ipc::GraspCommand::planned(
+                s.header,
+                [t.x, t.y, t.z, r.w, r.i, r.j, r.k],
+                grasp.spread,
+            );
             let record = trial::run_in_process(
                 trial::TrialLoop::new(
                     &hand_executor::trial_start(&s),

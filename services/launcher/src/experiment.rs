@@ -61,21 +61,43 @@ impl TrialResult {
     }
 }
 
-/// The results of an earlier run, to resume from. A line that is not JSON is an error (the
-/// file was damaged); a file written by an older build (no `attempts`) is moved aside, to
-/// `trials.jsonl.old`, and the experiment starts again.
-fn load_results(log: &Path) -> Result<Vec<TrialResult>> {
+/// The results of an earlier run, to resume from. A last line cut short (the launcher
+/// killed while writing it: no newline after it and not JSON) is dropped with a warning and
+/// the file rewritten without it, so that the next trial's line starts on a line of its
+/// own; any other line that is not JSON is an error (the file was damaged). A file written
+/// by an older build (no `attempts`) is moved aside, to `trials.jsonl.old`, and the
+/// experiment starts again.
+pub(crate) fn load_results(log: &Path) -> Result<Vec<TrialResult>> {
     let Ok(text) = std::fs::read_to_string(log) else {
         return Ok(Vec::new());
     };
+    let lines: Vec<&str> = text.lines().collect();
     let mut results = Vec::new();
-    for (n, line) in text
-        .lines()
-        .enumerate()
-        .filter(|(_, l)| !l.trim().is_empty())
-    {
-        let value: serde_json::Value = serde_json::from_str(line)
-            .with_context(|| format!("{}: line {} is damaged", log.display(), n + 1))?;
+    for (n, line) in lines.iter().enumerate() {
+        if line.trim().is_empty() {
+            continue;
+        }
+        let value: serde_json::Value = match serde_json::from_str(line) {
+            Ok(v) => v,
+            Err(_) if n + 1 == lines.len() && !text.ends_with('\n') => {
+                let kept: String = lines[..n].iter().map(|l| format!("{l}\n")).collect();
+                std::fs::write(log, kept)
+                    .with_context(|| format!("rewriting {}", log.display()))?;
+                eprintln!(
+                    "tgrasp: {}: line {} was cut short (an interrupted write): dropped; its trial is done again",
+                    log.display(),
+                    n + 1
+                );
+                break;
+            }
+            Err(e) => {
+                return Err(anyhow::Error::new(e).context(format!(
+                    "{}: line {} is damaged",
+                    log.display(),
+                    n + 1
+                )))
+            }
+        };
         if value.get("attempts").is_none() {
             let old = log.with_extension("jsonl.old");
             std::fs::rename(log, &old)

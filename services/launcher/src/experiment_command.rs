@@ -2,6 +2,7 @@
 //! stability model, the config with its trial count), the run through the pipeline, and the
 //! tables after it.
 
+use crate::run_identity::RunIdentity;
 use crate::supervisor::{run_with, RunOptions};
 use crate::{experiment, tables};
 use anyhow::{Context, Result};
@@ -86,14 +87,14 @@ fn build_database(db_config: &Path, path: &Path) -> Result<()> {
     Ok(())
 }
 
-/// The experiment config with `trials_per_object` replaced, checked as a file would be and
-/// written to `out/experiment.toml`, whose path is returned.
+/// The experiment config with `trials_per_object` replaced, checked as a file would be; the
+/// path it is to be written to (`out/experiment.toml`) and its text.
 fn override_trials(
     config: &Path,
     experiment: &mut config::ExperimentConfig,
     trials_per_object: usize,
     out: &Path,
-) -> Result<PathBuf> {
+) -> Result<(PathBuf, String)> {
     experiment.trials_per_object = trials_per_object;
     let text = toml::to_string(experiment)?;
     let written = out.join("experiment.toml");
@@ -103,14 +104,11 @@ fn override_trials(
             config.display()
         )
     })?;
-    std::fs::create_dir_all(out)?;
     let header = format!(
         "# {} with trials_per_object = {trials_per_object} (tgrasp experiment --trials-per-object)\n",
         config.display()
     );
-    std::fs::write(&written, header + &text)
-        .with_context(|| format!("writing {}", written.display()))?;
-    Ok(written)
+    Ok((written, header + &text))
 }
 
 pub(crate) fn experiment(
@@ -122,14 +120,13 @@ pub(crate) fn experiment(
     trials_per_object: Option<usize>,
 ) -> Result<()> {
     let mut experiment = config::ExperimentConfig::load(config)?;
-    let overridden;
-    let config = match trials_per_object {
-        Some(n) => {
-            overridden = override_trials(config, &mut experiment, n, out)?;
-            overridden.as_path()
-        }
-        None => config,
+    let overridden = match trials_per_object {
+        Some(n) => Some(override_trials(config, &mut experiment, n, out)?),
+        None => None,
     };
+    let config = overridden
+        .as_ref()
+        .map_or(config, |(path, _)| path.as_path());
     // Every object is loaded (and its grasp checked) before any process starts.
     let objects_dir = world::default_objects_dir();
     for (i, spec) in experiment.objects.iter().enumerate() {
@@ -163,6 +160,18 @@ pub(crate) fn experiment(
         && !pipeline_config.stability_model.is_file()
     {
         train_stability_model(db_config, &pipeline_config.stability_model)?;
+    }
+    // A folder of earlier trials is resumed only by the same run (run_identity).
+    let identity = RunIdentity::new(
+        &experiment,
+        &pipeline_config,
+        database_path(&pipeline_config).as_deref(),
+    )?;
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let earlier = experiment::load_results(&out.join("trials.jsonl"))?;
+    identity.claim_folder(out, !earlier.is_empty())?;
+    if let Some((path, text)) = &overridden {
+        std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))?;
     }
     let mut driver: Option<experiment::Driver> = None;
     let bar = indicatif::ProgressBar::new(0);

@@ -45,13 +45,3 @@ pub fn terminate(pid: u32) {
         libc::kill(pid as libc::pid_t, libc::SIGTERM);
     }
 }
-
-/// Makes the files the launcher writes (shared memory included: children inherit the mask)
-/// private to the user.
-#[allow(unsafe_code)]
-pub fn private_files() {
-    // SAFETY: umask(2) only sets the process's file-creation mask.
-    unsafe {
-        libc::umask(0o077);
-    }
-}

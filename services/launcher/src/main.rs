@@ -9,7 +9,9 @@ mod experiment_command;
 mod lifetime;
 mod record;
 mod replay;
+mod run_identity;
 mod status;
+mod stdout;
 mod supervisor;
 mod tables;
 
@@ -78,6 +80,9 @@ enum Cmd {
 
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
+    // Every file the launcher writes (shared memory, recordings, results) is the user's
+    // alone; its children inherit the mask.
+    ipc::process::private_files();
     // Plain text when the log goes to a file or a pipe; the level from RUST_LOG.
     tracing_subscriber::fmt()
         .with_env_filter(
@@ -91,9 +96,12 @@ fn main() -> std::process::ExitCode {
             config,
             experiment,
             record,
-        } => run_with(&config, &RunOptions { experiment, record }, &mut |_| {
-            Ok(false)
-        }),
+        } => {
+            let record = record.as_deref().map(record::unused_path);
+            run_with(&config, &RunOptions { experiment, record }, &mut |_| {
+                Ok(false)
+            })
+        }
         Cmd::Experiment {
             config,
             pipeline,
@@ -106,7 +114,7 @@ fn main() -> std::process::ExitCode {
             &pipeline,
             &db_config,
             &out,
-            record,
+            record.as_deref().map(record::unused_path),
             trials_per_object,
         ),
         Cmd::Record(args) => record::record(&args),

@@ -1,6 +1,7 @@
 //! `tgrasp record` and the launcher's watcher: every message of a pipeline's services, counted
 //! (for `tgrasp status`) and, when asked, recorded into an MCAP file (`recording`).
 
+use crate::stdout::say;
 use crate::supervisor::RunOptions;
 use anyhow::{Context, Result};
 use recording::{Recorder, RecordingWriter, SceneBuilder, Service};
@@ -55,6 +56,32 @@ fn scene_for(experiment: &Path, objects_dir: Option<&Path>) -> SceneBuilder {
     }
 }
 
+/// `path`, or when a file is there already (an earlier recording: a resumed experiment,
+/// a second run), the first free `stem-N.ext` beside it, said on stderr. A recording is
+/// never overwritten.
+pub fn unused_path(path: &Path) -> PathBuf {
+    if !path.exists() {
+        return path.to_path_buf();
+    }
+    let stem = path
+        .file_stem()
+        .map_or("recording".into(), |s| s.to_string_lossy().into_owned());
+    let ext = path
+        .extension()
+        .map(|e| format!(".{}", e.to_string_lossy()))
+        .unwrap_or_default();
+    let free = (2u32..)
+        .map(|n| path.with_file_name(format!("{stem}-{n}{ext}")))
+        .find(|p| !p.exists())
+        .unwrap_or_else(|| path.to_path_buf());
+    eprintln!(
+        "tgrasp: {} holds an earlier recording (kept): recording into {}",
+        path.display(),
+        free.display()
+    );
+    free
+}
+
 fn writer(out: &Path, prefix: &str, scene: SceneBuilder) -> Result<RecordingWriter> {
     if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
@@ -74,23 +101,24 @@ pub fn record(args: &RecordArgs) -> Result<()> {
     signal_hook::flag::register(signal_hook::consts::SIGTERM, Arc::clone(&stop))?;
     signal_hook::flag::register(signal_hook::consts::SIGINT, Arc::clone(&stop))?;
     let scene = scene_for(&args.experiment, args.objects_dir.as_deref());
-    let writer = writer(&args.out, &args.prefix, scene)?;
+    let out = unused_path(&args.out);
+    let writer = writer(&out, &args.prefix, scene)?;
     let mut recorder = Recorder::new(&args.prefix, Some(writer))?;
     eprintln!(
         "tgrasp: recording pipeline {} into {} (SIGINT or SIGTERM stops)",
         args.prefix,
-        args.out.display()
+        out.display()
     );
-    println!("ready");
+    say!("ready");
     while !stop.load(Ordering::Relaxed) {
         if recorder.poll()? {
             let total: u64 = recorder.counts().values().sum();
-            println!("flushed {total}");
+            say!("flushed {total}");
         }
         std::thread::sleep(POLL_RECORDING);
     }
     let counts = recorder.finish()?;
-    print_counts(&args.out, &counts);
+    print_counts(&out, &counts);
     Ok(())
 }
 

@@ -7,6 +7,7 @@
 //! The two processes are started from the pipeline config (as `experiment` starts them, on a
 //! prefix of their own) unless `--prefix` names a running pipeline.
 
+use crate::stdout::say;
 use anyhow::{bail, Context, Result};
 use config::PipelineConfig;
 use ipc::{Adjustment, Header, Sender, StabilityVerdict, TactileFrame, Tap};
@@ -31,9 +32,9 @@ pub struct ReplayArgs {
     /// The pipeline config the two processes are started from.
     #[arg(long, default_value = "configs/pipeline.toml")]
     pipeline: PathBuf,
-    /// Seconds to wait for a verdict or an adjustment.
-    #[arg(long, default_value_t = 10.0)]
-    timeout_s: f64,
+    /// Seconds to wait for a verdict or an adjustment (a millisecond to a day).
+    #[arg(long, value_name = "S", default_value = "10", value_parser = config::parse_seconds)]
+    timeout_s: Duration,
 }
 
 /// The processes replay feeds.
@@ -167,6 +168,9 @@ struct Outcome {
     frames: usize,
     verdicts: usize,
     adjustments: usize,
+    /// Replies with nothing recorded to compare them with (a recording cut short before
+    /// the pipeline answered): not differences, and said apart.
+    unrecorded: usize,
     differences: Vec<String>,
 }
 
@@ -190,20 +194,18 @@ fn run_replay(recorded: &mut Recorded, prefix: &str, timeout: Duration) -> Resul
         let verdict = replies.wait(timeout, |r| {
             r.got_verdicts.get_mut(&k).and_then(VecDeque::pop_front)
         })?;
+        // A pipeline that does not answer is not a difference of the recording: said at
+        // once, not after every frame's timeout.
         let Some(verdict) = verdict else {
-            out.differences.push(format!(
-                "no verdict on frame {} within {timeout:?}",
-                describe(k)
-            ));
-            continue;
+            bail!(
+                "no verdict on frame {} within {timeout:?} ({} frames answered before it): is the pipeline's stability process running on prefix {prefix}?",
+                describe(k),
+                out.verdicts
+            );
         };
         out.verdicts += 1;
         match recorded_verdict {
-            None => out.differences.push(format!(
-                "/stability_verdict on frame {}: none recorded, replayed stable {}",
-                describe(k),
-                verdict.stable
-            )),
+            None => out.unrecorded += 1,
             Some((index, want)) => {
                 if let Some(d) = difference(&want.to_json(), &verdict.to_json(), &VERDICT_FIELDS) {
                     out.differences.push(format!(
@@ -231,19 +233,14 @@ fn run_replay(recorded: &mut Recorded, prefix: &str, timeout: Duration) -> Resul
             r.got_adjustments.get_mut(&k).and_then(VecDeque::pop_front)
         })?;
         let Some(adjustment) = adjustment else {
-            out.differences.push(format!(
-                "no adjustment for frame {} within {timeout:?}",
+            bail!(
+                "no adjustment for frame {} within {timeout:?}: is the pipeline's experience_query running on prefix {prefix}?",
                 describe(k)
-            ));
-            continue;
+            );
         };
         out.adjustments += 1;
         match recorded_adjustment {
-            None => out.differences.push(format!(
-                "/adjustment on frame {}: none recorded, replayed decision {}",
-                describe(k),
-                adjustment.decision
-            )),
+            None => out.unrecorded += 1,
             Some((index, want)) => {
                 if let Some(d) =
                     difference(&want.to_json(), &adjustment.to_json(), &ADJUSTMENT_FIELDS)
@@ -298,9 +295,15 @@ pub fn replay(args: &ReplayArgs) -> Result<()> {
     if recorded.frames.is_empty() {
         bail!("{}: no tactile frames to replay", args.recording.display());
     }
-    let timeout = Duration::from_secs_f64(args.timeout_s);
+    let timeout = args.timeout_s;
     let outcome = match &args.prefix {
-        Some(prefix) => run_replay(&mut recorded, prefix, timeout)?,
+        Some(prefix) => {
+            let alive = ipc::live_nodes(prefix)?;
+            if alive == 0 {
+                bail!("no pipeline runs on prefix {prefix} (no live iceoryx2 node): start one with `tgrasp run`, or leave out --prefix to start stability and experience_query for the replay");
+            }
+            run_replay(&mut recorded, prefix, timeout)?
+        }
         None => {
             let (prefix, mut running, grace) = start_processes(&args.pipeline)?;
             let outcome = run_replay(&mut recorded, &prefix, timeout);
@@ -316,6 +319,12 @@ pub fn replay(args: &ReplayArgs) -> Result<()> {
         outcome.verdicts,
         outcome.adjustments
     );
+    if outcome.unrecorded > 0 {
+        eprintln!(
+            "tgrasp: {} replies have no recorded counterpart (the recording ends before the pipeline answered them): not compared",
+            outcome.unrecorded
+        );
+    }
     if args.check {
         if let Some(first) = outcome.differences.first() {
             bail!(
@@ -323,9 +332,10 @@ pub fn replay(args: &ReplayArgs) -> Result<()> {
                 outcome.differences.len()
             );
         }
-        println!(
+        say!(
             "replay matches the recording: {} verdicts, {} adjustments",
-            outcome.verdicts, outcome.adjustments
+            outcome.verdicts,
+            outcome.adjustments
         );
     }
     Ok(())

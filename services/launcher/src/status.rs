@@ -4,6 +4,7 @@
 //! on each service. `status` checks every pid against /proc, so a launcher killed without
 //! cleaning up shows as gone, not as running.
 
+use crate::stdout::say;
 use anyhow::{bail, Context, Result};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -138,7 +139,7 @@ pub fn status(args: &StatusArgs) -> Result<()> {
     let status: Status =
         serde_json::from_str(&text).with_context(|| format!("{}: damaged", path.display()))?;
     if args.json {
-        println!("{text}");
+        say!("{text}");
     }
     let launcher_alive = alive(status.launcher_pid);
     let age = ipc::now_ns().saturating_sub(status.updated_ns) as f64 / 1e9;
@@ -150,15 +151,18 @@ pub fn status(args: &StatusArgs) -> Result<()> {
         "gone (the launcher died)"
     };
     if !args.json {
-        println!(
+        say!(
             "pipeline {}: {state} (launcher pid {}, {}, status {age:.1} s old)",
             status.prefix,
             status.launcher_pid,
             status.pipeline_config.display()
         );
-        println!(
+        say!(
             "\n{:<18} {:>8}  {:<8} {:>8}",
-            "process", "pid", "state", "restarts"
+            "process",
+            "pid",
+            "state",
+            "restarts"
         );
         for p in &status.processes {
             let state = if launcher_alive && alive(p.pid) {
@@ -166,9 +170,12 @@ pub fn status(args: &StatusArgs) -> Result<()> {
             } else {
                 "exited"
             };
-            println!(
+            say!(
                 "{:<18} {:>8}  {:<8} {:>8}",
-                p.name, p.pid, state, p.restarts
+                p.name,
+                p.pid,
+                state,
+                p.restarts
             );
         }
         let width = status
@@ -178,9 +185,9 @@ pub fn status(args: &StatusArgs) -> Result<()> {
             .max()
             .unwrap_or(0)
             .max(18);
-        println!("\n{:<width$} {:>8}", "service", "messages");
+        say!("\n{:<width$} {:>8}", "service", "messages");
         for (service, n) in &status.messages {
-            println!("{:<width$} {:>8}", format!("{prefix}/{service}"), n);
+            say!("{:<width$} {:>8}", format!("{prefix}/{service}"), n);
         }
     }
     if !launcher_alive || status.state == "stopped" {

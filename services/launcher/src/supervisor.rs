@@ -3,6 +3,7 @@
 //! stops them all (SIGTERM, grace period, SIGKILL) and removes the pipeline's shared memory
 //! on every way out.
 
+use crate::stdout::say;
 use crate::{build, lifetime, record, status};
 use anyhow::{bail, Context, Result};
 use config::{PipelineConfig, Restart, StabilityJudge};
@@ -67,17 +68,20 @@ pub(crate) fn start(
     let mut child = command
         .spawn()
         .with_context(|| format!("starting {name} ({})", exe.display()))?;
-    if let Some(err) = child.stderr.take() {
+    // The last line it wrote to stderr, for the error when it never gets ready.
+    let last_words = Arc::new(std::sync::Mutex::new(String::new()));
+    let stderr_thread = child.stderr.take().map(|err| {
         let tag = name.to_string();
-        let thread = std::thread::spawn(move || {
+        let last = Arc::clone(&last_words);
+        std::thread::spawn(move || {
             for line in BufReader::new(err).lines().map_while(Result::ok) {
                 eprintln!("[{tag}] {line}");
+                if let Ok(mut l) = last.lock() {
+                    l.clone_from(&line);
+                }
             }
-        });
-        if let Ok(mut threads) = LOG_THREADS.lock() {
-            threads.push(thread);
-        }
-    }
+        })
+    });
     let out = child.stdout.take().context("no stdout")?;
     let (tx, rx) = std::sync::mpsc::channel();
     let tag = name.to_string();
@@ -86,16 +90,50 @@ pub(crate) fn start(
         let first = lines.next();
         let _ = tx.send(first);
         for line in lines {
-            println!("[{tag}] {line}");
+            say!("[{tag}] {line}");
         }
     });
-    match rx.recv_timeout(timeout) {
-        Ok(Some(line)) if line.trim() == "ready" => Ok(child),
-        other => {
-            let _ = child.kill();
-            let _ = child.wait();
-            bail!("{name} did not get ready within {timeout:?} ({other:?})")
+    let first = rx.recv_timeout(timeout);
+    if matches!(&first, Ok(Some(line)) if line.trim() == "ready") {
+        if let (Some(t), Ok(mut threads)) = (stderr_thread, LOG_THREADS.lock()) {
+            threads.push(t);
         }
+        return Ok(child);
+    }
+    // What went wrong, in the child's own words: its exit status and last stderr line.
+    // Its stdout closed: it is exiting; give it a moment to, so its status is its own and
+    // not our kill's.
+    let mut exited = None;
+    if matches!(first, Ok(None)) {
+        let until = Instant::now() + Duration::from_secs(2);
+        while exited.is_none() && Instant::now() < until {
+            exited = child.try_wait().ok().flatten();
+            if exited.is_none() {
+                std::thread::sleep(Duration::from_millis(10));
+            }
+        }
+    }
+    let _ = child.kill();
+    let status = child.wait();
+    if let Some(t) = stderr_thread {
+        let _ = t.join();
+    }
+    let last = last_words.lock().map(|l| l.clone()).unwrap_or_default();
+    let said = if last.is_empty() {
+        String::new()
+    } else {
+        format!("; its last words: {last}")
+    };
+    match first {
+        Ok(Some(line)) => bail!("{name} printed {line:?} instead of \"ready\"{said}"),
+        Ok(None) => bail!(
+            "{name} exited ({}) before it was ready{said}",
+            exited
+                .map(|s| s.to_string())
+                .or_else(|| status.ok().map(|s| s.to_string()))
+                .unwrap_or_else(|| "status unknown".into())
+        ),
+        Err(_) => bail!("{name} did not get ready within {timeout:?}{said}"),
     }
 }
 
@@ -144,6 +182,8 @@ struct Pipeline {
     /// The launcher's own node: it creates the management segment before any child starts,
     /// so that the launcher can make it private.
     node: Option<iceoryx2::node::Node<ipc::Transport>>,
+    /// The claim on the prefix: let go last, once the files are removed.
+    _lock: ipc::PrefixLock,
 }
 
 impl Drop for Pipeline {
@@ -194,7 +234,7 @@ pub(crate) fn run_with(
     signal_hook::flag::register(signal_hook::consts::SIGINT, Arc::clone(&stop))?;
     // Files of a pipeline that died (nodes whose process is gone) are removed; a live
     // pipeline of this prefix is an error, and other prefixes' files are never touched.
-    let cleanup = ipc::claim_pipeline(&config.prefix)?;
+    let ipc::Claim { lock, cleanup } = ipc::claim_pipeline(&config.prefix)?;
     if cleanup.dead_nodes > 0 || !cleanup.files.is_empty() {
         eprintln!(
             "tgrasp: cleaned up after a pipeline {} that died: {} dead nodes, {} files",
@@ -203,7 +243,6 @@ pub(crate) fn run_with(
             cleanup.files.len()
         );
     }
-    lifetime::private_files();
     // Dropped on every way out (an error or a panic included): the children are stopped and
     // the shared memory removed.
     let mut pipeline = Pipeline {
@@ -211,6 +250,7 @@ pub(crate) fn run_with(
         grace: Duration::from_secs_f64(config.stop_grace_s),
         prefix: config.prefix.clone(),
         node: Some(ipc::open_node(&config.prefix)?.0),
+        _lock: lock,
     };
     ipc::make_files_private(Path::new("/dev/shm"), &config.prefix)?;
     let timeout = Duration::from_secs_f64(config.ready_timeout_s);
@@ -235,7 +275,7 @@ pub(crate) fn run_with(
     // Watching every service before the job sends anything: the counts of `tgrasp status`,
     // and the recording when asked for.
     let watcher = record::Watcher::start(&config.prefix, options)?;
-    println!("pipeline ready");
+    say!("pipeline ready");
     let result = supervise(
         &config,
         options,

@@ -297,6 +297,12 @@ fn a_bad_config_starts_nothing() {
             text.replace("ready_timeout_s = 20.0", "ready_timeout_s = 0.0"),
             "ready_timeout_s",
         ),
+        // A process that exits at once: its exit status and its last words, not "did not
+        // get ready within 20s (Ok(None))".
+        (
+            text.replace("\"--db\", \"", "\"--db\", \"/nonexistent"),
+            "experience_query exited (exit status: 1) before it was ready; its last words: experience_query: error: /nonexistent",
+        ),
     ] {
         std::fs::write(&config, bad).unwrap();
         let out = tgrasp()
@@ -320,10 +326,12 @@ fn the_experiment_writes_table_and_figure_and_resumes() {
     let experiment = dir.join("experiment.toml");
     std::fs::write(&experiment, "objects = [\"cylinder:diameter=60,height=150\", \"novel:mug\"]\ntrials_per_object = 1\nseed = 3\nmax_adjustments = 2\n[pose_error]\nx_mm = 20.0\ny_mm = 20.0\ntheta_deg = 10.0\n").unwrap();
     let out = dir.join("results");
-    // The database as an older build wrote it (format version 1): rebuilt from --db-config.
+    // The database as an older build wrote it (format version 1, no header CRC: bytes
+    // 60-63 zero): rebuilt from --db-config.
     let db = dir.join("db.rkyv");
     let mut bytes = std::fs::read(&db).unwrap();
     bytes[8..12].copy_from_slice(&1u32.to_le_bytes());
+    bytes[60..64].fill(0);
     std::fs::write(&db, bytes).unwrap();
     let db_config = dir.join("db.toml");
     std::fs::write(&db_config, DB_CONFIG).unwrap();
@@ -416,13 +424,49 @@ fn the_experiment_writes_table_and_figure_and_resumes() {
     let second = run();
     assert_eq!(second.status.code(), Some(0));
     assert!(String::from_utf8_lossy(&second.stderr).contains("resuming: 4 trials done, 0 to go"));
-    assert_eq!(
-        std::fs::read_to_string(out.join("trials.jsonl"))
-            .unwrap()
-            .lines()
-            .count(),
-        4
+    let log = out.join("trials.jsonl");
+    let finished = std::fs::read_to_string(&log).unwrap();
+    assert_eq!(finished.lines().count(), 4);
+    // Another experiment into the same folder: refused, naming what differs, the earlier
+    // trials untouched. Before, it "resumed" and tabled the cylinder's trials as the box's.
+    let other = dir.join("other.toml");
+    std::fs::write(&other, "objects = [\"box:width=60,depth=60,height=150\", \"novel:mug\"]\ntrials_per_object = 1\nseed = 3\nmax_adjustments = 0\n[pose_error]\nx_mm = 20.0\ny_mm = 20.0\ntheta_deg = 10.0\n").unwrap();
+    let refused = tgrasp()
+        .args(["experiment", "--config", other.to_str().unwrap()])
+        .args(["--pipeline", pipeline.to_str().unwrap()])
+        .args(["--out", out.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&refused.stderr);
+    assert_eq!(refused.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("holds the trials of another run")
+            && err.contains("experiment.max_adjustments: 2 then, 0 now")
+            && err.contains("experiment.objects"),
+        "{err}"
     );
+    assert_eq!(std::fs::read_to_string(&log).unwrap(), finished);
+    // A last line cut short (the launcher killed mid-write): dropped with a warning, the
+    // rest resumed; recorded twice, the first recording is kept and the second beside it.
+    std::fs::write(&log, finished.clone() + "{\"plan\":{\"trial\":4,\"obj").unwrap();
+    let mcap = dir.join("rec.mcap");
+    for _ in 0..2 {
+        let r = tgrasp()
+            .args(["experiment", "--config", experiment.to_str().unwrap()])
+            .args(["--pipeline", pipeline.to_str().unwrap()])
+            .args(["--out", out.to_str().unwrap()])
+            .args(["--record", mcap.to_str().unwrap()])
+            .output()
+            .unwrap();
+        assert_eq!(
+            r.status.code(),
+            Some(0),
+            "{}",
+            String::from_utf8_lossy(&r.stderr)
+        );
+    }
+    assert_eq!(std::fs::read_to_string(&log).unwrap(), finished);
+    assert!(mcap.is_file() && dir.join("rec-2.mcap").is_file());
     assert!(pids_of(&prefix).is_empty());
     assert!(ipc::leftover_files(Path::new("/dev/shm"), &prefix).is_empty());
     std::fs::remove_dir_all(&dir).unwrap();
@@ -554,6 +598,65 @@ fn the_experiment_records_every_message_and_replay_checks_it() {
         text.trim(),
         format!("replay matches the recording: {n} verdicts, {unstable} adjustments")
     );
+    // Cut after the last frame, before its verdict (a recorder killed there): the replies
+    // never recorded are not differences. Before, each counted as one.
+    let cut = dir.join("cut.mcap");
+    let messages: Vec<recording::Message> =
+        rec.pipeline_messages().collect::<Result<_, _>>().unwrap();
+    let last_frame = messages
+        .iter()
+        .rposition(|m| matches!(m, recording::Message::TactileFrame(_)))
+        .unwrap();
+    let mut w =
+        recording::RecordingWriter::create(&cut, &prefix, recording::SceneBuilder::new(Vec::new()))
+            .unwrap();
+    for m in &messages[..=last_frame] {
+        w.write(m, 0).unwrap();
+    }
+    w.finish().unwrap();
+    let r = tgrasp()
+        .args(["replay", cut.to_str().unwrap(), "--check"])
+        .args(["--pipeline", pipeline.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(0), "{err}");
+    assert!(err.contains("have no recorded counterpart"), "{err}");
+    // A changed byte in a recorded message: refused by its chunk's CRC, before any replay.
+    let mut bytes = std::fs::read(&mcap).unwrap();
+    let at = bytes
+        .windows(b"\"readings\":[".len())
+        .position(|w| w == b"\"readings\":[")
+        .unwrap()
+        + b"\"readings\":[".len();
+    bytes[at] = if bytes[at] == b'0' { b'1' } else { b'0' };
+    let damaged = dir.join("damaged.mcap");
+    std::fs::write(&damaged, &bytes).unwrap();
+    let r = tgrasp()
+        .args(["replay", damaged.to_str().unwrap(), "--check"])
+        .args(["--pipeline", pipeline.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("fails its CRC") && err.contains("/tactile_frame"),
+        "{err}"
+    );
+    // No pipeline on the prefix named: an error at once, not a difference per frame.
+    let r = tgrasp()
+        .args(["replay", mcap.to_str().unwrap(), "--check"])
+        .args([
+            "--prefix",
+            &format!("{prefix}_nothing"),
+            "--timeout-s",
+            "600",
+        ])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(1), "{err}");
+    assert!(err.contains("no pipeline runs on prefix"), "{err}");
     // A query threshold changed: the first adjustment that depended on it differs.
     let changed = dir.join("pipeline-t2.toml");
     let text = std::fs::read_to_string(&pipeline).unwrap();
@@ -643,6 +746,15 @@ fn record_writes_what_was_published_and_a_killed_recorder_leaves_its_flushed_chu
     assert_eq!(recorder.wait().unwrap().code(), Some(0));
     let (rec, counts) = recorded_counts(&finished);
     assert!(rec.finished);
+    {
+        use std::os::unix::fs::PermissionsExt;
+        let mode = std::fs::metadata(&finished).unwrap().permissions().mode();
+        assert_eq!(
+            mode & 0o077,
+            0,
+            "the recording is the user's alone: {mode:o}"
+        );
+    }
     assert_eq!(counts["/trial_start"], 3);
     assert_eq!(counts["/tactile_frame"], 4);
     assert_eq!(counts["/scene"], 4);
@@ -816,7 +928,7 @@ fn sigterm_ctrl_c_and_sigkill_of_the_launcher_leave_no_process_and_no_file() {
         .output()
         .unwrap();
     assert_eq!(out.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("already running"));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("already claimed by another launcher"));
     assert_eq!(ipc::leftover_files(Path::new("/dev/shm"), &prefix), files);
     Command::new("kill")
         .args(["-TERM", &launcher.id().to_string()])
@@ -825,6 +937,7 @@ fn sigterm_ctrl_c_and_sigkill_of_the_launcher_leave_no_process_and_no_file() {
     let mut launcher = launcher;
     assert_eq!(launcher.wait().unwrap().code(), Some(0));
     assert_eq!(files_left(&prefix), Vec::<String>::new());
+    assert!(!ipc::lock_path(Path::new("/dev/shm"), &prefix).exists());
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -898,11 +1011,11 @@ fn a_rogue_publisher_is_refused_and_counted_and_the_real_trials_are_unaffected()
     }
     let commands: Sender<GraspCommand> = Sender::open(&node, &names.grasp_command()).unwrap();
     commands
-        .send(GraspCommand {
-            header: h(903),
-            hand_pose: [1e30, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
-            spread: 0.0,
-        })
+        .send(GraspCommand::planned(
+            h(903),
+            [1e30, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+            0.0,
+        ))
         .unwrap();
     let frames: Sender<TactileFrame> = Sender::open(&node, &names.tactile_frame()).unwrap();
     let mut too_many = TactileFrame::empty(h(904));
@@ -1026,7 +1139,7 @@ fn every_process_killed_once_mid_run_gives_the_same_results() {
                 "--out",
                 out.to_str().unwrap(),
             ])
-            .stdout(Stdio::null())
+            .stdout(Stdio::piped())
             .stderr(std::fs::File::create(log).unwrap())
             .spawn()
             .unwrap()
@@ -1053,6 +1166,17 @@ fn every_process_killed_once_mid_run_gives_the_same_results() {
         "grasp_planner",
         "hand_executor",
     ];
+    // The kills follow the trials' own events: victim k dies the moment the k-th trial's
+    // report is published (seen on a tap of the report service), so the kills never race
+    // the experiment's end however loaded the machine (8 trials, 5 victims).
+    let mut stdout = BufReader::new(launcher.stdout.take().unwrap());
+    let mut first = String::new();
+    stdout.read_line(&mut first).unwrap();
+    assert_eq!(first.trim(), "pipeline ready");
+    std::thread::spawn(move || std::io::copy(&mut stdout, &mut std::io::sink()));
+    let (node, names) = ipc::open_node(&prefix).unwrap();
+    let reports: ipc::Tap<TrialReport> = ipc::Tap::open(&node, &names.trial_report()).unwrap();
+    let mut reported = std::collections::BTreeSet::new();
     let mut killed = 0;
     let deadline = Instant::now() + Duration::from_secs(240);
     let status = loop {
@@ -1060,9 +1184,11 @@ fn every_process_killed_once_mid_run_gives_the_same_results() {
             break status;
         }
         assert!(Instant::now() < deadline, "the experiment did not end");
-        let done =
-            std::fs::read_to_string(hurt.join("trials.jsonl")).map_or(0, |t| t.lines().count());
-        if killed < victims.len() && done > killed {
+        for r in reports.drain().unwrap() {
+            reported.insert(r.header.trial);
+        }
+        if killed < victims.len() && reported.len() > killed {
+            // Exactly one such process (not one restarting).
             let pids = pids_of(&format!("{} .*--prefix {prefix} --idle", victims[killed]));
             if let [pid] = pids[..] {
                 Command::new("kill")
@@ -1072,8 +1198,9 @@ fn every_process_killed_once_mid_run_gives_the_same_results() {
                 killed += 1;
             }
         }
-        std::thread::sleep(Duration::from_millis(20));
+        std::thread::sleep(Duration::from_millis(2));
     };
+    drop((reports, node));
     let err = std::fs::read_to_string(&log).unwrap();
     assert!(status.success(), "{err}");
     assert_eq!(killed, 5, "{err}");

@@ -14,6 +14,18 @@ fn answers_a_trial_start_and_stops_cleanly() {
         &prefix,
     )
     .unwrap();
+    // Started alone, not by the launcher: its shared memory is private all the same
+    // (iceoryx2 makes its management segment world-writable).
+    let files = ipc::leftover_files(std::path::Path::new("/dev/shm"), &prefix);
+    assert!(!files.is_empty());
+    for f in &files {
+        use std::os::unix::fs::PermissionsExt;
+        let mode = std::fs::metadata(std::path::Path::new("/dev/shm").join(f))
+            .unwrap()
+            .permissions()
+            .mode();
+        assert_eq!(mode & 0o077, 0, "{f}: {mode:o}");
+    }
     let (node, names) = ipc::open_node(&prefix).unwrap();
     let starts: Sender<TrialStart> = Sender::open(&node, &names.trial_start()).unwrap();
     let poses: Receiver<ObjectPoseEstimate> = Receiver::open(&node, &names.object_pose()).unwrap();

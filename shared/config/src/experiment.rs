@@ -172,6 +172,13 @@ impl ExperimentConfig {
                 return Err(invalid(field, v.to_string(), why));
             }
         }
+        if !(1..=crate::MAX_BUDGET_MS).contains(&self.planner.budget_ms) {
+            return Err(invalid(
+                "planner.budget_ms",
+                self.planner.budget_ms.to_string(),
+                "must be 1 to 3600000 ms (0 would end every search before it starts)",
+            ));
+        }
         self.score
             .validate()
             .map_err(|e| invalid(&format!("score.{}", e.field), e.value.to_string(), e.why))?;

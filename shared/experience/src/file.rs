@@ -5,8 +5,13 @@
 //!  8  format version u32      36  stable grasps u32
 //! 12  header length u32 (64)  40  local entries u64
 //! 16  schema hash u64         48  payload length u64
-//! 24  build-config hash u64   56  payload CRC-32 u32, then 4 reserved bytes
+//! 24  build-config hash u64   56  payload CRC-32 u32
+//!                             60  header CRC-32 u32 (of bytes 0-59)
 //! ```
+//!
+//! The header's own checksum (from version 4 on; bytes 60-63 were reserved, zero, before)
+//! lets a reader tell a file of an older format, which may be rebuilt, from a damaged one,
+//! which must not be: a bit flipped in the version field is damage, not age.
 //!
 //! Written to a temporary file beside the target, synced, renamed into place: a reader never
 //! sees half a file, and a mapping of the old file stays valid. Opening maps the file, checks
@@ -24,8 +29,10 @@ use std::path::{Path, PathBuf};
 
 pub const MAGIC: [u8; 8] = *b"TGRASPDB";
 /// Version 3: the hand's proximal offset and fingertip rows 5-7 follow GraspIt!'s files
-/// (cells moved, so every stored contact did).
-pub const FORMAT_VERSION: u32 = 3;
+/// (cells moved, so every stored contact did). Version 4: the header's own CRC-32.
+pub const FORMAT_VERSION: u32 = 4;
+/// The first version whose header carries its own CRC-32 in bytes 60-63.
+const HEADER_CRC_SINCE: u32 = 4;
 pub const HEADER_LEN: usize = 64;
 
 /// A database file that cannot be used, and why.
@@ -133,6 +140,8 @@ impl Header {
         b[40..48].copy_from_slice(&self.local_entries.to_le_bytes());
         b[48..56].copy_from_slice(&self.payload_len.to_le_bytes());
         b[56..60].copy_from_slice(&self.checksum.to_le_bytes());
+        let crc = crc32fast::hash(&b[0..60]);
+        b[60..64].copy_from_slice(&crc.to_le_bytes());
         b
     }
 
@@ -160,6 +169,24 @@ impl Header {
             u64::from_le_bytes(a)
         };
         let format_version = u32_at(8);
+        // Is the header intact? Checked before the version is believed: only an intact
+        // header of an older version is "older" (and may be rebuilt over).
+        let damaged = |why: String| DbError::BadHeader { path: path(), why };
+        if format_version >= HEADER_CRC_SINCE {
+            let (stored, computed) = (u32_at(60), crc32fast::hash(&bytes[0..60]));
+            if stored != computed {
+                return Err(damaged(format!(
+                    "header checksum mismatch (stored {stored:#010x}, computed {computed:#010x}; version field reads {format_version})"
+                )));
+            }
+        } else if format_version == 0 {
+            return Err(damaged("format version 0, which never existed".into()));
+        } else if u32_at(60) != 0 {
+            return Err(damaged(format!(
+                "format version {format_version} with nonzero reserved bytes 60-63 ({:#010x}): a version that old kept them zero",
+                u32_at(60)
+            )));
+        }
         if format_version > FORMAT_VERSION {
             return Err(DbError::NewerVersion {
                 path: path(),

@@ -88,19 +88,82 @@ fn wrong_magic() {
     assert!(message("magic", &b).contains("bad magic"));
 }
 
+/// Recomputes the header's own CRC (bytes 60-63) after a test changed a header field, as a
+/// writer of those values would have: the test then reaches the check behind it.
+fn reseal(b: &mut [u8]) {
+    let crc = crc32fast::hash(&b[0..60]);
+    b[60..64].copy_from_slice(&crc.to_le_bytes());
+}
+
+/// The good file with another version field, sealed.
+fn with_version(version: u32) -> Vec<u8> {
+    let mut b = good_bytes().to_vec();
+    b[8..12].copy_from_slice(&version.to_le_bytes());
+    reseal(&mut b);
+    b
+}
+
 #[test]
 fn newer_format_version() {
-    let mut b = good_bytes().to_vec();
-    b[8..12].copy_from_slice(&99u32.to_le_bytes());
-    let m = message("version", &b);
+    let m = message("version", &with_version(99));
     assert!(m.contains("format version 99 is newer"), "{m}");
+}
+
+#[test]
+fn an_older_format_is_older_only_when_its_header_is_intact() {
+    // A file as version 3 wrote it: bytes 60-63 reserved, zero.
+    let mut old = with_version(3);
+    old[60..64].fill(0);
+    assert!(matches!(
+        open_bytes("old-v3", &old),
+        Err(DbError::OlderVersion { found: 3, .. })
+    ));
+    // The same, with the reserved bytes not zero: damaged, not old.
+    old[61] = 1;
+    let m = message("old-reserved", &old);
+    assert!(
+        m.contains("damaged header") && m.contains("reserved bytes"),
+        "{m}"
+    );
+    let m = message("version-0", &with_version(0));
+    assert!(m.contains("version 0"), "{m}");
+}
+
+#[test]
+fn one_bit_flipped_in_the_header_is_damage_never_an_older_version() {
+    // Before the header had its own CRC, version 3 with a bit flipped read as 2 or 1,
+    // counted as "older", and `tgrasp experiment` rebuilt over the file.
+    let good = good_bytes();
+    let mut refused_as_damaged = 0;
+    for i in 0..experience::file::HEADER_LEN {
+        for bit in 0..8 {
+            let mut b = good.to_vec();
+            b[i] ^= 1 << bit;
+            match open_bytes("header-flip", &b) {
+                Ok(_) => panic!("byte {i} bit {bit} flipped: opened"),
+                Err(DbError::OlderVersion { found, .. }) => {
+                    panic!("byte {i} bit {bit} flipped: read as older version {found}")
+                }
+                Err(DbError::BadHeader { .. }) => refused_as_damaged += 1,
+                // The magic is checked first.
+                Err(DbError::BadMagic { .. }) => assert!(i < 8, "byte {i}"),
+                Err(e) => panic!("byte {i} bit {bit} flipped: {e}"),
+            }
+        }
+    }
+    assert_eq!(refused_as_damaged, (experience::file::HEADER_LEN - 8) * 8);
 }
 
 #[test]
 fn checksum_mismatch() {
     let mut b = good_bytes().to_vec();
     b[56] ^= 0xff;
-    assert!(message("checksum", &b).contains("checksum mismatch"));
+    reseal(&mut b);
+    let m = message("checksum", &b);
+    assert!(
+        m.contains("checksum mismatch") && !m.contains("header"),
+        "{m}"
+    );
 }
 
 #[test]
@@ -139,6 +202,7 @@ fn one_bit_flipped_anywhere_in_the_payload_is_refused_at_open() {
 fn a_flipped_build_config_hash_is_refused() {
     let mut b = good_bytes().to_vec();
     b[24] ^= 0x01;
+    reseal(&mut b);
     let m = message("build-hash", &b);
     assert!(m.contains("build-config hash mismatch"), "{m}");
 }
@@ -155,6 +219,7 @@ fn rkyv_errors_say_what_is_wrong() {
     }
     let crc = crc32fast::hash(&b[experience::file::HEADER_LEN..]);
     b[56..60].copy_from_slice(&crc.to_le_bytes());
+    reseal(&mut b);
     let path = scratch("rkyv");
     std::fs::write(&path, &b).unwrap();
     let m = ExperienceDb::open_unverified(&path)

@@ -181,6 +181,9 @@ pub fn open_node(
         .config(&config)
         .create::<Transport>()
         .map_err(|e| fail(format!("creating the iceoryx2 node: {e:?}")))?;
+    // The node may have made the management segment, world-writable (`make_files_private`).
+    crate::make_files_private(std::path::Path::new("/dev/shm"), prefix)
+        .map_err(|e| fail(format!("making its shared memory private: {e}")))?;
     Ok((node, names))
 }
 

@@ -67,6 +67,19 @@ wire_code! {
         UnknownObject = 9 => "unknown_object",
         /// The runner heard nothing of the trial within its timeout.
         NoReport = 10 => "no_report",
+        /// The grasp planner found no grasp of the object within its budget (score 0).
+        NoGraspFound = 11 => "no_grasp_found",
+    }
+}
+
+wire_code! {
+    /// What the grasp planner's command carries: a grasp, or the answer that there is none.
+    pub enum PlanOutcome {
+        /// `hand_pose` and `spread` are the grasp to make.
+        Planned = 0 => "planned",
+        /// No grasp found (an object the planner cannot grasp, a budget spent): the trial
+        /// ends with `FailReason::NoGraspFound` instead of waiting for a command.
+        NoGraspFound = 1 => "no_grasp_found",
     }
 }
 

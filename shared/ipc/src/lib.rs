@@ -13,13 +13,14 @@ pub mod serve;
 pub mod testing;
 
 pub use channel::{open_node, Receiver, Sender, Tap, TransportError};
-pub use codes::{AttemptDecision, ClosurePhase, FailReason, MotionPhase};
+pub use codes::{AttemptDecision, ClosurePhase, FailReason, MotionPhase, PlanOutcome};
 pub use limits::AdjustmentLimits;
 pub use messages::*;
 pub use names::{PrefixError, ServiceNames};
 pub use node::{
-    claim_pipeline, file_prefix, leftover_files, make_files_private, pipeline_config,
-    remove_pipeline_files, ClaimError, Cleanup, PipelineConfigError, Transport,
+    claim_pipeline, file_prefix, leftover_files, live_nodes, lock_path, make_files_private,
+    pipeline_config, remove_pipeline_files, Claim, ClaimError, Cleanup, PipelineConfigError,
+    PrefixLock, Transport,
 };
 pub use serve::{
     install_signal_handling, serve, serve_until, stop_requested, IdleStrategy, Inbox, ServeOptions,

@@ -6,7 +6,7 @@
 //! Units: mm, radians, nanoseconds since the UNIX epoch (CLOCK_REALTIME, shared by every
 //! process on the machine). Poses are `[x, y, z, qw, qx, qy, qz]`.
 
-use crate::codes::{AttemptDecision, ClosurePhase, FailReason, MotionPhase};
+use crate::codes::{AttemptDecision, ClosurePhase, FailReason, MotionPhase, PlanOutcome};
 use iceoryx2::prelude::ZeroCopySend;
 
 /// Tactile cells on the Barrett hand (K = 96).
@@ -86,6 +86,9 @@ pub struct GraspCommand {
     pub header: Header,
     pub hand_pose: [f32; 7],
     pub spread: f32,
+    /// A [`PlanOutcome`] as u32: a grasp (0), or none found (1, pose and spread unused).
+    pub plan: u32,
+    pub _pad: u32,
 }
 
 /// What the hand felt after a closure.
@@ -348,7 +351,7 @@ const _: () = assert!(size_of::<Header>() == 24);
 const _: () = assert!(size_of::<TrialStart>() == 32);
 const _: () = assert!(size_of::<TrialSetup>() == 48);
 const _: () = assert!(size_of::<ObjectPoseEstimate>() == 64);
-const _: () = assert!(size_of::<GraspCommand>() == 56);
+const _: () = assert!(size_of::<GraspCommand>() == 64);
 const _: () = assert!(size_of::<TactileFrame>() == 1720);
 const _: () = assert!(size_of::<StabilityVerdict>() == 56);
 const _: () = assert!(size_of::<Adjustment>() == 120);
@@ -723,7 +726,37 @@ impl StabilityVerdict {
 }
 
 impl GraspCommand {
+    /// A grasp to make: the hand's pose (world: x, y, z mm, qw, qx, qy, qz) and spread.
+    pub fn planned(header: Header, hand_pose: [f32; 7], spread: f32) -> GraspCommand {
+        GraspCommand {
+            header,
+            hand_pose,
+            spread,
+            plan: PlanOutcome::Planned as u32,
+            _pad: 0,
+        }
+    }
+
+    /// The planner's answer that the object has no grasp it can find.
+    pub fn no_grasp_found(header: Header) -> GraspCommand {
+        GraspCommand {
+            header,
+            hand_pose: [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+            spread: 0.0,
+            plan: PlanOutcome::NoGraspFound as u32,
+            _pad: 0,
+        }
+    }
+
     pub fn validate(&self) -> Result<(), MessageError> {
+        if PlanOutcome::from_u32(self.plan).is_none() {
+            return Err(MessageError::OutOfRange {
+                message: "GraspCommand",
+                field: "plan",
+                value: self.plan as f64,
+                range: "a PlanOutcome (0 planned, 1 no grasp found)",
+            });
+        }
         pose("GraspCommand", "hand_pose", &self.hand_pose)?;
         bounded(
             "GraspCommand",

@@ -3,7 +3,7 @@
 
 /// A service prefix that cannot name a pipeline's services and files.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("service prefix {prefix:?} must be non-empty letters, digits, '_', '-' or '.'")]
+#[error("service prefix {prefix:?} must start with a letter or digit, then letters, digits, '_', '-' or '.'")]
 pub struct PrefixError {
     pub prefix: String,
 }
@@ -15,9 +15,10 @@ pub struct ServiceNames {
 }
 
 impl ServiceNames {
-    /// `prefix` must be a plain name: letters, digits, `_`, `-`, `.`.
+    /// `prefix` must be a plain name: letters, digits, `_`, `-`, `.`, starting with a letter
+    /// or a digit (so that no flag, `--help` say, is taken for a prefix).
     pub fn new(prefix: &str) -> Result<Self, PrefixError> {
-        if prefix.is_empty()
+        if !prefix.starts_with(|c: char| c.is_ascii_alphanumeric())
             || !prefix
                 .chars()
                 .all(|c| c.is_ascii_alphanumeric() || "_-.".contains(c))

@@ -48,6 +48,15 @@ pub enum ClaimError {
     /// Another pipeline of the same prefix runs: its files are not ours to remove.
     #[error("pipeline {prefix} is already running ({alive} live iceoryx2 nodes): stop it, or use another prefix")]
     InUse { prefix: String, alive: usize },
+    /// Another launcher holds the prefix's lock (it may still be starting).
+    #[error("pipeline {prefix} is already claimed by another launcher (lock {path}): stop it, or use another prefix")]
+    Locked { prefix: String, path: String },
+    #[error("pipeline {prefix}: lock {path}: {source}")]
+    Lock {
+        prefix: String,
+        path: String,
+        source: std::io::Error,
+    },
     #[error("pipeline {prefix}: listing its iceoryx2 nodes: {why}")]
     List { prefix: String, why: String },
     #[error("pipeline {prefix}: removing its stale files: {source}")]
@@ -66,15 +75,92 @@ pub struct Cleanup {
     pub files: Vec<String>,
 }
 
-/// Start-up cleanup of pipeline `prefix`: refuses when any node of exactly this prefix is
-/// alive (a running pipeline), removes the resources of its dead nodes with iceoryx2's own
+/// The lock file of pipeline `prefix` in `dir`. Its name does not start with
+/// [`file_prefix`], so the cleanup of the pipeline's files never removes it.
+pub fn lock_path(dir: &Path, prefix: &str) -> std::path::PathBuf {
+    dir.join(format!("tgrasp_{}-{prefix}.lock", prefix.len()))
+}
+
+/// The claim on a pipeline prefix, held for the launcher's life: an exclusive advisory lock
+/// (flock) on [`lock_path`]. The kernel drops it when the process ends however it ends, so
+/// a launcher killed with SIGKILL leaves no stale claim.
+#[derive(Debug)]
+pub struct PrefixLock {
+    path: std::path::PathBuf,
+    file: std::fs::File,
+}
+
+impl PrefixLock {
+    /// Takes the lock, or says who has it. Never waits.
+    pub fn take(dir: &Path, prefix: &str) -> Result<PrefixLock, ClaimError> {
+        let path = lock_path(dir, prefix);
+        let err = |source| ClaimError::Lock {
+            prefix: prefix.to_string(),
+            path: path.display().to_string(),
+            source,
+        };
+        // The holder removes the file before it lets go, so a file we locked may already be
+        // unlinked: then it is no claim at all, and we try again on the new file.
+        for _ in 0..16 {
+            let file = std::fs::OpenOptions::new()
+                .create(true)
+                .truncate(false)
+                .write(true)
+                .open(&path)
+                .map_err(err)?;
+            match file.try_lock() {
+                Ok(()) => {}
+                Err(std::fs::TryLockError::WouldBlock) => {
+                    return Err(ClaimError::Locked {
+                        prefix: prefix.to_string(),
+                        path: path.display().to_string(),
+                    })
+                }
+                Err(std::fs::TryLockError::Error(e)) => return Err(err(e)),
+            }
+            use std::os::unix::fs::MetadataExt;
+            let held = file.metadata().map_err(err)?;
+            match std::fs::metadata(&path) {
+                Ok(now) if now.ino() == held.ino() && now.dev() == held.dev() => {
+                    return Ok(PrefixLock { path, file })
+                }
+                _ => continue,
+            }
+        }
+        Err(ClaimError::Locked {
+            prefix: prefix.to_string(),
+            path: path.display().to_string(),
+        })
+    }
+}
+
+impl Drop for PrefixLock {
+    fn drop(&mut self) {
+        // Unlinked while still locked: whoever opened it meanwhile sees it is gone.
+        let _ = std::fs::remove_file(&self.path);
+        let _ = self.file.unlock();
+    }
+}
+
+/// A claimed pipeline: the lock on its prefix (hold it as long as the pipeline runs) and
+/// what the start-up cleanup removed.
+#[derive(Debug)]
+pub struct Claim {
+    pub lock: PrefixLock,
+    pub cleanup: Cleanup,
+}
+
+/// Claims pipeline `prefix`: takes its lock (refused when another launcher holds it, even
+/// one still starting), refuses when any node of exactly this prefix is alive (a pipeline
+/// started without the lock), removes the resources of its dead nodes with iceoryx2's own
 /// dead-node cleanup, then the files of this prefix that no node holds any more (iceoryx2
 /// keeps its management segment after the last node). Never touches another prefix's files.
-pub fn claim_pipeline(prefix: &str) -> Result<Cleanup, ClaimError> {
+pub fn claim_pipeline(prefix: &str) -> Result<Claim, ClaimError> {
     let config = pipeline_config(prefix).map_err(|bad| ClaimError::Config {
         prefix: prefix.to_string(),
         bad,
     })?;
+    let lock = PrefixLock::take(Path::new("/dev/shm"), prefix)?;
     let mut alive = 0usize;
     let mut dead = Vec::new();
     iceoryx2::node::Node::<Transport>::list(&config, |state| {
@@ -115,7 +201,27 @@ pub fn claim_pipeline(prefix: &str) -> Result<Cleanup, ClaimError> {
         })
     };
     cleanup.files = remove(Path::new("/dev/shm"))?;
-    Ok(cleanup)
+    Ok(Claim { lock, cleanup })
+}
+
+/// Live iceoryx2 nodes of pipeline `prefix` (0: no pipeline runs there).
+pub fn live_nodes(prefix: &str) -> Result<usize, ClaimError> {
+    let config = pipeline_config(prefix).map_err(|bad| ClaimError::Config {
+        prefix: prefix.to_string(),
+        bad,
+    })?;
+    let mut alive = 0usize;
+    iceoryx2::node::Node::<Transport>::list(&config, |state| {
+        if let iceoryx2::node::NodeState::Alive(_) = state {
+            alive += 1;
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| ClaimError::List {
+        prefix: prefix.to_string(),
+        why: format!("{e:?}"),
+    })?;
+    Ok(alive)
 }
 
 /// Makes the pipeline's shared-memory files readable and writable by their owner alone.
@@ -128,10 +234,19 @@ pub fn make_files_private(dir: &Path, prefix: &str) -> std::io::Result<FileNames
     let mut changed = Vec::new();
     for name in leftover_files(dir, prefix) {
         let path = dir.join(&name);
-        let mode = std::fs::metadata(&path)?.permissions().mode();
+        // A file removed meanwhile (a port of another process closing) needs nothing.
+        let gone = |e: &std::io::Error| e.kind() == std::io::ErrorKind::NotFound;
+        let mode = match std::fs::metadata(&path) {
+            Ok(m) => m.permissions().mode(),
+            Err(e) if gone(&e) => continue,
+            Err(e) => return Err(e),
+        };
         if mode & 0o077 != 0 {
-            std::fs::set_permissions(&path, std::fs::Permissions::from_mode(mode & 0o700))?;
-            changed.push(name);
+            match std::fs::set_permissions(&path, std::fs::Permissions::from_mode(mode & 0o700)) {
+                Ok(()) => changed.push(name),
+                Err(e) if gone(&e) => {}
+                Err(e) => return Err(e),
+            }
         }
     }
     Ok(changed)

@@ -27,6 +27,7 @@ pub fn main<E: std::fmt::Display>(
     run: impl FnOnce() -> Result<(), E>,
 ) -> std::process::ExitCode {
     crate::serve::install_signal_handling();
+    private_files();
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
@@ -42,6 +43,29 @@ pub fn main<E: std::fmt::Display>(
             eprintln!("{name}: error: {e:#}");
             std::process::ExitCode::FAILURE
         }
+    }
+}
+
+/// Makes every file this process creates private to the user (umask 077), as the launcher
+/// does: shared memory, recordings, results. iceoryx2's management segment, which it
+/// chmods world-writable whatever the umask, is fixed by `open_node`.
+#[allow(unsafe_code)]
+pub fn private_files() {
+    // SAFETY: umask(2) only sets the process's file-creation mask.
+    unsafe {
+        libc::umask(0o077);
+    }
+}
+
+/// For a one-shot command (`tgrasp-db inspect | head -3`): a closed stdout ends the process
+/// quietly, as it ends any Unix tool, instead of Rust's ignored SIGPIPE turning the next
+/// `println!` into a panic (exit 101). Not for the launcher, which must outlive its stdout to
+/// stop its children (it drops what it cannot print instead).
+#[allow(unsafe_code)]
+pub fn end_quietly_on_broken_pipe() {
+    // SAFETY: signal(2) with the default action; no handler runs.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
 }
 

@@ -88,9 +88,10 @@ proptest! {
             let q = &pose.pose[3..];
             prop_assert!(((q.iter().map(|v| v * v).sum::<f32>()).sqrt() - 1.0).abs() <= 1e-3);
         }
-        let command = GraspCommand { header: b.header(), hand_pose: b.arr(), spread: b.f32() };
+        let command = GraspCommand { header: b.header(), hand_pose: b.arr(), spread: b.f32(), plan: b.u32(), _pad: 0 };
         if command.validate().is_ok() {
             prop_assert!(finite_all(&command.hand_pose) && command.spread.abs() <= 4.0);
+            prop_assert!(command.plan <= 1);
         }
     }
 

@@ -104,6 +104,10 @@ fn service_prefixes_are_checked() {
     assert_eq!(names.tactile_frame(), "test-123.a_b/tactile_frame");
     assert!(ServiceNames::new("").is_err());
     assert!(ServiceNames::new("a/b").is_err());
+    // A flag is not a prefix: a prefix starts with a letter or a digit.
+    for flag in ["--help", "-x", ".hidden", "_a"] {
+        assert!(ServiceNames::new(flag).is_err(), "{flag}");
+    }
 }
 
 #[test]
@@ -177,12 +181,13 @@ fn fail_reasons_and_decisions_keep_their_documented_numbers_and_names() {
         (6, "dropped_on_shake"),
         (7, "not_force_closure"),
         (10, "no_report"),
+        (11, "no_grasp_found"),
     ] {
         let r = FailReason::from_u32(n).unwrap();
         assert_eq!((r as u32, r.name()), (n, name));
         assert_eq!(FailReason::from_name(name), Some(r));
     }
-    assert_eq!(FailReason::from_u32(11), None);
+    assert_eq!(FailReason::from_u32(12), None);
     for (n, name) in [
         (0, "judged_stable"),
         (1, "close_enough"),

@@ -185,7 +185,8 @@ json_struct!(GraspCommand, "tgrasp.GraspCommand", {
     header: Header = "trial, attempt, seq, publish time",
     hand_pose: [f32; 7] = "where the hand goes, world: x, y, z mm, qw, qx, qy, qz",
     spread: f32 = "spread, rad",
-});
+    plan: u32 = "0 a grasp (hand_pose, spread), 1 no grasp found",
+}, padding { _pad });
 
 json_struct!(TactileFrame, "tgrasp.TactileFrame", {
     header: Header = "trial, attempt, seq, publish time",

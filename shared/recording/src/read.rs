@@ -19,6 +19,16 @@ pub enum ReadError {
         path: PathBuf,
         error: mcap::McapError,
     },
+    /// A chunk whose bytes are not what its CRC says: the file was changed after it was
+    /// written.
+    #[error("{}: the chunk at byte {offset} (channels {channels}) fails its CRC (stored {stored:#010x}, computed {computed:#010x}): the file is damaged", .path.display())]
+    BadChunk {
+        path: PathBuf,
+        offset: usize,
+        channels: String,
+        stored: u32,
+        computed: u32,
+    },
     #[error("{}: message {index} on {topic}: {why}", .path.display())]
     Message {
         path: PathBuf,
@@ -80,12 +90,85 @@ impl Recording {
     }
 }
 
-/// Reads `path` whole.
+/// Checks every whole chunk's CRC (the writer computes them), walking the records' framing
+/// from the start: op (1 byte), length (u64), body. A chunk cut short (a killed recorder's
+/// last) ends the walk; the message stream then stops there as well.
+fn check_chunk_crcs(path: &Path, bytes: &[u8]) -> Result<(), ReadError> {
+    use mcap::records::{op, Record};
+    let mut topics: BTreeMap<u16, String> = BTreeMap::new();
+    let mut at = mcap::MAGIC.len();
+    while let Some(frame) = bytes.get(at..at + 9) {
+        let mut len = [0u8; 8];
+        len.copy_from_slice(&frame[1..9]);
+        let start = at + 9;
+        let Some(end) = usize::try_from(u64::from_le_bytes(len))
+            .ok()
+            .and_then(|n| start.checked_add(n))
+            .filter(|&e| e <= bytes.len())
+        else {
+            break;
+        };
+        match (
+            frame[0],
+            mcap::read::parse_record(frame[0], &bytes[start..end]),
+        ) {
+            (op::CHANNEL, Ok(Record::Channel(c))) => {
+                topics.insert(c.id, c.topic);
+            }
+            (op::CHUNK, Ok(Record::Chunk { header, data })) => {
+                let (stored, uncompressed) =
+                    (header.uncompressed_crc, header.compression.is_empty());
+                let mut in_chunk = std::collections::BTreeSet::new();
+                if let Ok(reader) = mcap::read::ChunkReader::new(header, &data) {
+                    for record in reader {
+                        match record {
+                            Ok(Record::Channel(c)) => {
+                                topics.insert(c.id, c.topic);
+                            }
+                            Ok(Record::Message { header, .. }) => {
+                                in_chunk.insert(header.channel_id);
+                            }
+                            Ok(_) => {}
+                            Err(_) => break,
+                        }
+                    }
+                }
+                // 0: the writer did not compute one.
+                let computed = crc32fast::hash(&data);
+                if uncompressed && stored != 0 && computed != stored {
+                    let channels: Vec<String> = in_chunk
+                        .iter()
+                        .map(|id| topics.get(id).cloned().unwrap_or_else(|| format!("#{id}")))
+                        .collect();
+                    return Err(ReadError::BadChunk {
+                        path: path.to_path_buf(),
+                        offset: at,
+                        channels: if channels.is_empty() {
+                            "unreadable".into()
+                        } else {
+                            channels.join(", ")
+                        },
+                        stored,
+                        computed,
+                    });
+                }
+            }
+            (op::DATA_END, _) => break,
+            _ => {}
+        }
+        at = end;
+    }
+    Ok(())
+}
+
+/// Reads `path` whole. Every chunk's CRC is checked first: a damaged chunk is refused,
+/// never replayed.
 pub fn read_recording(path: &Path) -> Result<Recording, ReadError> {
     let bytes = std::fs::read(path).map_err(|error| ReadError::Io {
         path: path.to_path_buf(),
         error,
     })?;
+    check_chunk_crcs(path, &bytes)?;
     let summary = mcap::Summary::read(&bytes).ok().flatten();
     let finished = summary.is_some();
     // A killed recorder's file has no end magic: scan what is there.

@@ -54,9 +54,10 @@ impl std::fmt::Debug for RecordingWriter {
 
 impl RecordingWriter {
     /// Creates `path` with its schemas and channels; `prefix` is the pipeline's (kept in each
-    /// channel's metadata), `scene` draws the 3-D channel.
+    /// channel's metadata), `scene` draws the 3-D channel. An existing file is never
+    /// overwritten: it is an error (an earlier recording).
     pub fn create(path: &Path, prefix: &str, scene: SceneBuilder) -> Result<Self, WriteError> {
-        let file = File::create(path).map_err(|error| WriteError::Create {
+        let file = File::create_new(path).map_err(|error| WriteError::Create {
             path: path.to_path_buf(),
             error,
         })?;
@@ -69,6 +70,8 @@ impl RecordingWriter {
         let mut writer = mcap::WriteOptions::new()
             .compression(None)
             .chunk_size(Some(1 << 20))
+            // `read_recording` checks them: a changed byte is refused, never replayed.
+            .calculate_chunk_crcs(true)
             .profile("")
             .library(concat!("tgrasp recording ", env!("CARGO_PKG_VERSION")))
             .create(BufWriter::new(file))

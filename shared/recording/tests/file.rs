@@ -195,3 +195,44 @@ fn a_killed_recorder_leaves_what_it_flushed() {
     assert_eq!(scene["entities"].as_array().unwrap().len(), 1);
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn a_changed_reading_fails_its_chunks_crc_and_the_file_is_refused_naming_channel_and_offset() {
+    // Before, a reading changed from 0.315 to 0.115 replayed and `replay --check` passed.
+    let dir = std::env::temp_dir().join(ipc::testing::unique_prefix("rec_crc"));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("run.mcap");
+    let mut w = RecordingWriter::create(&path, "p", SceneBuilder::new(Vec::new())).unwrap();
+    write_messages(&mut w, 1..3);
+    w.finish().unwrap();
+    assert!(read_recording(&path).is_ok());
+    // An existing recording is never overwritten by a new writer.
+    assert!(RecordingWriter::create(&path, "p", SceneBuilder::new(Vec::new())).is_err());
+    let mut bytes = std::fs::read(&path).unwrap();
+    // The first frame's first joint: "0.1" becomes "1.1", still valid JSON.
+    let text = b"\"joints\":[0.1";
+    let at = bytes
+        .windows(text.len())
+        .position(|w| w == text)
+        .expect("the joint value is in the file as text")
+        + text.len()
+        - 3;
+    bytes[at] = b'1';
+    let damaged = dir.join("damaged.mcap");
+    std::fs::write(&damaged, &bytes).unwrap();
+    let e = read_recording(&damaged).unwrap_err().to_string();
+    assert!(
+        e.contains("damaged.mcap") && e.contains("fails its CRC") && e.contains("/tactile_frame"),
+        "{e}"
+    );
+    // The offset named is that of a chunk record holding the changed byte.
+    let offset: usize = e
+        .split("chunk at byte ")
+        .nth(1)
+        .and_then(|s| s.split(' ').next())
+        .and_then(|n| n.parse().ok())
+        .expect("an offset");
+    assert_eq!(bytes[offset], 0x06, "a chunk's opcode at {offset}");
+    assert!(offset < at, "the chunk starts before the byte changed");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

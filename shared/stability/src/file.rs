@@ -149,6 +149,12 @@ pub fn check<'a>(bytes: &'a [u8], path: &Path, kind: &FileKind) -> Result<&'a [u
             why: format!("header length {} (expected {HEADER_LEN})", u32_at(12)),
         });
     }
+    if u32_at(28) != 0 {
+        return Err(FileError::BadHeader {
+            path: path(),
+            why: format!("reserved bytes 28-31 are {:#010x}, not zero", u32_at(28)),
+        });
+    }
     let mut len = [0u8; 8];
     len.copy_from_slice(&bytes[16..24]);
     let expected = HEADER_LEN as u64 + u64::from_le_bytes(len);

@@ -144,6 +144,10 @@ fn damaged_and_mismatched_model_files_are_refused_clearly() {
     let mut flipped = good.clone();
     flipped[HEADER_LEN + 40] ^= 0x55;
     assert!(refused(&bad, &flipped).contains("checksum mismatch"));
+    let mut reserved = good.clone();
+    reserved[30] = 1;
+    let e = refused(&bad, &reserved);
+    assert!(e.contains("reserved bytes 28-31"), "{e}");
     let mut version = good.clone();
     version[8] = 9;
     let e = refused(&bad, &version);

@@ -67,6 +67,7 @@ impl Ending {
             FailReason::Timeout
             | FailReason::HandError
             | FailReason::UnknownObject
+            | FailReason::NoGraspFound
             | FailReason::NoReport => return Ending::Failed,
             _ => {}
         }

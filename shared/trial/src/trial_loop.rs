@@ -228,6 +228,9 @@ impl<H: Hand> TrialLoop<H> {
         if !self.is_current(&command.header, Waiting::Command) || command.validate().is_err() {
             return Step::Wait;
         }
+        if command.plan == ipc::PlanOutcome::NoGraspFound as u32 {
+            return self.finish(FailReason::NoGraspFound, false);
+        }
         self.planned = pose_of(&command.hand_pose);
         self.spread = command.spread;
         let moved = self.hand.guarded_move(

@@ -98,11 +98,11 @@ fn start(adjust: bool) -> TrialStart {
 }
 
 fn command() -> GraspCommand {
-    GraspCommand {
-        header: start(true).header,
-        hand_pose: [0.0, -100.0, 80.0, 1.0, 0.0, 0.0, 0.0],
-        spread: 0.2,
-    }
+    GraspCommand::planned(
+        start(true).header,
+        [0.0, -100.0, 80.0, 1.0, 0.0, 0.0, 0.0],
+        0.2,
+    )
 }
 
 fn verdict(frame: &TactileFrame, stable: bool) -> StabilityVerdict {
@@ -363,6 +363,24 @@ fn a_blocked_approach_ends_the_trial_unlifted() {
         (FailReason::AdjustmentBlocked, 1)
     );
     assert_eq!(t.hand().lifted, 0);
+}
+
+#[test]
+fn no_grasp_found_ends_the_trial_at_once_with_its_reason_and_score_0() {
+    // Before, the planner dropped the estimate and the trial waited for a command until
+    // the runner gave up (no_report after 120 s, again on every resume).
+    let mut t = TrialLoop::new(&start(true), ScriptedHand::default(), settings(3));
+    let r = record_of(t.on_command(&GraspCommand::no_grasp_found(command().header), 0));
+    assert_eq!(
+        (r.reason, r.score(), r.attempts.len(), r.hold),
+        (FailReason::NoGraspFound, 0.0, 0, None)
+    );
+    assert_eq!((t.hand().lifted, t.hand().goals.len()), (0, 0));
+    assert_eq!(
+        r.to_report(0).reason(),
+        Some(FailReason::NoGraspFound),
+        "the report names it"
+    );
 }
 
 #[test]

@@ -347,6 +347,66 @@ fn triangles_of(shape: &dyn Shape, pose: &parry3d::math::Pose) -> Vec<[Point3<f3
         .collect()
 }
 
+/// Largest extent of a mesh object, mm: beyond it the scale is surely wrong (a mesh in
+/// millimetres given `scale=1000`), and no hand could grasp it anyway.
+pub const MAX_MESH_EXTENT_MM: f32 = 2000.0;
+/// Smallest extent along any axis and smallest enclosed volume: a flat or empty mesh has no
+/// solid for the physics engine to hold (its convex decomposition would find nothing).
+pub const MIN_MESH_EXTENT_MM: f32 = 1.0;
+pub const MIN_MESH_VOLUME_MM3: f32 = 1.0;
+
+/// Refuses a mesh that cannot stand for a solid object: every triangle degenerate, flat,
+/// enclosing no volume, or of an absurd size. `extent` is the bounding box's size, mm.
+fn check_mesh_solid(
+    vertices: &[Vector],
+    indices: &[[u32; 3]],
+    extent: Vector,
+    scale: f32,
+) -> Result<(), String> {
+    let largest = extent.max_element();
+    if largest > MAX_MESH_EXTENT_MM {
+        return Err(format!(
+            "is {largest:.0} mm across (scale {scale}): larger than {MAX_MESH_EXTENT_MM} mm; is the scale right?"
+        ));
+    }
+    let real = indices
+        .iter()
+        .filter(|t| {
+            let [a, b, c] = t.map(|i| vertices[i as usize].as_dvec3());
+            (b - a).cross(c - a).length() > 1e-9
+        })
+        .count();
+    if real == 0 {
+        return Err(format!(
+            "all {} triangles are degenerate (zero area)",
+            indices.len()
+        ));
+    }
+    let smallest = extent.min_element();
+    if smallest < MIN_MESH_EXTENT_MM {
+        return Err(format!(
+            "is flat: {smallest} mm along its thinnest axis (at least {MIN_MESH_EXTENT_MM} mm)"
+        ));
+    }
+    // The divergence theorem over the triangles: the volume a closed surface encloses (an
+    // open one gives roughly that of its closure).
+    let volume = indices
+        .iter()
+        .map(|t| {
+            let [a, b, c] = t.map(|i| vertices[i as usize].as_dvec3());
+            a.dot(b.cross(c))
+        })
+        .sum::<f64>()
+        .abs()
+        / 6.0;
+    if volume < MIN_MESH_VOLUME_MM3 as f64 {
+        return Err(format!(
+            "encloses no volume ({volume:.3} mm^3 from {real} triangles): not a solid"
+        ));
+    }
+    Ok(())
+}
+
 impl Object {
     /// Builds an object from parts. `mass_kg` None: from the volume at the default density.
     pub fn from_parts(
@@ -437,11 +497,21 @@ impl Object {
                 "has a vertex that is not a finite number".to_string(),
             ));
         }
+        if let Some(t) = indices
+            .iter()
+            .find(|t| t.iter().any(|&i| i as usize >= vertices.len()))
+        {
+            return Err(mesh_error(format!(
+                "triangle {t:?} names a vertex that is not there ({} vertices)",
+                vertices.len()
+            )));
+        }
         let (mut lo, mut hi) = (vertices[0], vertices[0]);
         for v in &vertices {
             lo = lo.min(*v);
             hi = hi.max(*v);
         }
+        check_mesh_solid(&vertices, &indices, hi - lo, scale).map_err(mesh_error)?;
         let shift = Vector::new(-(lo.x + hi.x) / 2.0, -(lo.y + hi.y) / 2.0, -lo.z);
         for v in &mut vertices {
             *v += shift;
@@ -608,14 +678,25 @@ fn dynamic_pieces(
             concavity: 0.01,
             ..Default::default()
         };
-        let compound =
-            SharedShape::convex_decomposition_with_params(mesh.vertices(), mesh.indices(), &params);
-        if let Some(c) = compound.as_compound() {
-            return c
-                .shapes()
-                .iter()
-                .map(|(local, part)| (*pose * *local, part.clone()))
-                .collect();
+        // The decomposition's hulls, not parry's `convex_decomposition_with_params`: that
+        // panics when the voxels give no hull (a mesh too thin for the voxel grid); then
+        // the mesh's own convex hull stands in.
+        let decomposition = parry3d::transformation::vhacd::VHACD::decompose(
+            &params,
+            mesh.vertices(),
+            mesh.indices(),
+            true,
+        );
+        let hulls: Vec<SharedShape> = decomposition
+            .compute_exact_convex_hulls(mesh.vertices(), mesh.indices())
+            .into_iter()
+            .filter_map(|(vertices, indices)| SharedShape::convex_mesh(vertices, &indices))
+            .collect();
+        if !hulls.is_empty() {
+            return hulls.into_iter().map(|h| (*pose, h)).collect();
+        }
+        if let Some(hull) = SharedShape::convex_hull(mesh.vertices()) {
+            return vec![(*pose, hull)];
         }
     }
     vec![(*pose, shape.clone())]

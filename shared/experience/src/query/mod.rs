@@ -59,6 +59,45 @@ pub struct QuerySettings {
     pub threads: usize,
 }
 
+impl QuerySettings {
+    /// The settings a query can work with, or the first that is not, as `(field, why)`:
+    /// one check for every front end (experience_query's flags, tgrasp-db's).
+    pub fn validate(&self) -> Result<(), (&'static str, String)> {
+        let finite = |v: f32| v.is_finite() && v >= 0.0;
+        if !finite(self.alpha) {
+            return Err((
+                "alpha",
+                format!("{}: must be a finite number >= 0", self.alpha),
+            ));
+        }
+        if !finite(self.t1) || !finite(self.t2) {
+            return Err((
+                "t1/t2",
+                format!(
+                    "{} / {}: must be finite numbers >= 0 (Eq. 1 distances)",
+                    self.t1, self.t2
+                ),
+            ));
+        }
+        if self.t1 > self.t2 {
+            return Err((
+                "t1/t2",
+                format!(
+                    "t1 {} > t2 {}: close enough (t1) must not lie beyond no similar experience (t2)",
+                    self.t1, self.t2
+                ),
+            ));
+        }
+        if self.k == 0 || self.best_entries == 0 {
+            return Err(("k", "k and best_entries must be at least 1".into()));
+        }
+        if !(1..=64).contains(&self.threads) {
+            return Err(("threads", format!("{}: must be 1 to 64", self.threads)));
+        }
+        Ok(())
+    }
+}
+
 impl Default for QuerySettings {
     fn default() -> Self {
         QuerySettings {
