@@ -27,14 +27,21 @@ pub const RECENT_TRIALS: usize = 4;
 /// Why an incoming message was not used.
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum Rejected {
+    // Shown in the message, so not a `source` too (anyhow's chain would say it twice).
     #[error("invalid message: {0}")]
-    Invalid(#[from] MessageError),
+    Invalid(MessageError),
     #[error("stale: (trial {trial}, attempt {attempt}, seq {seq}) is older than the latest frame")]
     Stale { trial: u32, attempt: u32, seq: u32 },
     #[error("verdict for (trial {trial}, attempt {attempt}, seq {seq}) has no matching frame")]
     NoFrame { trial: u32, attempt: u32, seq: u32 },
     #[error("answer withheld: {0} (a damaged database or query; never sent to the hand)")]
     Unsafe(MessageError),
+}
+
+impl From<MessageError> for Rejected {
+    fn from(e: MessageError) -> Self {
+        Rejected::Invalid(e)
+    }
 }
 
 /// A distance as the wire carries it: infinite as `f32::MAX`.

@@ -100,8 +100,9 @@ pub enum LocalGeometryError {
     TooFewPatches { points: usize, patches: usize },
     #[error("the patches make no mesh: {0}")]
     Mesh(String),
+    // Shown in the message, so not a `source` too (anyhow's chain would say it twice).
     #[error("planning on the patches: {0}")]
-    Plan(#[from] planner::PlanError),
+    Plan(planner::PlanError),
     #[error("the grasp planned on the patches is {shift_mm:.0} mm and {turn_deg:.0} deg from the explored one: beyond what was explored")]
     TooFar { shift_mm: f32, turn_deg: f32 },
     #[error("the explored grasp holds on the patches (epsilon {kept:.3}) and the planned one is not clearly better (epsilon {planned:.3}): kept")]
@@ -113,6 +114,12 @@ pub enum LocalGeometryError {
         moves: usize,
         best: usize,
     },
+}
+
+impl From<planner::PlanError> for LocalGeometryError {
+    fn from(e: planner::PlanError) -> Self {
+        LocalGeometryError::Plan(e)
+    }
 }
 
 /// What the path planned: the motion and spread change from the explored grasp's goal, the

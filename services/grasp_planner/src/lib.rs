@@ -16,10 +16,17 @@ use world::{GraspPose, Object, SpecError};
 pub enum PlanError {
     #[error("object {index} is not in the experiment's list ({count} objects)")]
     UnknownObject { index: u32, count: usize },
+    // Shown in the message, so not a `source` too (anyhow's chain would say it twice).
     #[error("pose estimate: {0}")]
-    Invalid(#[from] MessageError),
+    Invalid(MessageError),
     #[error("object {spec}: {why}")]
     NoGrasp { spec: String, why: String },
+}
+
+impl From<MessageError> for PlanError {
+    fn from(e: MessageError) -> Self {
+        PlanError::Invalid(e)
+    }
 }
 
 /// Where one object's grasp comes from.

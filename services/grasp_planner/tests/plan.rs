@@ -134,3 +134,30 @@ fn planned_grasps_are_planned_once_at_the_estimate_and_hold_in_the_world() {
     let a = sim.analyse(&outcome);
     assert!(a.force_closure && a.lift_ok && a.shake_ok, "{a:?}");
 }
+
+#[test]
+fn a_search_that_ends_without_a_grasp_is_answered_no_grasp_found() {
+    // A planned object with no grasp of its own to fall back on (a primitive: a mesh falls
+    // back on a side grasp of its bounding box), and a search that cannot succeed (no grasp
+    // to return: `top_k` 0; any search ending without one takes this path): the planner
+    // says so, and the trial ends with that reason. Before, the estimate was dropped and
+    // the trial waited for a command until the runner gave up (no_report after 120 s).
+    let specs = vec!["cylinder:diameter=60,height=150".to_string()];
+    let settings = planner::PlannerSettings {
+        top_k: 0,
+        ..planner::PlannerSettings::default()
+    };
+    let planner = GraspPlanner::from_experiment(
+        &specs,
+        &world::default_objects_dir(),
+        config::GraspSource::Planned,
+        settings,
+    )
+    .unwrap();
+    let c = planner
+        .on_pose(&estimate(0, [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]), 3)
+        .unwrap();
+    assert_eq!(c.plan, ipc::PlanOutcome::NoGraspFound as u32);
+    assert_eq!((c.header.trial, c.header.sent_ns), (2, 3));
+    assert!(c.validate().is_ok());
+}

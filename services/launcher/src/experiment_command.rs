@@ -142,8 +142,8 @@ pub(crate) fn experiment(
         let outdated = matches!(opened, Err(experience::file::DbError::OlderVersion { .. }));
         match opened {
             Ok(_) | Err(experience::file::DbError::OlderVersion { .. }) => {}
-            Err(experience::file::DbError::Io { source, .. })
-                if source.kind() == std::io::ErrorKind::NotFound => {}
+            Err(experience::file::DbError::Io { error, .. })
+                if error.kind() == std::io::ErrorKind::NotFound => {}
             Err(e) => return Err(e.into()),
         }
         if outdated {

@@ -315,6 +315,15 @@ fn a_bad_config_starts_nothing() {
         assert!(pids_of(&prefix).is_empty());
         assert!(ipc::leftover_files(Path::new("/dev/shm"), &prefix).is_empty());
     }
+    // A missing file: said once (it was "...: No such file or directory (os error 2): No
+    // such file or directory (os error 2)", the cause in the message and again as its source).
+    let out = tgrasp()
+        .args(["run", "--config", "/nonexistent/pipeline.toml"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert_eq!(err.matches("No such file or directory").count(), 1, "{err}");
     std::fs::remove_dir_all(&dir).unwrap();
     let _ = std::fs::remove_dir_all(std::env::temp_dir().join(format!("tgrasp-{prefix}")));
 }

@@ -46,6 +46,11 @@ fn bad_experiment_configs_name_the_field() {
     let e =
         ExperimentConfig::parse(&good.replace("seed = 7", "seed = 7\nsead = 8"), p).unwrap_err();
     assert!(e.to_string().contains("sead"), "{e}");
+    // A planner budget of 0 ended every search before it began: the trial was re-sent and
+    // ended `no_report` after 120 s.
+    let e = ExperimentConfig::parse(&good.replace("budget_ms = 10000", "budget_ms = 0"), p)
+        .unwrap_err();
+    assert!(e.to_string().contains("planner.budget_ms = 0"), "{e}");
 }
 
 #[test]

@@ -38,10 +38,10 @@ pub const HEADER_LEN: usize = 64;
 /// A database file that cannot be used, and why.
 #[derive(Debug, thiserror::Error)]
 pub enum DbError {
-    #[error("{path}: {source}")]
+    #[error("{path}: {error}")]
     Io {
         path: PathBuf,
-        source: std::io::Error,
+        error: std::io::Error,
     },
     #[error("{path}: is a directory, not a database file")]
     NotAFile { path: PathBuf },
@@ -248,9 +248,9 @@ impl Header {
 
 /// Writes the database atomically: temporary file, fsync, rename, fsync of the folder.
 pub fn write_database(data: &ExperienceData, path: &Path) -> Result<Header, DbError> {
-    let io = |source| DbError::Io {
+    let io = |error| DbError::Io {
         path: path.to_path_buf(),
-        source,
+        error,
     };
     let payload =
         rkyv::to_bytes::<rkyv::rancor::BoxedError>(data).map_err(|e| DbError::Corrupt {
@@ -317,9 +317,9 @@ impl ExperienceDb {
     /// a changed number would be served. For the open benchmark's comparison; a service
     /// uses [`ExperienceDb::open`].
     pub fn open_unverified(path: &Path) -> Result<Self, DbError> {
-        let io = |source| DbError::Io {
+        let io = |error| DbError::Io {
             path: path.to_path_buf(),
-            source,
+            error,
         };
         let meta = std::fs::metadata(path).map_err(io)?;
         if meta.is_dir() {

@@ -51,18 +51,18 @@ pub enum ClaimError {
     /// Another launcher holds the prefix's lock (it may still be starting).
     #[error("pipeline {prefix} is already claimed by another launcher (lock {path}): stop it, or use another prefix")]
     Locked { prefix: String, path: String },
-    #[error("pipeline {prefix}: lock {path}: {source}")]
+    #[error("pipeline {prefix}: lock {path}: {error}")]
     Lock {
         prefix: String,
         path: String,
-        source: std::io::Error,
+        error: std::io::Error,
     },
     #[error("pipeline {prefix}: listing its iceoryx2 nodes: {why}")]
     List { prefix: String, why: String },
-    #[error("pipeline {prefix}: removing its stale files: {source}")]
+    #[error("pipeline {prefix}: removing its stale files: {error}")]
     Remove {
         prefix: String,
-        source: std::io::Error,
+        error: std::io::Error,
     },
 }
 
@@ -94,10 +94,10 @@ impl PrefixLock {
     /// Takes the lock, or says who has it. Never waits.
     pub fn take(dir: &Path, prefix: &str) -> Result<PrefixLock, ClaimError> {
         let path = lock_path(dir, prefix);
-        let err = |source| ClaimError::Lock {
+        let err = |error| ClaimError::Lock {
             prefix: prefix.to_string(),
             path: path.display().to_string(),
-            source,
+            error,
         };
         // The holder removes the file before it lets go, so a file we locked may already be
         // unlinked: then it is no claim at all, and we try again on the new file.
@@ -195,9 +195,9 @@ pub fn claim_pipeline(prefix: &str) -> Result<Claim, ClaimError> {
         }
     }
     let remove = |dir: &Path| -> Result<Vec<String>, ClaimError> {
-        remove_pipeline_files(dir, prefix).map_err(|source| ClaimError::Remove {
+        remove_pipeline_files(dir, prefix).map_err(|error| ClaimError::Remove {
             prefix: prefix.to_string(),
-            source,
+            error,
         })
     };
     cleanup.files = remove(Path::new("/dev/shm"))?;

@@ -12,10 +12,17 @@ use std::time::{Duration, Instant};
 /// Why recording stopped.
 #[derive(Debug, thiserror::Error)]
 pub enum RecordError {
+    // Shown in the message, so not a `source` too (anyhow's chain would say it twice).
     #[error("watching the pipeline: {0}")]
-    Transport(#[from] ipc::TransportError),
-    #[error("{0}")]
+    Transport(ipc::TransportError),
+    #[error(transparent)]
     Write(#[from] WriteError),
+}
+
+impl From<ipc::TransportError> for RecordError {
+    fn from(e: ipc::TransportError) -> Self {
+        RecordError::Transport(e)
+    }
 }
 
 /// Longest a written message waits in the open chunk before it is flushed to the file.

@@ -31,10 +31,10 @@ pub struct FileKind {
 /// A framed file that cannot be used, and why.
 #[derive(Debug, thiserror::Error)]
 pub enum FileError {
-    #[error("{path}: {source}")]
+    #[error("{path}: {error}")]
     Io {
         path: PathBuf,
-        source: std::io::Error,
+        error: std::io::Error,
     },
     #[error("{path}: empty file, not a {what}")]
     Empty { path: PathBuf, what: &'static str },
@@ -75,9 +75,9 @@ fn header(kind: &FileKind, payload: &[u8]) -> [u8; HEADER_LEN] {
 
 /// Writes header and payload atomically: temporary file, fsync, rename.
 pub fn write(path: &Path, kind: &FileKind, payload: &[u8]) -> Result<(), FileError> {
-    let io = |source| FileError::Io {
+    let io = |error| FileError::Io {
         path: path.to_path_buf(),
-        source,
+        error,
     };
     let dir = path
         .parent()
@@ -103,9 +103,9 @@ pub fn write(path: &Path, kind: &FileKind, payload: &[u8]) -> Result<(), FileErr
 
 /// Reads a framed file and returns its payload once header and checksum are good.
 pub fn read(path: &Path, kind: &FileKind) -> Result<Vec<u8>, FileError> {
-    let bytes = std::fs::read(path).map_err(|source| FileError::Io {
+    let bytes = std::fs::read(path).map_err(|error| FileError::Io {
         path: path.to_path_buf(),
-        source,
+        error,
     })?;
     check(&bytes, path, kind).map(|payload| payload.to_vec())
 }

@@ -71,7 +71,7 @@ pub enum SpecError {
     },
     #[error("{path}: {why}")]
     BadFile { path: PathBuf, why: String },
-    #[error("{0}")]
+    #[error(transparent)]
     Object(#[from] ObjectError),
 }
 
