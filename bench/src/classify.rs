@@ -56,7 +56,7 @@ fn frames(count: usize) -> Result<Vec<TactileFrame>> {
             Default::default(),
         );
         if let Ok(o) = sim.execute(&g.hand_in_object, g.spread) {
-            out.push(hand_executor::tactile_frame(Header::default(), &o));
+            out.push(sim_hand::tactile_frame(Header::default(), &o));
         }
     }
     if out.is_empty() {

@@ -40,7 +40,7 @@ fn unstable_frames(count: usize, model: &Path) -> Result<Vec<TactileFrame>> {
         let Ok(o) = sim.execute(&g.hand_in_object, g.spread) else {
             continue;
         };
-        let frame = hand_executor::tactile_frame(Header::default(), &o);
+        let frame = sim_hand::tactile_frame(Header::default(), &o);
         if frame.contact_count > 0 && estimate.judge(&frame, 0).is_ok_and(|v| v.stable == 0) {
             out.push(frame);
         }

@@ -4,10 +4,10 @@
 
 use anyhow::{Context, Result};
 use clap::Args;
-use hand_executor::SimHand;
 use local_geometry::{fit_patches, ContactPoint, FitSettings, Patch, RegionSettings};
 use nalgebra::{Point3, Vector3};
 use serde::Serialize;
+use sim_hand::SimHand;
 use std::path::PathBuf;
 use trial::exploration::{explore, ExplorationPattern, FeltPoint};
 use trial::Hand;

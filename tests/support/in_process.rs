@@ -31,13 +31,10 @@ pub fn expected_trial(
         pose_error,
         _reserved: 0,
     };
-    let (object, error) = (
-        Arc::clone(&item.object),
-        hand_executor::pose_error_of(&setup),
-    );
+    let (object, error) = (Arc::clone(&item.object), sim_hand::pose_error_of(&setup));
     let settings = world::WorldSettings::default();
     let hand = if dynamic {
-        hand_executor::SimHand::dynamic(
+        sim_hand::SimHand::dynamic(
             object,
             error,
             item.on_table,
@@ -46,7 +43,7 @@ pub fn expected_trial(
             Default::default(),
         )
     } else {
-        hand_executor::SimHand::new(object, error, item.on_table, settings)
+        sim_hand::SimHand::new(object, error, item.on_table, settings)
     };
     let grasp = item.grasp(None).expect("grasp").to_pose().expect("pose");
     let (t, r) = (
@@ -68,7 +65,7 @@ pub fn expected_trial(
     );
     let estimate = stability::StabilityEstimate::default();
     trial::run_in_process(
-        trial::TrialLoop::new(&hand_executor::trial_start(&setup), hand, settings),
+        trial::TrialLoop::new(&setup.start(), hand, settings),
         &command,
         &mut |f: &ipc::TactileFrame| estimate.judge(f, 0).expect("a valid frame"),
         &mut ServiceAdvisor(&service),

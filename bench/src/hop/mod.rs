@@ -82,7 +82,7 @@ pub fn sample_frame() -> Result<TactileFrame> {
         Default::default(),
     );
     let out = sim.execute(&g.hand_in_object, g.spread)?;
-    Ok(hand_executor::tactile_frame(Header::default(), &out))
+    Ok(sim_hand::tactile_frame(Header::default(), &out))
 }
 
 #[derive(Serialize, Debug)]

@@ -52,7 +52,7 @@ fn answers_an_unstable_frame_across_processes_and_stops_cleanly() {
         _reserved: 0,
         sent_ns: 5,
     };
-    let frame = hand_executor::tactile_frame(header, &o);
+    let frame = sim_hand::tactile_frame(header, &o);
     frames.send(frame).unwrap();
     verdicts
         .send(StabilityVerdict {

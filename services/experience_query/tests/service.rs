@@ -42,7 +42,7 @@ fn frame_on_cylinder(header: Header, error: world::PoseError) -> TactileFrame {
         Default::default(),
     );
     let o = sim.execute(&grasp.hand_in_object, grasp.spread).unwrap();
-    hand_executor::tactile_frame(header, &o)
+    sim_hand::tactile_frame(header, &o)
 }
 
 fn header(trial: u32, attempt: u32, seq: u32) -> Header {

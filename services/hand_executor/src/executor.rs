@@ -4,7 +4,7 @@
 
 use ipc::{
     Adjustment, AdjustmentLimits, ExplorationResult, FailReason, GraspCommand, MessageError,
-    StabilityVerdict, TactileFrame, TrialReport, TrialSetup, TrialStart,
+    StabilityVerdict, TactileFrame, TrialReport, TrialSetup,
 };
 use trial::{Hand, LoopSettings, Step, TrialLoop, TrialRecord};
 
@@ -64,15 +64,6 @@ impl<H: Hand> std::fmt::Debug for Executor<H> {
     }
 }
 
-/// The part of a set-up that the trial loop (and every other process) may see.
-pub fn trial_start(setup: &TrialSetup) -> TrialStart {
-    TrialStart {
-        header: setup.header,
-        object: setup.object,
-        adjust: setup.adjust,
-    }
-}
-
 impl<H: Hand> Executor<H> {
     /// `make_hand` gives the hand for a trial (for the simulation: the world with the trial's
     /// object and pose error), or None for an object it does not know.
@@ -120,7 +111,7 @@ impl<H: Hand> Executor<H> {
         if let Some((_, report)) = self.finished.filter(|(t, _)| *t == trial) {
             return vec![Outgoing::Report(report)];
         }
-        let start = trial_start(setup);
+        let start = setup.start();
         match (self.make_hand)(setup) {
             Some(hand) => {
                 self.trial = Some(TrialLoop::new(&start, hand, self.settings));

@@ -1,43 +1,6 @@
-//! The hand executor's logic: the simulated hand behind `trial::Hand` (`hand`), the trial
-//! loop run over the pipeline's messages (`executor`), and turning what the simulated hand
-//! felt into the `TactileFrame` the pipeline exchanges.
+//! The hand executor's logic: the trial loop run over the pipeline's messages
+//! (`executor`). The simulated hand it drives is `sim_hand`'s.
 
 pub mod executor;
-pub mod hand;
 
-pub use executor::{trial_start, Executor, Outgoing};
-pub use hand::{hold_outcome, OracleJudge, SimHand};
-
-use ipc::{Header, TactileFrame, CELLS};
-use world::GraspOutcome;
-
-/// The frame of a closed grasp: joints, readings, active cells and the hand pose (world).
-pub fn tactile_frame(header: Header, outcome: &GraspOutcome) -> TactileFrame {
-    let mut frame = TactileFrame::empty(header);
-    frame.joints = outcome.joints.recorded();
-    for (r, &v) in frame.readings.iter_mut().zip(&outcome.tactile.readings) {
-        *r = v.clamp(0.0, 1.0);
-    }
-    let contacts = &outcome.tactile.contacts[..outcome.tactile.contacts.len().min(CELLS)];
-    frame.contact_count = contacts.len() as u32;
-    for (k, c) in contacts.iter().enumerate() {
-        frame.contacts[k] = c.position.coords.into();
-        frame.contact_cells[k] = c.cell as u8;
-    }
-    let p = &outcome.hand_pose;
-    let q = p.rotation.quaternion();
-    let t = p.translation.vector;
-    frame.hand_pose = [t.x, t.y, t.z, q.w, q.i, q.j, q.k];
-    frame
-}
-
-/// The simulated world of a trial set-up: the object at its true pose (the set-up's pose
-/// error, theta in radians on the wire).
-pub fn pose_error_of(setup: &ipc::TrialSetup) -> world::PoseError {
-    let [x, y, theta] = setup.pose_error;
-    world::PoseError {
-        x_mm: x,
-        y_mm: y,
-        theta_deg: theta.to_degrees(),
-    }
-}
+pub use executor::{Executor, Outgoing};

@@ -4,11 +4,12 @@
 
 use anyhow::Result;
 use clap::Parser;
-use hand_executor::{Executor, Outgoing, SimHand};
+use hand_executor::{Executor, Outgoing};
 use ipc::{
     Adjustment, ExplorationResult, GraspCommand, Receiver, Sender, StabilityVerdict, TactileFrame,
     TrialReport, TrialSetup,
 };
+use sim_hand::SimHand;
 use std::sync::Arc;
 use trial::LoopSettings;
 
@@ -37,7 +38,7 @@ fn run(args: &Args) -> Result<()> {
         (experiment.physics, experiment.dynamics, experiment.score);
     let make_hand = move |setup: &TrialSetup| {
         let (object, table) = objects.get(setup.object as usize)?;
-        let (object, error) = (Arc::clone(object), hand_executor::pose_error_of(setup));
+        let (object, error) = (Arc::clone(object), sim_hand::pose_error_of(setup));
         Some(match physics {
             config::Physics::QuasiStatic => SimHand::new(object, error, *table, Default::default()),
             config::Physics::Dynamic => SimHand::dynamic(

@@ -9,9 +9,9 @@ use experience_query::local::{
     fitted_patches, plan_on_patches, under_uncertainty, LocalGeometryError, LocalGeometrySettings,
     PatchTarget, PATCH_UNCERTAINTY,
 };
-use hand_executor::SimHand;
 use ipc::{ExplorationResult, Header};
 use local_geometry::{fit_patches, ContactPoint, FitSettings, Patch, RegionSettings};
+use sim_hand::SimHand;
 use trial::exploration::{explore, ExplorationPattern};
 use trial::Hand;
 use world::{load_object, PoseError, WorldSettings};

@@ -8,8 +8,9 @@
 mod in_process;
 
 use experience_query::ExperienceQueryService;
-use hand_executor::{hold_outcome, Executor, Outgoing, SimHand};
+use hand_executor::{Executor, Outgoing};
 use ipc::{FailReason, Header, TrialReport, TrialSetup};
+use sim_hand::{hold_outcome, SimHand};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use trial::{LoopSettings, TrialTrace};
@@ -47,7 +48,7 @@ fn pipeline(spec: &str, max_adjustments: u32) -> Pipeline {
         (setup.object == 0).then(|| {
             SimHand::new(
                 Arc::clone(&object),
-                hand_executor::pose_error_of(setup),
+                sim_hand::pose_error_of(setup),
                 table,
                 Default::default(),
             )
@@ -95,9 +96,7 @@ fn run(
 ) -> (TrialReport, Vec<ipc::TactileFrame>) {
     let setup = setup(trial, adjust, error);
     assert!(p.executor.on_trial_setup(&setup).is_empty());
-    let pose = p
-        .perception
-        .on_trial_start(&hand_executor::trial_start(&setup), 0);
+    let pose = p.perception.on_trial_start(&setup.start(), 0);
     let command = p.planner.on_pose(&pose, 0).unwrap();
     let mut out = p.executor.on_command(&command);
     let mut frames = Vec::new();
@@ -133,7 +132,7 @@ fn truth_score(spec: &str, error: [f32; 3], frame: &ipc::TactileFrame) -> f32 {
     let item = world::load_object(spec, &world::default_objects_dir()).unwrap();
     let hand = SimHand::new(
         item.object.clone(),
-        hand_executor::pose_error_of(&setup(0, false, error)),
+        sim_hand::pose_error_of(&setup(0, false, error)),
         item.on_table,
         Default::default(),
     );
@@ -246,11 +245,7 @@ fn an_overdue_reply_gets_the_same_frame_again_then_the_trial_fails() {
     p.executor.on_trial_setup(&setup);
     let command = p
         .planner
-        .on_pose(
-            &p.perception
-                .on_trial_start(&hand_executor::trial_start(&setup), 0),
-            0,
-        )
+        .on_pose(&p.perception.on_trial_start(&setup.start(), 0), 0)
         .unwrap();
     let Some(Outgoing::Frame(first)) = p.executor.on_command(&command).pop() else {
         panic!("a frame")
@@ -314,7 +309,7 @@ fn with_the_oracle_judge_adjustment_raises_the_mean_score() {
             let s = setup(k as u32, adjust, *error);
             let hand = SimHand::new(
                 item.object.clone(),
-                hand_executor::pose_error_of(&s),
+                sim_hand::pose_error_of(&s),
                 item.on_table,
                 Default::default(),
             );
@@ -326,7 +321,7 @@ fn with_the_oracle_judge_adjustment_raises_the_mean_score() {
             );
             let record = trial::run_in_process(
                 trial::TrialLoop::new(
-                    &hand_executor::trial_start(&s),
+                    &s.start(),
                     hand,
                     LoopSettings {
                         max_adjustments: 3,

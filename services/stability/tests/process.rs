@@ -49,7 +49,7 @@ fn judges_frames_and_stops_cleanly(idle: &str) {
         Default::default(),
     );
     let out = sim.execute(&g.hand_in_object, g.spread).unwrap();
-    let good = hand_executor::tactile_frame(
+    let good = sim_hand::tactile_frame(
         Header {
             trial: 1,
             attempt: 0,

@@ -725,6 +725,18 @@ impl StabilityVerdict {
     }
 }
 
+impl TrialSetup {
+    /// The part of a set-up that the trial loop (and every other process) may see: the
+    /// set-up without the simulation's truth.
+    pub fn start(&self) -> TrialStart {
+        TrialStart {
+            header: self.header,
+            object: self.object,
+            adjust: self.adjust,
+        }
+    }
+}
+
 impl GraspCommand {
     /// A grasp to make: the hand's pose (world: x, y, z mm, qw, qx, qy, qz) and spread.
     pub fn planned(header: Header, hand_pose: [f32; 7], spread: f32) -> GraspCommand {

@@ -8,7 +8,7 @@ use stability::StabilityEstimate;
 use world::{load_object, PoseError, SimWorld, WorldSettings};
 
 fn frame(out: &world::GraspOutcome) -> TactileFrame {
-    hand_executor::tactile_frame(
+    sim_hand::tactile_frame(
         Header {
             trial: 1,
             attempt: 0,

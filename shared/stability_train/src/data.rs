@@ -6,14 +6,14 @@
 //! set holds failures as well as successes), each with or without the table under the hand;
 //! and, apart, the five novel objects under random errors of the same wider range: never
 //! used in training, they are the held-out test. Every grasp goes through the simulated hand
-//! the pipeline uses (`hand_executor::SimHand`, the trial loop's first approach), so the
+//! the pipeline uses (`sim_hand::SimHand`, the trial loop's first approach), so the
 //! frames are the pipeline's frames.
 
 use crate::TrainError;
-use hand_executor::SimHand;
 use nalgebra::{Translation3, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
 use serde::{Deserialize, Serialize};
+use sim_hand::SimHand;
 use stability::file::{self, FileKind};
 use stability::{FrameRecord, StabilityEstimate};
 use std::path::Path;

@@ -27,7 +27,7 @@ fn frame_carries_joints_readings_contacts_and_hand_pose() {
         _reserved: 0,
         sent_ns: 77,
     };
-    let f = hand_executor::tactile_frame(header, &out);
+    let f = sim_hand::tactile_frame(header, &out);
     assert_eq!(f.validate(), Ok(()));
     assert_eq!(f.header, header);
     assert_eq!(f.joints, out.joints.recorded());

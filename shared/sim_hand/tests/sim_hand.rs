@@ -3,7 +3,7 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly by design
 
-use hand_executor::SimHand;
+use sim_hand::SimHand;
 use trial::{Hand, HandError};
 use world::{load_object, PoseError, WorldSettings};
 
