@@ -9,11 +9,9 @@ use std::process::{Command, Stdio};
 
 const LAUNCHERS: usize = 50;
 
-#[test]
-fn of_fifty_launchers_started_at_once_on_one_prefix_exactly_one_runs() {
-    // Before the lock, two `tgrasp run` started together were both ready in 3 of 3 tries.
-    let prefix = ipc::testing::unique_prefix("claim");
-    let dir = std::env::temp_dir().join(&prefix);
+/// A pipeline of one cheap process on `prefix`: its folder and config file.
+fn perception_only(prefix: &str) -> (std::path::PathBuf, std::path::PathBuf) {
+    let dir = std::env::temp_dir().join(prefix);
     std::fs::create_dir_all(&dir).unwrap();
     let config = dir.join("pipeline.toml");
     std::fs::write(
@@ -24,6 +22,14 @@ fn of_fifty_launchers_started_at_once_on_one_prefix_exactly_one_runs() {
         ),
     )
     .unwrap();
+    (dir, config)
+}
+
+#[test]
+fn of_fifty_launchers_started_at_once_on_one_prefix_exactly_one_runs() {
+    // Before the lock, two `tgrasp run` started together were both ready in 3 of 3 tries.
+    let prefix = ipc::testing::unique_prefix("claim");
+    let (dir, config) = perception_only(&prefix);
     let mut launchers: Vec<std::process::Child> = (0..LAUNCHERS)
         .map(|_| {
             Command::new(env!("CARGO_BIN_EXE_tgrasp"))
@@ -84,17 +90,7 @@ fn closed_pipe() -> std::io::PipeWriter {
 fn a_closed_stdout_ends_nothing_early_and_panics_nothing() {
     // Before: `tgrasp status | head -3` and `tgrasp experiment | head -c0` exited 101.
     let prefix = ipc::testing::unique_prefix("epipe");
-    let dir = std::env::temp_dir().join(&prefix);
-    std::fs::create_dir_all(&dir).unwrap();
-    let config = dir.join("pipeline.toml");
-    std::fs::write(
-        &config,
-        format!(
-            "prefix = \"{prefix}\"\nstability = \"analytic\"\nready_timeout_s = 60.0\nstop_grace_s = 3.0\n\
-             [processes.perception]\nbinary = \"perception\"\nrestart = {{ policy = \"never\" }}\n"
-        ),
-    )
-    .unwrap();
+    let (dir, config) = perception_only(&prefix);
     let log = dir.join("launcher.log");
     let mut launcher = Command::new(env!("CARGO_BIN_EXE_tgrasp"))
         .env_remove("CARGO")

@@ -440,10 +440,7 @@ fn the_experiment_writes_table_and_figure_and_resumes() {
     // trials untouched. Before, it "resumed" and tabled the cylinder's trials as the box's.
     let other = dir.join("other.toml");
     std::fs::write(&other, "objects = [\"box:width=60,depth=60,height=150\", \"novel:mug\"]\ntrials_per_object = 1\nseed = 3\nmax_adjustments = 0\n[pose_error]\nx_mm = 20.0\ny_mm = 20.0\ntheta_deg = 10.0\n").unwrap();
-    let refused = tgrasp()
-        .args(["experiment", "--config", other.to_str().unwrap()])
-        .args(["--pipeline", pipeline.to_str().unwrap()])
-        .args(["--out", out.to_str().unwrap()])
+    let refused = experiment_command(&other, &pipeline, &out)
         .output()
         .unwrap();
     let err = String::from_utf8_lossy(&refused.stderr);
@@ -460,10 +457,7 @@ fn the_experiment_writes_table_and_figure_and_resumes() {
     std::fs::write(&log, finished.clone() + "{\"plan\":{\"trial\":4,\"obj").unwrap();
     let mcap = dir.join("rec.mcap");
     for _ in 0..2 {
-        let r = tgrasp()
-            .args(["experiment", "--config", experiment.to_str().unwrap()])
-            .args(["--pipeline", pipeline.to_str().unwrap()])
-            .args(["--out", out.to_str().unwrap()])
+        let r = experiment_command(&experiment, &pipeline, &out)
             .args(["--record", mcap.to_str().unwrap()])
             .output()
             .unwrap();
@@ -480,6 +474,15 @@ fn the_experiment_writes_table_and_figure_and_resumes() {
     assert!(ipc::leftover_files(Path::new("/dev/shm"), &prefix).is_empty());
     std::fs::remove_dir_all(&dir).unwrap();
     let _ = std::fs::remove_dir_all(std::env::temp_dir().join(format!("tgrasp-{prefix}")));
+}
+
+/// `tgrasp experiment` with these experiment and pipeline configs, into `out`.
+fn experiment_command(experiment: &Path, pipeline: &Path, out: &Path) -> Command {
+    let mut c = tgrasp();
+    c.args(["experiment", "--config", experiment.to_str().unwrap()])
+        .args(["--pipeline", pipeline.to_str().unwrap()])
+        .args(["--out", out.to_str().unwrap()]);
+    c
 }
 
 /// Messages per topic in a recording read back with the `mcap` crate.
@@ -502,10 +505,7 @@ fn the_experiment_records_every_message_and_replay_checks_it() {
     std::fs::write(&experiment, "objects = [\"cylinder:diameter=60,height=150\", \"box:width=60,depth=60,height=150\"]\ntrials_per_object = 2\nseed = 2\nmax_adjustments = 2\nphysics = \"quasi_static\"\n[pose_error]\nx_mm = 30.0\ny_mm = 30.0\ntheta_deg = 20.0\n").unwrap();
     let out = dir.join("results");
     let mcap = out.join("run.mcap");
-    let run = tgrasp()
-        .args(["experiment", "--config", experiment.to_str().unwrap()])
-        .args(["--pipeline", pipeline.to_str().unwrap()])
-        .args(["--out", out.to_str().unwrap()])
+    let run = experiment_command(&experiment, &pipeline, &out)
         .args(["--record", mcap.to_str().unwrap()])
         .output()
         .unwrap();
@@ -588,14 +588,14 @@ fn the_experiment_records_every_message_and_replay_checks_it() {
     assert_eq!(scores, want_scores);
 
     // Replayed on the same build: every verdict and adjustment as recorded.
-    let replay = |pipeline: &Path| {
+    let replay = |recording: &Path, pipeline: &Path| {
         tgrasp()
-            .args(["replay", mcap.to_str().unwrap(), "--check"])
+            .args(["replay", recording.to_str().unwrap(), "--check"])
             .args(["--pipeline", pipeline.to_str().unwrap()])
             .output()
             .unwrap()
     };
-    let same = replay(&pipeline);
+    let same = replay(&mcap, &pipeline);
     let text = String::from_utf8_lossy(&same.stdout);
     assert_eq!(
         same.status.code(),
@@ -623,11 +623,7 @@ fn the_experiment_records_every_message_and_replay_checks_it() {
         w.write(m, 0).unwrap();
     }
     w.finish().unwrap();
-    let r = tgrasp()
-        .args(["replay", cut.to_str().unwrap(), "--check"])
-        .args(["--pipeline", pipeline.to_str().unwrap()])
-        .output()
-        .unwrap();
+    let r = replay(&cut, &pipeline);
     let err = String::from_utf8_lossy(&r.stderr);
     assert_eq!(r.status.code(), Some(0), "{err}");
     assert!(err.contains("have no recorded counterpart"), "{err}");
@@ -641,11 +637,7 @@ fn the_experiment_records_every_message_and_replay_checks_it() {
     bytes[at] = if bytes[at] == b'0' { b'1' } else { b'0' };
     let damaged = dir.join("damaged.mcap");
     std::fs::write(&damaged, &bytes).unwrap();
-    let r = tgrasp()
-        .args(["replay", damaged.to_str().unwrap(), "--check"])
-        .args(["--pipeline", pipeline.to_str().unwrap()])
-        .output()
-        .unwrap();
+    let r = replay(&damaged, &pipeline);
     let err = String::from_utf8_lossy(&r.stderr);
     assert_eq!(r.status.code(), Some(1), "{err}");
     assert!(
@@ -679,7 +671,7 @@ fn the_experiment_records_every_message_and_replay_checks_it() {
     )
     .unwrap();
     assert_ne!(std::fs::read_to_string(&changed).unwrap(), text);
-    let other = replay(&changed);
+    let other = replay(&mcap, &changed);
     let err = String::from_utf8_lossy(&other.stderr);
     assert_eq!(other.status.code(), Some(1), "{err}");
     assert!(

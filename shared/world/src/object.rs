@@ -369,12 +369,12 @@ fn check_mesh_solid(
             "is {largest:.0} mm across (scale {scale}): larger than {MAX_MESH_EXTENT_MM} mm; is the scale right?"
         ));
     }
+    // In f64: a large mesh's small triangles must not round to zero area.
+    let corners = |t: &[u32; 3]| t.map(|i| vertices[i as usize].as_dvec3());
     let real = indices
         .iter()
-        .filter(|t| {
-            let [a, b, c] = t.map(|i| vertices[i as usize].as_dvec3());
-            (b - a).cross(c - a).length() > 1e-9
-        })
+        .map(corners)
+        .filter(|[a, b, c]| (*b - *a).cross(*c - *a).length() > 1e-9)
         .count();
     if real == 0 {
         return Err(format!(
@@ -392,10 +392,8 @@ fn check_mesh_solid(
     // open one gives roughly that of its closure).
     let volume = indices
         .iter()
-        .map(|t| {
-            let [a, b, c] = t.map(|i| vertices[i as usize].as_dvec3());
-            a.dot(b.cross(c))
-        })
+        .map(corners)
+        .map(|[a, b, c]| a.dot(b.cross(c)))
         .sum::<f64>()
         .abs()
         / 6.0;
