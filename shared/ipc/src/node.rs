@@ -156,26 +156,13 @@ pub struct Claim {
 /// dead-node cleanup, then the files of this prefix that no node holds any more (iceoryx2
 /// keeps its management segment after the last node). Never touches another prefix's files.
 pub fn claim_pipeline(prefix: &str) -> Result<Claim, ClaimError> {
-    let config = pipeline_config(prefix).map_err(|bad| ClaimError::Config {
+    // A prefix iceoryx2 cannot use is refused before its lock file is named after it.
+    pipeline_config(prefix).map_err(|bad| ClaimError::Config {
         prefix: prefix.to_string(),
         bad,
     })?;
     let lock = PrefixLock::take(Path::new("/dev/shm"), prefix)?;
-    let mut alive = 0usize;
-    let mut dead = Vec::new();
-    iceoryx2::node::Node::<Transport>::list(&config, |state| {
-        use iceoryx2::node::NodeState;
-        match state {
-            NodeState::Alive(_) => alive += 1,
-            NodeState::Dead(view) => dead.push(view),
-            NodeState::Inaccessible(_) | NodeState::Undefined(_) => {}
-        }
-        CallbackProgression::Continue
-    })
-    .map_err(|e| ClaimError::List {
-        prefix: prefix.to_string(),
-        why: format!("{e:?}"),
-    })?;
+    let (alive, dead) = node_states(prefix)?;
     if alive > 0 {
         return Err(ClaimError::InUse {
             prefix: prefix.to_string(),
@@ -206,14 +193,25 @@ pub fn claim_pipeline(prefix: &str) -> Result<Claim, ClaimError> {
 
 /// Live iceoryx2 nodes of pipeline `prefix` (0: no pipeline runs there).
 pub fn live_nodes(prefix: &str) -> Result<usize, ClaimError> {
+    node_states(prefix).map(|(alive, _)| alive)
+}
+
+/// The iceoryx2 nodes of pipeline `prefix`: how many are alive, and the dead ones.
+fn node_states(
+    prefix: &str,
+) -> Result<(usize, Vec<iceoryx2::node::DeadNodeView<Transport>>), ClaimError> {
     let config = pipeline_config(prefix).map_err(|bad| ClaimError::Config {
         prefix: prefix.to_string(),
         bad,
     })?;
     let mut alive = 0usize;
+    let mut dead = Vec::new();
     iceoryx2::node::Node::<Transport>::list(&config, |state| {
-        if let iceoryx2::node::NodeState::Alive(_) = state {
-            alive += 1;
+        use iceoryx2::node::NodeState;
+        match state {
+            NodeState::Alive(_) => alive += 1,
+            NodeState::Dead(view) => dead.push(view),
+            NodeState::Inaccessible(_) | NodeState::Undefined(_) => {}
         }
         CallbackProgression::Continue
     })
@@ -221,7 +219,7 @@ pub fn live_nodes(prefix: &str) -> Result<usize, ClaimError> {
         prefix: prefix.to_string(),
         why: format!("{e:?}"),
     })?;
-    Ok(alive)
+    Ok((alive, dead))
 }
 
 /// Makes the pipeline's shared-memory files readable and writable by their owner alone.
