@@ -6,7 +6,7 @@
 use crate::report::{self, Percentiles};
 use anyhow::{bail, Result};
 use ipc::{Header, TactileFrame};
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use serde::Serialize;
 use stability::{StabilityEstimate, StabilityModel};
 use std::path::Path;
@@ -44,17 +44,8 @@ fn frames(count: usize) -> Result<Vec<TactileFrame>> {
         let name = world::NOVEL_OBJECTS[k % world::NOVEL_OBJECTS.len()];
         let item = world::load_object(&format!("novel:{name}"), &dir)?;
         let g = item.grasp(None)?.to_pose()?;
-        let error = world::PoseError {
-            x_mm: rng.random_range(-30.0..=30.0),
-            y_mm: rng.random_range(-30.0..=30.0),
-            theta_deg: rng.random_range(-20.0..=20.0),
-        };
-        let sim = world::SimWorld::new(
-            item.object.clone(),
-            error,
-            item.on_table,
-            Default::default(),
-        );
+        let error = sim_world::PoseError::sample_paper_ranges(&mut rng);
+        let sim = sim_world::SimWorld::of_item(&item, error);
         if let Ok(o) = sim.execute(&g.hand_in_object, g.spread) {
             out.push(sim_hand::tactile_frame(Header::default(), &o));
         }

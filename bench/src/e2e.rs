@@ -8,7 +8,7 @@ use crate::report::{self, Percentiles};
 use anyhow::{bail, Context, Result};
 use ipc::{Adjustment, Header, IdleStrategy, Receiver, Sender, ServeOptions, StabilityVerdict};
 use ipc::{TactileFrame, TrialStart};
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use serde::Serialize;
 use std::path::Path;
 use std::time::Duration;
@@ -26,17 +26,8 @@ fn unstable_frames(count: usize, model: &Path) -> Result<Vec<TactileFrame>> {
         tried += 1;
         let item = world::load_object(&format!("novel:{}", objects[tried % objects.len()]), &dir)?;
         let g = item.grasp(None)?.to_pose()?;
-        let error = world::PoseError {
-            x_mm: rng.random_range(-30.0..=30.0),
-            y_mm: rng.random_range(-30.0..=30.0),
-            theta_deg: rng.random_range(-20.0..=20.0),
-        };
-        let sim = world::SimWorld::new(
-            item.object.clone(),
-            error,
-            item.on_table,
-            Default::default(),
-        );
+        let error = sim_world::PoseError::sample_paper_ranges(&mut rng);
+        let sim = sim_world::SimWorld::of_item(&item, error);
         let Ok(o) = sim.execute(&g.hand_in_object, g.spread) else {
             continue;
         };
@@ -99,7 +90,7 @@ fn run_strategy(
     let idle_arg = idle.to_string();
     let db_arg = db.display().to_string();
     let start = |binary: &str, extra: &[&str]| -> Result<ipc::testing::ServiceProcess> {
-        let exe = ipc::process::sibling_binary(binary)?;
+        let exe = pipeline_process::sibling_binary(binary)?;
         let mut args = vec!["--prefix", prefix.as_str(), "--idle", idle_arg.as_str()];
         args.extend_from_slice(extra);
         ipc::testing::ServiceProcess::start(&exe.display().to_string(), &args, &prefix)
@@ -213,7 +204,10 @@ pub fn require_database(db: &Path) -> Result<()> {
 
 pub fn run(db: &Path, model: &Path, out: &Path, n: usize) -> Result<()> {
     require_database(db)?;
-    ipc::process::build_sibling_binaries()?;
+    pipeline_process::build::build_pipeline_binaries(
+        env!("CARGO_PKG_NAME"),
+        crate::PIPELINE_BINARIES,
+    )?;
     let frames = unstable_frames(40, model)?;
     let gap = crate::hop::PACED_GAP;
     let mut results = Vec::new();

@@ -202,15 +202,28 @@ fn all(common: &Common) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The binaries the pipeline benches start: the launcher and the five processes.
+const PIPELINE_BINARIES: [&str; 6] = [
+    "tgrasp",
+    "perception",
+    "grasp_planner",
+    "stability",
+    "experience_query",
+    "hand_executor",
+];
+
 fn main() -> anyhow::Result<()> {
-    ipc::process::end_quietly_on_broken_pipe();
+    pipeline_process::end_quietly_on_broken_pipe();
     let cli = Cli::parse();
     if matches!(
         cli.part,
         Part::All { .. } | Part::E2e { .. } | Part::Pipeline { .. } | Part::Soak { .. }
     ) {
         // These start the pipeline's processes: under `cargo run`, bring them up to date.
-        ipc::process::build_sibling_binaries()?;
+        pipeline_process::build::build_pipeline_binaries(
+            env!("CARGO_PKG_NAME"),
+            crate::PIPELINE_BINARIES,
+        )?;
     }
     match cli.part {
         Part::All { common } => all(&common),

@@ -5,12 +5,13 @@
 
 use crate::report::{self, Percentiles};
 use anyhow::Result;
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use serde::Serialize;
+use sim_world::dynamics::{DynamicWorld, DynamicsSettings, ScoreThresholds};
+use sim_world::{PoseError, SimWorld, WorldSettings};
 use std::path::Path;
 use std::time::{Duration, Instant};
-use world::dynamics::{DynamicWorld, DynamicsSettings, ScoreThresholds};
-use world::{load_object, PoseError, SimWorld, WorldSettings};
+use world::load_object;
 
 #[derive(Serialize)]
 struct PhysicsReport {
@@ -44,11 +45,7 @@ pub fn run(out: &Path, trials_per_object: usize) -> Result<()> {
         let item = load_object(&format!("novel:{name}"), &dir)?;
         let grasp = item.grasp(None)?.to_pose()?;
         for _ in 0..trials_per_object {
-            let error = PoseError {
-                x_mm: rng.random_range(-30.0..=30.0),
-                y_mm: rng.random_range(-30.0..=30.0),
-                theta_deg: rng.random_range(-20.0..=20.0),
-            };
+            let error = PoseError::sample_paper_ranges(&mut rng);
             let t0 = Instant::now();
             let mut w = DynamicWorld::new(
                 item.object.clone(),
@@ -74,12 +71,7 @@ pub fn run(out: &Path, trials_per_object: usize) -> Result<()> {
             stepping += t3 - t0;
 
             let t0 = Instant::now();
-            let sim = SimWorld::new(
-                item.object.clone(),
-                error,
-                item.on_table,
-                WorldSettings::default(),
-            );
+            let sim = SimWorld::of_item(&item, error);
             if let Ok(o) = sim.execute(&grasp.hand_in_object, grasp.spread) {
                 std::hint::black_box(sim.analyse(&o));
             }

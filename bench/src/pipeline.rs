@@ -38,7 +38,7 @@ pub(crate) fn pipeline_with(base: &Path, idle: Idle, scratch: &Path) -> Result<(
 
 /// The launcher binary beside this one.
 pub(crate) fn launcher() -> Result<PathBuf> {
-    Ok(ipc::process::sibling_binary("tgrasp")?)
+    Ok(pipeline_process::sibling_binary("tgrasp")?)
 }
 
 /// Child process ids of `pid` (the launcher's pipeline processes).

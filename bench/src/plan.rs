@@ -8,8 +8,9 @@ use anyhow::Result;
 use nalgebra::Isometry3;
 use planner::{ObjectTarget, PlannerSettings};
 use serde::Serialize;
+use sim_world::WorldSettings;
 use std::path::Path;
-use world::{load_object, WorldSettings};
+use world::load_object;
 
 /// Seeds per object.
 const SEEDS: [u64; 3] = [1, 2, 3];

@@ -4,11 +4,12 @@ use crate::report::{self, Percentiles};
 use anyhow::{Context, Result};
 use experience::query::{ActualGrasp, ExperienceQuery, QuerySettings};
 use experience::{ExperienceData, ExperienceDb};
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use serde::Serialize;
+use sim_world::{PoseError, SimWorld};
 use std::path::Path;
 use std::time::Instant;
-use world::{load_object, PoseError, SimWorld, WorldSettings};
+use world::load_object;
 
 /// Every `step`-th stable grasp with its local entries (a smaller database of the same kind).
 fn subset(data: &ExperienceData, step: usize) -> ExperienceData {
@@ -91,17 +92,8 @@ fn samples_on(specs: &[String], n: usize) -> Result<Vec<Sample>> {
     for i in 0..n {
         let item = load_object(&specs[i % specs.len()], &dir)?;
         let grasp = item.grasp(None)?.to_pose()?;
-        let error = PoseError {
-            x_mm: rng.random_range(-30.0..=30.0),
-            y_mm: rng.random_range(-30.0..=30.0),
-            theta_deg: rng.random_range(-20.0..=20.0),
-        };
-        let sim = SimWorld::new(
-            item.object.clone(),
-            error,
-            item.on_table,
-            WorldSettings::default(),
-        );
+        let error = PoseError::sample_paper_ranges(&mut rng);
+        let sim = SimWorld::of_item(&item, error);
         if let Ok(o) = sim.execute(&grasp.hand_in_object, grasp.spread) {
             out.push(Sample {
                 spread: o.joints.spread,

@@ -113,9 +113,9 @@ pub fn distribution(samples: &[Duration]) -> Vec<(f64, f64)> {
 /// Quantiles a distribution plot shows, spaced as the usual HDR percentile plots are.
 pub const QUANTILES: [f64; 9] = [0.0, 0.5, 0.75, 0.9, 0.99, 0.999, 0.9999, 0.99999, 1.0];
 
-/// Time a process's main thread has been on the CPU (see `ipc::process::cpu_time`).
+/// Time a process's main thread has been on the CPU (see `pipeline_process::cpu_time`).
 pub fn cpu_of(pid: u32) -> Duration {
-    ipc::process::cpu_time(pid).unwrap_or_default()
+    pipeline_process::cpu_time(pid).unwrap_or_default()
 }
 
 /// Percentile cells `p50 / p99 / p99.9 / max` for a Markdown table, in microseconds.

@@ -12,9 +12,10 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use rand::{Rng, SeedableRng};
 use serde::Serialize;
+use sim_world::dynamics::{DynamicWorld, DynamicsSettings, ScoreThresholds};
+use sim_world::{PoseError, SimWorld, WorldSettings};
 use std::path::PathBuf;
-use world::dynamics::{DynamicWorld, DynamicsSettings, ScoreThresholds};
-use world::{load_object, CatalogObject, PoseError, SimWorld, WorldSettings};
+use world::{load_object, CatalogObject};
 
 #[derive(Args, Debug)]
 pub struct AgreementArgs {
@@ -132,11 +133,7 @@ fn draws(args: &AgreementArgs) -> Result<Vec<Draw>> {
             let table = item.on_table;
             out.push(Draw {
                 item,
-                error: PoseError {
-                    x_mm: rng.random_range(-30.0..=30.0),
-                    y_mm: rng.random_range(-30.0..=30.0),
-                    theta_deg: rng.random_range(-20.0..=20.0),
-                },
+                error: PoseError::sample_paper_ranges(&mut rng),
                 spread_offset: 0.0,
                 table_blocks_hand: table,
             });

@@ -8,10 +8,11 @@ use local_geometry::{fit_patches, ContactPoint, FitSettings, Patch, RegionSettin
 use nalgebra::{Point3, Vector3};
 use serde::Serialize;
 use sim_hand::SimHand;
+use sim_world::{PoseError, WorldSettings};
 use std::path::PathBuf;
 use trial::exploration::{explore, ExplorationPattern, FeltPoint};
 use trial::Hand;
-use world::{load_object, PoseError, WorldSettings};
+use world::load_object;
 
 #[derive(Args, Debug)]
 pub struct ExploreArgs {
@@ -126,23 +127,12 @@ pub fn run(args: &ExploreArgs) -> Result<()> {
     let item = load_object(&args.object, &world::default_objects_dir())?;
     let grasp = item.grasp(args.grasp.as_deref())?.to_pose()?;
     let error = args.pose_error.unwrap_or_default();
-    let settings = WorldSettings::default();
-    let mut hand = if args.physics {
-        SimHand::dynamic(
-            item.object.clone(),
-            error,
-            item.on_table,
-            settings,
-            Default::default(),
-            Default::default(),
-        )
-    } else {
-        SimHand::new(item.object.clone(), error, item.on_table, settings)
-    };
+    let mut hand =
+        SimHand::in_default_world(item.object.clone(), error, item.on_table, args.physics);
     hand.guarded_move(
         &grasp.hand_in_object,
         grasp.spread,
-        settings.closure.approach_backoff_mm,
+        WorldSettings::default().closure.approach_backoff_mm,
     )
     .with_context(|| format!("grasping {} with pose error {error}", item.spec))?;
     hand.close()?;
@@ -162,10 +152,8 @@ pub fn run(args: &ExploreArgs) -> Result<()> {
         &FitSettings::default(),
     );
     let message = found.to_message(ipc::Header::default(), grasp.spread, &goal, item.on_table);
-    let (plan, _, took_ns) = experience_query::local::answer_exploration(
-        &message,
-        &experience_query::local::LocalGeometrySettings::default(),
-    );
+    let (plan, _, took_ns) =
+        advice::patches::answer_exploration(&message, &advice::LocalGeometrySettings::default());
     let plan = match plan {
         Ok(p) => {
             let q = p.motion.rotation.quaternion();

@@ -1,18 +1,11 @@
 //! `tgrasp-db`: tools around the tactile experience database: build, inspect and verify the
-//! file, and probe one simulated grasp.
-
-mod adjust;
-mod agreement;
-mod database;
-mod explore;
-mod mesh;
-mod plan;
-mod probe;
-mod stability;
-mod svg;
-mod sweep;
+//! file, and probe one simulated grasp. The commands are the `db_tools` library's; this
+//! binary only parses the command line and reports an error.
 
 use clap::{Parser, Subcommand};
+use db_tools::{
+    agreement, database, eval_adjust, explore, mesh, plan, probe, query, stability, sweep,
+};
 use std::process::ExitCode;
 
 #[derive(Parser, Debug)]
@@ -39,10 +32,10 @@ enum Command {
     Verify(database::VerifyArgs),
     /// Close the hand on an object with a pose error and query the database (Algorithm 1):
     /// the decision, the nearest distance, the chosen stable grasp and the adjustment.
-    Query(adjust::QueryArgs),
+    Query(query::QueryArgs),
     /// Random pose errors on primitives or novel objects: close, query, adjust, close again;
     /// report decisions, residual pose errors and force closure before and after.
-    EvalAdjust(adjust::EvalArgs),
+    EvalAdjust(eval_adjust::EvalArgs),
     /// The same grasps (database perturbations and novel-object pose errors) run in the
     /// quasi-static analysis and in the dynamic world: the confusion matrix of quasi-static
     /// "stable" against the dynamic score, and their agreement.
@@ -72,8 +65,8 @@ enum Command {
 }
 
 fn main() -> ExitCode {
-    ipc::process::end_quietly_on_broken_pipe();
-    ipc::process::private_files();
+    pipeline_process::end_quietly_on_broken_pipe();
+    pipeline_process::private_files();
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "warn".into()),
@@ -86,8 +79,8 @@ fn main() -> ExitCode {
         Command::Build(args) => database::build(&args),
         Command::Inspect(args) => database::inspect(&args),
         Command::Verify(args) => database::verify(&args),
-        Command::Query(args) => adjust::query(&args),
-        Command::EvalAdjust(args) => adjust::eval_adjust(&args),
+        Command::Query(args) => query::query(&args),
+        Command::EvalAdjust(args) => eval_adjust::eval_adjust(&args),
         Command::Agreement(args) => agreement::run(&args),
         Command::StabilityData(args) => stability::stability_data(&args),
         Command::TrainStability(args) => stability::train_stability(&args),

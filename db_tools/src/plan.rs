@@ -5,8 +5,8 @@ use clap::Args;
 use nalgebra::Isometry3;
 use planner::{ObjectTarget, PlannerSettings};
 use serde::Serialize;
+use sim_world::{PoseError, SimWorld, WorldSettings};
 use std::path::PathBuf;
-use world::{load_object, PoseError, SimWorld, WorldSettings};
 
 #[derive(Args, Debug)]
 pub struct PlanArgs {
@@ -23,13 +23,8 @@ pub struct PlanArgs {
     /// How many distinct grasps to report, best first.
     #[arg(long, value_name = "K", default_value_t = 3)]
     pub top: usize,
-    /// Whether the table (z = 0) blocks the hand: on or off. Default: on for novel objects
-    /// and meshes, off for primitives.
-    #[arg(long, value_name = "on|off", value_parser = crate::probe::parse_on_off)]
-    pub table: Option<bool>,
-    /// Folder with the novel-object files.
-    #[arg(long, value_name = "DIR")]
-    pub objects_dir: Option<PathBuf>,
+    #[command(flatten)]
+    pub placement: crate::probe::ObjectPlacement,
     /// Print the result as one JSON object.
     #[arg(long)]
     pub json: bool,
@@ -65,12 +60,7 @@ struct PlanJson {
 }
 
 pub fn run(args: &PlanArgs) -> Result<()> {
-    let objects_dir = args
-        .objects_dir
-        .clone()
-        .unwrap_or_else(world::default_objects_dir);
-    let item = load_object(&args.object, &objects_dir)?;
-    let table = args.table.unwrap_or(item.on_table);
+    let (item, table) = args.placement.load(&args.object)?;
     let world_settings = WorldSettings::default();
     let settings = PlannerSettings {
         seed: args.seed,

@@ -4,8 +4,9 @@ use anyhow::{Context, Result};
 use clap::Args;
 use nalgebra::Isometry3;
 use serde::Serialize;
+use sim_world::{PoseError, SimWorld, WorldSettings};
 use std::path::PathBuf;
-use world::{load_object, PoseError, SimWorld, WorldSettings};
+use world::{load_object, CatalogObject};
 
 #[derive(Args, Debug)]
 pub struct ProbeArgs {
@@ -27,13 +28,8 @@ pub struct ProbeArgs {
     /// Friction coefficient between the hand and the object.
     #[arg(long, value_name = "MU")]
     pub friction: Option<f32>,
-    /// Whether the table (z = 0) blocks the hand: on or off. Default: on for novel objects
-    /// and meshes, off for primitives (grasped alone, as the paper's database was built).
-    #[arg(long, value_name = "on|off", value_parser = parse_on_off)]
-    pub table: Option<bool>,
-    /// Folder with the novel-object files.
-    #[arg(long, value_name = "DIR")]
-    pub objects_dir: Option<PathBuf>,
+    #[command(flatten)]
+    pub placement: ObjectPlacement,
     /// Print the result as one JSON object.
     #[arg(long)]
     pub json: bool,
@@ -46,6 +42,32 @@ pub struct ProbeArgs {
     /// quasi-static one.
     #[arg(long)]
     pub physics: bool,
+}
+
+/// Where the object's files are and whether the table is there: probe's and plan's.
+#[derive(Args, Debug, Clone)]
+pub struct ObjectPlacement {
+    /// Whether the table (z = 0) blocks the hand: on or off. Default: on for novel objects
+    /// and meshes, off for primitives (grasped alone, as the paper's database was built).
+    #[arg(long, value_name = "on|off", value_parser = parse_on_off)]
+    pub table: Option<bool>,
+    /// Folder with the novel-object files.
+    #[arg(long, value_name = "DIR")]
+    pub objects_dir: Option<PathBuf>,
+}
+
+impl ObjectPlacement {
+    /// The object of `spec` and whether the table blocks the hand (the catalog's default
+    /// unless `--table` says).
+    pub fn load(&self, spec: &str) -> Result<(CatalogObject, bool)> {
+        let dir = self
+            .objects_dir
+            .clone()
+            .unwrap_or_else(world::default_objects_dir);
+        let item = load_object(spec, &dir)?;
+        let table = self.table.unwrap_or(item.on_table);
+        Ok((item, table))
+    }
 }
 
 /// The dynamic world's outcome of the same grasp.
@@ -64,9 +86,9 @@ struct PhysicsReport {
     closure_turn_deg: f32,
     /// `closure`, `squeeze`, `lift` or `shake`: where the object first moved more than the
     /// thresholds; null when it did not.
-    moved_during: Option<world::dynamics::Phase>,
+    moved_during: Option<sim_world::dynamics::Phase>,
     /// `lift` or `shake` when the object fell; null when it was held to the end.
-    dropped_at: Option<world::dynamics::Phase>,
+    dropped_at: Option<sim_world::dynamics::Phase>,
     finger_stops: [world::FingerStop; 3],
     active_cells: Vec<usize>,
     /// The quasi-static analysis of the dynamic closure, where the object ended up.
@@ -86,13 +108,13 @@ fn run_physics(
     settings: WorldSettings,
     goal: &Isometry3<f32>,
     spread: f32,
-) -> Result<(PhysicsReport, world::Scene, world::GraspOutcome)> {
-    let mut dynamic = world::dynamics::DynamicWorld::new(
+) -> Result<(PhysicsReport, world::Scene, sim_world::GraspOutcome)> {
+    let mut dynamic = sim_world::dynamics::DynamicWorld::new(
         item.object.clone(),
         pose_error,
         table,
         settings,
-        world::dynamics::DynamicsSettings::default(),
+        sim_world::dynamics::DynamicsSettings::default(),
     );
     dynamic
         .guarded_move(goal, spread, settings.closure.approach_backoff_mm)
@@ -105,7 +127,7 @@ fn run_physics(
     let closed = dynamic.close_to_touch();
     let scene = dynamic.scene();
     let analysis = dynamic.analyse(&closed);
-    let outcome = dynamic.squeeze_lift_and_shake(&world::dynamics::ScoreThresholds::default());
+    let outcome = dynamic.squeeze_lift_and_shake(&sim_world::dynamics::ScoreThresholds::default());
     Ok((
         PhysicsReport {
             score: outcome.score,
@@ -156,7 +178,7 @@ pub fn parse_pose_error(text: &str) -> Result<PoseError, String> {
     })
 }
 
-#[derive(Serialize)]
+#[derive(Serialize, Debug)]
 pub struct PoseJson {
     position_mm: [f32; 3],
     quaternion_wxyz: [f32; 4],
@@ -206,11 +228,7 @@ struct ProbeReport {
 }
 
 pub fn run(args: &ProbeArgs) -> Result<()> {
-    let objects_dir = args
-        .objects_dir
-        .clone()
-        .unwrap_or_else(world::default_objects_dir);
-    let item = load_object(&args.object, &objects_dir)?;
+    let (item, table) = args.placement.load(&args.object)?;
     let grasp_spec = item.grasp(args.grasp.as_deref())?;
     let grasp_name = args
         .grasp
@@ -232,7 +250,6 @@ pub fn run(args: &ProbeArgs) -> Result<()> {
         settings.quality.friction = mu;
     }
     let pose_error = args.pose_error.unwrap_or_default();
-    let table = args.table.unwrap_or(item.on_table);
     let sim = SimWorld::new(item.object.clone(), pose_error, table, settings);
     let goal = SimWorld::planned_hand_pose(&grasp);
     let outcome = sim

@@ -2,11 +2,15 @@
 //! and the tactile cells (active ones in red), in three orthographic views of the world.
 
 use nalgebra::Point3;
+use sim_world::GraspOutcome;
 use std::fmt::Write;
-use world::{GraspOutcome, Scene};
+use world::Scene;
 
 const PANEL: f32 = 320.0;
 const MARGIN: f32 = 14.0;
+/// Three panels side by side, a caption line below.
+const FIGURE_WIDTH: f32 = 3.0 * (PANEL + 2.0 * MARGIN);
+const FIGURE_HEIGHT: f32 = PANEL + 2.0 * MARGIN + 40.0;
 
 /// Projects a world point to (right, up) in a view.
 type Projection = fn(&Point3<f32>) -> (f32, f32);
@@ -133,14 +137,7 @@ pub fn draw_grasp(scene: &Scene, outcome: &GraspOutcome, title: &str) -> String 
         })
         .collect();
 
-    let width = 3.0 * (PANEL + 2.0 * MARGIN);
-    let height = PANEL + 2.0 * MARGIN + 40.0;
-    let mut out = String::new();
-    let _ = writeln!(
-        out,
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" viewBox="0 0 {width} {height}" font-family="sans-serif" font-size="12">"#
-    );
-    let _ = writeln!(out, r#"<rect width="100%" height="100%" fill="white"/>"#);
+    let mut out = three_panel_header();
     for (i, (name, project)) in VIEWS.iter().enumerate() {
         let all: Vec<(f32, f32)> = object_triangles
             .iter()
@@ -182,7 +179,7 @@ pub fn draw_grasp(scene: &Scene, outcome: &GraspOutcome, title: &str) -> String 
     let _ = writeln!(
         out,
         r#"<text x="{MARGIN}" y="{:.0}">{title}: {} active cells (red)</text>"#,
-        height - 8.0,
+        FIGURE_HEIGHT - 8.0,
         active.len()
     );
     out.push_str("</svg>\n");
@@ -211,14 +208,7 @@ pub fn draw_patches(
         .iter()
         .map(|p| (Point3::from(p.position), p.pad))
         .collect();
-    let width = 3.0 * (PANEL + 2.0 * MARGIN);
-    let height = PANEL + 2.0 * MARGIN + 40.0;
-    let mut out = String::new();
-    let _ = writeln!(
-        out,
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" viewBox="0 0 {width} {height}" font-family="sans-serif" font-size="12">"#
-    );
-    let _ = writeln!(out, r#"<rect width="100%" height="100%" fill="white"/>"#);
+    let mut out = three_panel_header();
     for (i, (name, project)) in HAND_VIEWS.iter().enumerate() {
         let all: Vec<(f32, f32)> = felt
             .iter()
@@ -251,10 +241,22 @@ pub fn draw_patches(
     let _ = writeln!(
         out,
         r#"<text x="{MARGIN}" y="{:.0}">{title}: {} points felt, {} patches</text>"#,
-        height - 8.0,
+        FIGURE_HEIGHT - 8.0,
         points.len(),
         patches.len()
     );
     out.push_str("</svg>\n");
+    out
+}
+
+/// The opening of a figure of three panels side by side (one per view), white background.
+fn three_panel_header() -> String {
+    let (width, height) = (FIGURE_WIDTH, FIGURE_HEIGHT);
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" viewBox="0 0 {width} {height}" font-family="sans-serif" font-size="12">"#
+    );
+    let _ = writeln!(out, r#"<rect width="100%" height="100%" fill="white"/>"#);
     out
 }

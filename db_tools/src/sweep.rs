@@ -4,16 +4,17 @@
 //! the fingers' friction or the objects' mass. Writes a JSON of the scores with their 95%
 //! intervals and an SVG plot of both lines.
 
-use crate::adjust::{novel_objects, Evaluator, JudgeKind, PhysicsKind, QueryFlags, Switch};
+use crate::eval_adjust::{novel_objects, Evaluator, JudgeKind, PhysicsKind, Switch};
+use crate::query::QueryFlags;
 use anyhow::{anyhow, bail, Context, Result};
 use clap::{Args, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 use plotters::prelude::*;
 use rand::{Rng, SeedableRng};
 use serde::Serialize;
+use sim_world::PoseError;
 use std::path::{Path, PathBuf};
 use trial::{AdjustmentGain, LoopSettings};
-use world::PoseError;
 
 /// The condition a sweep varies.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum, Serialize)]
@@ -189,11 +190,7 @@ pub fn run(args: &SweepArgs) -> Result<()> {
                         theta_deg: sign * value * 20.0 / 30.0,
                     }
                 }
-                _ => PoseError {
-                    x_mm: rng.random_range(-30.0..=30.0),
-                    y_mm: rng.random_range(-30.0..=30.0),
-                    theta_deg: rng.random_range(-20.0..=20.0),
-                },
+                _ => PoseError::sample_paper_ranges(&mut rng),
             };
             let item = &items[t % items.len()];
             trials.push(
@@ -203,7 +200,8 @@ pub fn run(args: &SweepArgs) -> Result<()> {
             );
             bar.inc(1);
         }
-        let of = |f: fn(&crate::adjust::Trial) -> f32| trials.iter().map(f).collect::<Vec<_>>();
+        let of =
+            |f: fn(&crate::eval_adjust::Trial) -> f32| trials.iter().map(f).collect::<Vec<_>>();
         report.push(SweepPoint {
             value,
             trials: trials.len(),

@@ -113,6 +113,18 @@ fn bad_files_exit_1_with_a_one_line_error() {
     }
 }
 
+/// `tgrasp-db build` of `config`, out to a file that must never appear.
+fn build_refused(config: &Path) -> std::process::Output {
+    tgrasp_db(&[
+        "build",
+        "--config",
+        config.to_str().unwrap(),
+        "--out",
+        "/tmp/never.rkyv",
+        "--quiet",
+    ])
+}
+
 #[test]
 fn bad_build_config_names_the_field() {
     let bad = std::env::temp_dir().join(format!("tgrasp-cli-{}-bad.toml", std::process::id()));
@@ -120,14 +132,7 @@ fn bad_build_config_names_the_field() {
         .unwrap()
         .replace("step = 10 }", "step = -1 }");
     std::fs::write(&bad, text).unwrap();
-    let r = tgrasp_db(&[
-        "build",
-        "--config",
-        bad.to_str().unwrap(),
-        "--out",
-        "/tmp/never.rkyv",
-        "--quiet",
-    ]);
+    let r = build_refused(&bad);
     let err = String::from_utf8_lossy(&r.stderr);
     assert_eq!(r.status.code(), Some(1));
     assert!(
@@ -135,14 +140,7 @@ fn bad_build_config_names_the_field() {
         "{err}"
     );
     std::fs::write(&bad, "[primitives]\nbox_widths_mm = 3\n").unwrap();
-    let r = tgrasp_db(&[
-        "build",
-        "--config",
-        bad.to_str().unwrap(),
-        "--out",
-        "/tmp/never.rkyv",
-        "--quiet",
-    ]);
+    let r = build_refused(&bad);
     let err = String::from_utf8_lossy(&r.stderr);
     assert!(
         err.contains("box_widths_mm") && err.contains("bad.toml"),

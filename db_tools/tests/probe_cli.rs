@@ -4,22 +4,19 @@
 
 use std::process::{Command, Output};
 
-fn probe(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_tgrasp-db"))
-        .arg("probe")
-        .args(args)
-        .output()
-        .expect("run tgrasp-db")
+fn probe_command(args: &[&str]) -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_tgrasp-db"));
+    c.arg("probe").args(args);
+    c
 }
 
+fn probe(args: &[&str]) -> Output {
+    probe_command(args).output().expect("run tgrasp-db")
+}
+
+/// What `probe` printed with `--json` among `args`: one JSON object.
 fn json(args: &[&str]) -> serde_json::Value {
-    let out = probe(args);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).expect("probe --json prints one JSON object")
+    test_support::cli::json_ok(&mut probe_command(args))
 }
 
 const CYLINDER: &str = "cylinder:diameter=60,height=150";
@@ -163,17 +160,11 @@ fn physics_prints_the_dynamic_outcome_beside_the_quasi_static_one() {
 
 #[test]
 fn agreement_counts_every_grasp_once() {
-    let out = Command::new(env!("CARGO_BIN_EXE_tgrasp-db"))
-        .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
-        .args(["agreement", "--samples", "6", "--seed", "3", "--json"])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    let v = test_support::cli::json_ok(
+        Command::new(env!("CARGO_BIN_EXE_tgrasp-db"))
+            .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
+            .args(["agreement", "--samples", "6", "--seed", "3", "--json"]),
     );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let c = &v["confusion"];
     let counted: u64 = [
         "stable_1",

@@ -1,26 +1,14 @@
-//! The echo process's half of `hop` and `sweep` (the hidden `echo` subcommand), and the
-//! handle that starts it from the measuring side and stops it.
+//! The echo process's half of `hop` and `sweep` (the hidden `echo` subcommand). The measuring
+//! side starts it through `echo_process`.
 
+use super::echo_process::EchoKind;
 use super::iceoryx::{bytes_inbox, transport};
 use super::names;
 use super::socket::{read_message, write_message, WireFrame};
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result};
 use ipc::{Header, IdleStrategy, Receiver, Sender, ServeOptions, TactileFrame};
 use std::os::unix::net::UnixListener;
 use std::path::Path;
-
-/// The echo process's half of a benchmark (the hidden `echo` subcommand).
-#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
-pub enum EchoKind {
-    /// TactileFrames back over iceoryx2.
-    Frames,
-    /// TactileFrames back over a Unix socket, postcard both ways.
-    SocketFrames,
-    /// Byte payloads over iceoryx2, acknowledged.
-    Bytes,
-    /// Byte payloads over a Unix socket, acknowledged.
-    SocketBytes,
-}
 
 /// The echo process: answers until SIGTERM (iceoryx2) or the end of the stream (socket).
 pub fn echo(kind: EchoKind, idle: IdleStrategy, prefix: &str, socket: Option<&Path>) -> Result<()> {
@@ -81,45 +69,4 @@ pub fn echo(kind: EchoKind, idle: IdleStrategy, prefix: &str, socket: Option<&Pa
         }
     }
     Ok(())
-}
-
-/// The echo process of a run, killed and cleaned up when dropped.
-pub(super) struct EchoProcess {
-    pub(super) process: ipc::testing::ServiceProcess,
-}
-
-impl EchoProcess {
-    pub(super) fn start(
-        kind: EchoKind,
-        idle: IdleStrategy,
-        prefix: &str,
-        socket: &Path,
-    ) -> Result<Self> {
-        let exe = std::env::current_exe()?;
-        let kind_arg = match kind {
-            EchoKind::Frames => "frames",
-            EchoKind::SocketFrames => "socket-frames",
-            EchoKind::Bytes => "bytes",
-            EchoKind::SocketBytes => "socket-bytes",
-        };
-        let idle_arg = idle.to_string();
-        let socket_arg = socket.display().to_string();
-        let mut args = vec![
-            "echo", "--kind", kind_arg, "--idle", &idle_arg, "--prefix", prefix,
-        ];
-        if !socket_arg.is_empty() {
-            args.extend(["--socket", socket_arg.as_str()]);
-        }
-        let process =
-            ipc::testing::ServiceProcess::start(&exe.display().to_string(), &args, prefix)?;
-        Ok(EchoProcess { process })
-    }
-
-    /// SIGTERM, so that the echo leaves iceoryx2's records clean (dropping kills it).
-    pub(super) fn stop(self) -> Result<()> {
-        match self.process.terminate()? {
-            Some(0) => Ok(()),
-            code => bail!("the echo process exited with {code:?}"),
-        }
-    }
 }

@@ -2,13 +2,15 @@
 //! and the `ipc::serve` loop, and byte payloads out (written in shared memory before the
 //! clock starts) with a small acknowledgement back.
 
-use super::echo::{EchoKind, EchoProcess};
-use super::sweep::MAX_PAYLOAD;
+use super::echo_process::{EchoKind, EchoProcess};
 use super::{measure, names, Measured};
 use anyhow::Result;
 use ipc::{Header, IdleStrategy, Receiver, Sender, ServeOptions, TactileFrame, Transport};
 use std::path::Path;
 use std::time::{Duration, Instant};
+
+/// The largest payload the byte services are sized for (the sweep's last size), bytes.
+pub(super) const MAX_PAYLOAD: usize = 1 << 20;
 
 /// A byte-payload subscriber of iceoryx2 as an inbox of the service loop.
 pub(super) struct BytesInbox {

@@ -15,15 +15,18 @@
 //!
 //! The files: `iceoryx` (the pipeline's transport, frames and byte payloads), `socket` (a
 //! Unix socket and its message format), `crossbeam` (two threads, the floor), `echo` (the
-//! other process), `sweep` (the payload sweep). This one measures and reports the hop.
+//! other process), `echo_process` (starting and stopping it), `sweep` (the payload sweep).
+//! This one measures and reports the hop.
 
 mod crossbeam;
 mod echo;
+mod echo_process;
 mod iceoryx;
 mod socket;
 mod sweep;
 
-pub use echo::{echo, EchoKind};
+pub use echo::echo;
+pub use echo_process::EchoKind;
 pub use sweep::run_sweep;
 
 use self::crossbeam::crossbeam_frames;
@@ -75,7 +78,7 @@ pub fn sample_frame() -> Result<TactileFrame> {
         &world::default_objects_dir(),
     )?;
     let g = item.grasp(None)?.to_pose()?;
-    let sim = world::SimWorld::new(
+    let sim = sim_world::SimWorld::new(
         item.object.clone(),
         Default::default(),
         false,

@@ -1,7 +1,7 @@
 //! A Unix domain socket, what a robotics engineer would use without shared memory: the
 //! frame serialised with postcard as a length-prefixed message, blocking reads both ways.
 
-use super::echo::{EchoKind, EchoProcess};
+use super::echo_process::{EchoKind, EchoProcess};
 use super::{measure, Measured};
 use anyhow::{bail, Context, Result};
 use ipc::{Header, IdleStrategy, TactileFrame};

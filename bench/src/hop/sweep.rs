@@ -1,7 +1,7 @@
 //! The payload sweep: 64 B .. 1 MB out, a small acknowledgement back, over iceoryx2 (busy-poll
 //! and block) and a Unix socket; round-trip percentiles and CPU per size.
 
-use super::iceoryx::iceoryx2_bytes;
+use super::iceoryx::{iceoryx2_bytes, MAX_PAYLOAD};
 use super::socket::socket_bytes;
 use crate::report::{self, Percentiles};
 use anyhow::Result;
@@ -10,7 +10,6 @@ use serde::Serialize;
 use std::path::Path;
 
 /// The largest payload of the sweep.
-pub const MAX_PAYLOAD: usize = 1 << 20;
 const SWEEP_SIZES: [usize; 8] = [64, 256, 1024, 4096, 16384, 65536, 262_144, MAX_PAYLOAD];
 
 #[derive(Serialize, Debug)]

@@ -1,6 +1,7 @@
-//! The experience-query process's logic, without the transport: it maps the database once,
-//! keeps the latest tactile frame of each attempt, and answers an unstable verdict on that
-//! frame with Algorithm 1. The process binary only moves messages in and out.
+//! The experience-query process's state, without the transport: it keeps the latest tactile
+//! frame of each attempt and answers an unstable verdict on that frame, and an exploration,
+//! with the `advice` crate's [`ExperienceAdvisor`] (Algorithm 1, the local-geometry path).
+//! The process binary only moves messages in and out.
 //!
 //! Stateless between trials: a restarted process picks up with the next frame (DESIGN,
 //! "Trial protocol and faults"). Frames and verdicts that fail validation, or frames older
@@ -10,16 +11,13 @@
 //! Every answer is checked against the database's envelope (the largest stored
 //! adjustment) before it leaves: one outside it is dropped and counted, never sent.
 
-pub mod local;
-
-use experience::query::{ActualGrasp, Decision, ExperienceQuery, QuerySettings};
+use advice::{ExperienceAdvisor, LocalGeometrySettings};
+use experience::query::QuerySettings;
 use experience::ExperienceDb;
 use ipc::{
     Adjustment, AdjustmentLimits, ExplorationResult, Header, MessageError, StabilityVerdict,
-    TactileFrame, MAX_PATCHES,
+    TactileFrame,
 };
-use local::{answer_exploration, LocalGeometrySettings};
-use nalgebra::UnitQuaternion;
 
 /// Trials whose latest frame is kept (the current one, and a few late or forged ones).
 pub const RECENT_TRIALS: usize = 4;
@@ -44,15 +42,6 @@ impl From<MessageError> for Rejected {
     }
 }
 
-/// A distance as the wire carries it: infinite as `f32::MAX`.
-fn wire_distance(d: f32) -> f32 {
-    if d.is_finite() {
-        d
-    } else {
-        f32::MAX
-    }
-}
-
 /// Counters a running process logs and reports.
 #[derive(Debug, Default, Clone, Copy, PartialEq, Eq)]
 pub struct Counters {
@@ -72,17 +61,12 @@ fn key(h: &Header) -> (u32, u32, u32) {
     (h.trial, h.attempt, h.seq)
 }
 
-/// The service's state: the database, the query settings, the latest frame.
+/// The service's state: the advisor, the latest frames, the last exploration's answer.
 #[derive(Debug)]
 pub struct ExperienceQueryService {
-    db: ExperienceDb,
-    settings: QuerySettings,
-    limits: AdjustmentLimits,
+    advisor: ExperienceAdvisor,
     /// The latest frame of each of the last `RECENT_TRIALS` trials, oldest first.
     latest: Vec<TactileFrame>,
-    /// Far from all experience: ask for an exploration and plan on the local geometry
-    /// (None: answer "no similar experience", the paper's pipeline without Section IV-C).
-    local_geometry: Option<LocalGeometrySettings>,
     /// The last exploration's answer: the executor sends an exploration again when the answer
     /// is late, and planning it again would only make it later.
     last_local: Option<Adjustment>,
@@ -92,13 +76,7 @@ pub struct ExperienceQueryService {
 impl ExperienceQueryService {
     /// The service over `db`, its answers held to the database's envelope.
     pub fn new(db: ExperienceDb, settings: QuerySettings) -> Self {
-        let e = db.data().adjustment_envelope();
-        let limits = AdjustmentLimits {
-            position_mm: e.position_mm,
-            rotation_rad: e.rotation_rad,
-            spread_rad: e.spread_rad,
-        };
-        Self::with_limits(db, settings, limits)
+        Self::over(ExperienceAdvisor::new(db, settings))
     }
 
     pub fn with_limits(
@@ -106,12 +84,13 @@ impl ExperienceQueryService {
         settings: QuerySettings,
         limits: AdjustmentLimits,
     ) -> Self {
+        Self::over(ExperienceAdvisor::with_limits(db, settings, limits))
+    }
+
+    fn over(advisor: ExperienceAdvisor) -> Self {
         ExperienceQueryService {
-            db,
-            settings,
-            limits,
+            advisor,
             latest: Vec::with_capacity(RECENT_TRIALS),
-            local_geometry: Some(LocalGeometrySettings::default()),
             last_local: None,
             counters: Counters::default(),
         }
@@ -119,13 +98,18 @@ impl ExperienceQueryService {
 
     /// The envelope answers are held to.
     pub fn limits(&self) -> AdjustmentLimits {
-        self.limits
+        self.advisor.limits()
     }
 
     /// With (Some) or without (None) the local-geometry path.
     pub fn with_local_geometry(mut self, settings: Option<LocalGeometrySettings>) -> Self {
-        self.local_geometry = settings;
+        self.advisor = self.advisor.with_local_geometry(settings);
         self
+    }
+
+    /// The answers' logic, for in-process callers.
+    pub fn advisor(&self) -> &ExperienceAdvisor {
+        &self.advisor
     }
 
     /// What the hand felt exploring after a "explore" answer: the adjustment planned on its
@@ -156,36 +140,15 @@ impl ExperienceQueryService {
         answer
     }
 
-    /// The answer to an exploration, as `on_exploration` gives it, without counting.
-    pub fn answer_exploration(
+    fn answer_exploration(
         &self,
         exploration: &ExplorationResult,
         now_ns: u64,
     ) -> Result<Adjustment, Rejected> {
         exploration.validate()?;
-        let settings = self.local_geometry.unwrap_or_default();
-        let (plan, residuals, took_ns) = answer_exploration(exploration, &settings);
-        let mut answer = trial_answer(exploration, now_ns);
-        answer.patch_count = residuals.len().min(MAX_PATCHES) as u32;
-        for (slot, r) in answer.patch_residual_mm.iter_mut().zip(&residuals) {
-            *slot = *r;
-        }
-        answer.local_geometry_ns = took_ns;
-        match plan {
-            Ok(plan) => {
-                let p = plan.motion.translation.vector;
-                let q: UnitQuaternion<f32> = plan.motion.rotation;
-                answer.decision = ipc::Decision::LocalGeometry as u32;
-                answer.position = [p.x, p.y, p.z];
-                answer.orientation = [q.w, q.i, q.j, q.k];
-                answer.spread = plan.spread_change;
-            }
-            Err(e) => tracing::info!(trial = exploration.header.trial, "no local plan: {e}"),
-        }
-        // Bounded by the planner's neighbourhood of the explored grasp, not by the
-        // database's envelope; still a well-formed message.
-        answer.validate().map_err(Rejected::Unsafe)?;
-        Ok(answer)
+        self.advisor
+            .answer_exploration(exploration, now_ns)
+            .map_err(Rejected::Unsafe)
     }
 
     /// A tactile frame arrived (the same frames the stability process judges).
@@ -259,77 +222,10 @@ impl ExperienceQueryService {
                 attempt,
                 seq,
             })?;
-        let answer = self.adjustment_for(frame, verdict, now_ns);
-        self.check_answer(&answer).map_err(Rejected::Unsafe)?;
+        let answer = self.advisor.adjustment_for(frame, verdict, now_ns);
+        self.advisor
+            .check_answer(&answer)
+            .map_err(Rejected::Unsafe)?;
         Ok(Some(answer))
-    }
-
-    /// What every answer must pass before it is sent: a well-formed message, within the
-    /// database's envelope.
-    pub fn check_answer(&self, answer: &Adjustment) -> Result<(), MessageError> {
-        answer.validate()?;
-        self.limits.check(answer)
-    }
-
-    /// Algorithm 1 on the frame an unstable verdict judged. Far from all experience the hand
-    /// is asked to explore (the local-geometry path, when on) only if the verdict is
-    /// confident the grasp fails: exploring lets go of the object, and one the closure has
-    /// tipped may fall (the canteen), where lifting it as it is would have held.
-    pub fn adjustment_for(
-        &self,
-        frame: &TactileFrame,
-        verdict: &StabilityVerdict,
-        now_ns: u64,
-    ) -> Adjustment {
-        let (contacts, cells) = frame.active_contacts();
-        let query = ExperienceQuery::new(self.db.data(), self.settings);
-        let r = query.query(&ActualGrasp {
-            spread: frame.joints[0],
-            contacts,
-            cells,
-        });
-        let q = r.adjustment.orientation.quaternion();
-        let p = r.adjustment.position_mm;
-        Adjustment {
-            header: Header {
-                sent_ns: now_ns,
-                ..frame.header
-            },
-            decision: match r.decision {
-                Decision::CloseEnough => ipc::Decision::CloseEnough,
-                Decision::Adjust => ipc::Decision::Adjust,
-                Decision::NoSimilarExperience
-                    if self.local_geometry.is_some() && verdict.confidently_unstable != 0 =>
-                {
-                    ipc::Decision::Explore
-                }
-                Decision::NoSimilarExperience => ipc::Decision::NoSimilarExperience,
-            } as u32,
-            nearest_stable_distance: wire_distance(r.nearest_stable_distance),
-            nearest_experience_distance: wire_distance(r.nearest_distance),
-            _pad: 0,
-            position: [p.x, p.y, p.z],
-            orientation: [q.w, q.i, q.j, q.k],
-            spread: r.adjustment.spread_rad,
-            frame_sent_ns: frame.header.sent_ns,
-            verdict_received_ns: now_ns,
-            patch_count: 0,
-            patch_residual_mm: [0.0; ipc::MAX_PATCHES],
-            _pad2: 0,
-            local_geometry_ns: 0,
-        }
-    }
-}
-
-/// "No similar experience" to an exploration, with the identity motion: what the local path
-/// answers before it has a plan.
-fn trial_answer(exploration: &ExplorationResult, now_ns: u64) -> Adjustment {
-    Adjustment {
-        header: Header {
-            sent_ns: now_ns,
-            ..exploration.header
-        },
-        verdict_received_ns: now_ns,
-        ..Adjustment::no_local_plan(exploration)
     }
 }

@@ -35,7 +35,7 @@ struct Args {
     #[arg(long)]
     threads: Option<usize>,
     #[command(flatten)]
-    service: ipc::ServiceArgs,
+    service: pipeline_process::ServiceArgs,
 }
 
 fn run(args: &Args) -> Result<()> {
@@ -102,5 +102,5 @@ fn run(args: &Args) -> Result<()> {
 
 fn main() -> std::process::ExitCode {
     let args = Args::parse();
-    ipc::process::main("experience_query", || run(&args))
+    pipeline_process::main("experience_query", || run(&args))
 }

@@ -38,12 +38,12 @@ fn answers_an_unstable_frame_across_processes_and_stops_cleanly() {
     )
     .unwrap();
     let grasp = item.grasp(None).unwrap().to_pose().unwrap();
-    let error = world::PoseError {
+    let error = sim_world::PoseError {
         x_mm: 10.0,
         y_mm: 0.0,
         theta_deg: 0.0,
     };
-    let sim = world::SimWorld::new(item.object.clone(), error, false, Default::default());
+    let sim = sim_world::SimWorld::new(item.object.clone(), error, false, Default::default());
     let o = sim.execute(&grasp.hand_in_object, grasp.spread).unwrap();
     let header = Header {
         trial: 4,

@@ -28,19 +28,14 @@ fn service_with(settings: QuerySettings) -> ExperienceQueryService {
 }
 
 /// The frame the hand feels on the cylinder with a pose error (on the small grid).
-fn frame_on_cylinder(header: Header, error: world::PoseError) -> TactileFrame {
+fn frame_on_cylinder(header: Header, error: sim_world::PoseError) -> TactileFrame {
     let item = world::load_object(
         "cylinder:diameter=60,height=150",
         &world::default_objects_dir(),
     )
     .unwrap();
     let grasp = item.grasp(None).unwrap().to_pose().unwrap();
-    let sim = world::SimWorld::new(
-        item.object.clone(),
-        error,
-        item.on_table,
-        Default::default(),
-    );
+    let sim = sim_world::SimWorld::of_item(&item, error);
     let o = sim.execute(&grasp.hand_in_object, grasp.spread).unwrap();
     sim_hand::tactile_frame(header, &o)
 }
@@ -71,7 +66,7 @@ fn verdict(h: Header, stable: bool) -> StabilityVerdict {
 fn an_unstable_frame_on_the_grid_gets_the_adjustment_that_undoes_it() {
     let mut s = service();
     let h = header(1, 0, 0);
-    let error = world::PoseError {
+    let error = sim_world::PoseError {
         x_mm: 10.0,
         y_mm: -10.0,
         theta_deg: 10.0,
@@ -108,7 +103,7 @@ fn far_from_experience_the_hand_explores_only_on_a_confident_unstable_verdict() 
     };
     let mut s = service_with(far);
     let h = header(4, 0, 0);
-    let error = world::PoseError {
+    let error = sim_world::PoseError {
         x_mm: 7.0,
         y_mm: -3.0,
         theta_deg: 4.0,
@@ -142,7 +137,7 @@ fn far_from_experience_the_hand_explores_only_on_a_confident_unstable_verdict() 
 #[test]
 fn bad_stale_and_unmatched_messages_are_rejected_and_counted() {
     let mut s = service();
-    let good = frame_on_cylinder(header(2, 1, 3), world::PoseError::default());
+    let good = frame_on_cylinder(header(2, 1, 3), sim_world::PoseError::default());
     s.on_frame(&good).unwrap();
     let mut bad = good;
     bad.joints[0] = f32::NAN;
@@ -169,7 +164,7 @@ fn bad_stale_and_unmatched_messages_are_rejected_and_counted() {
 #[test]
 fn a_frame_from_the_future_does_not_wedge_the_service() {
     let mut s = service();
-    let error = world::PoseError {
+    let error = sim_world::PoseError {
         x_mm: 10.0,
         y_mm: -10.0,
         theta_deg: 10.0,
@@ -212,7 +207,7 @@ fn an_answer_outside_the_database_envelope_is_withheld_and_counted() {
         },
     );
     let h = header(1, 0, 0);
-    let error = world::PoseError {
+    let error = sim_world::PoseError {
         x_mm: 10.0,
         y_mm: -10.0,
         theta_deg: 10.0,

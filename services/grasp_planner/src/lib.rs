@@ -4,7 +4,7 @@
 //! estimated pose, once per object, and cached.
 
 use ipc::{GraspCommand, Header, MessageError, ObjectPoseEstimate};
-use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
+use nalgebra::Isometry3;
 use planner::{ObjectTarget, PlannerSettings};
 use std::cell::OnceCell;
 use std::path::Path;
@@ -49,13 +49,6 @@ enum ObjectGrasp {
 pub struct GraspPlanner {
     grasps: Vec<ObjectGrasp>,
     settings: PlannerSettings,
-}
-
-fn isometry(p: &[f32; 7]) -> Isometry3<f32> {
-    Isometry3::from_parts(
-        Translation3::new(p[0], p[1], p[2]),
-        UnitQuaternion::from_quaternion(Quaternion::new(p[3], p[4], p[5], p[6])),
-    )
 }
 
 impl GraspPlanner {
@@ -176,7 +169,7 @@ impl GraspPlanner {
                 count: self.grasps.len(),
             });
         }
-        let object = isometry(&estimate.pose);
+        let object = hand::pose_from_array(&estimate.pose);
         let q = object.rotation.quaternion();
         let finite = estimate.pose.iter().all(|v| v.is_finite()) && (q.norm() - 1.0).abs() < 1e-3;
         if !finite {

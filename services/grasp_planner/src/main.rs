@@ -8,6 +8,8 @@ use clap::Parser;
 use grasp_planner::GraspPlanner;
 use ipc::{GraspCommand, ObjectPoseEstimate, Receiver, Sender};
 
+// The hand executor's arguments too (the duplicates tool pairs them): the two processes that
+// read the experiment config; a shared struct would be a crate edge for two fields.
 #[derive(Parser, Debug)]
 #[command(
     name = "grasp_planner",
@@ -15,7 +17,7 @@ use ipc::{GraspCommand, ObjectPoseEstimate, Receiver, Sender};
 )]
 struct Args {
     #[command(flatten)]
-    service: ipc::ServiceArgs,
+    service: pipeline_process::ServiceArgs,
     #[command(flatten)]
     experiment: config::ExperimentArgs,
 }
@@ -59,5 +61,5 @@ fn run(args: &Args) -> Result<()> {
 
 fn main() -> std::process::ExitCode {
     let args = Args::parse();
-    ipc::process::main("grasp_planner", || run(&args))
+    pipeline_process::main("grasp_planner", || run(&args))
 }

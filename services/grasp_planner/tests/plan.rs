@@ -76,20 +76,26 @@ fn unknown_objects_and_bad_poses_are_errors() {
     .is_err());
 }
 
-#[test]
-fn planned_grasps_are_planned_once_at_the_estimate_and_hold_in_the_world() {
-    let specs = vec!["cylinder:diameter=60,height=150".to_string()];
-    let settings = planner::PlannerSettings {
-        budget_ms: 120_000,
-        ..planner::PlannerSettings::default()
-    };
-    let planner = GraspPlanner::from_experiment(
-        &specs,
+/// The planned object of these tests: a primitive, so it has no grasp of its own.
+const CYLINDER: &str = "cylinder:diameter=60,height=150";
+
+/// The planner of an experiment on the cylinder whose grasps are planned.
+fn planning(settings: planner::PlannerSettings) -> GraspPlanner {
+    GraspPlanner::from_experiment(
+        &[CYLINDER.to_string()],
         &world::default_objects_dir(),
         config::GraspSource::Planned,
         settings,
     )
-    .unwrap();
+    .unwrap()
+}
+
+#[test]
+fn planned_grasps_are_planned_once_at_the_estimate_and_hold_in_the_world() {
+    let planner = planning(planner::PlannerSettings {
+        budget_ms: 120_000,
+        ..planner::PlannerSettings::default()
+    });
     // The estimate: moved 40 mm along x and turned 90 deg about z.
     let h = std::f32::consts::FRAC_1_SQRT_2;
     let pose = [40.0, 0.0, 0.0, h, 0.0, 0.0, h];
@@ -99,17 +105,7 @@ fn planned_grasps_are_planned_once_at_the_estimate_and_hold_in_the_world() {
     let second = planner
         .on_pose(&estimate(0, [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]), 2)
         .unwrap();
-    let hand = |c: &ipc::GraspCommand| {
-        nalgebra::Isometry3::from_parts(
-            nalgebra::Translation3::new(c.hand_pose[0], c.hand_pose[1], c.hand_pose[2]),
-            nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
-                c.hand_pose[3],
-                c.hand_pose[4],
-                c.hand_pose[5],
-                c.hand_pose[6],
-            )),
-        )
-    };
+    let hand = |c: &ipc::GraspCommand| hand::pose_from_array(&c.hand_pose);
     let object = nalgebra::Isometry3::from_parts(
         nalgebra::Translation3::new(40.0, 0.0, 0.0),
         nalgebra::UnitQuaternion::from_axis_angle(
@@ -123,13 +119,8 @@ fn planned_grasps_are_planned_once_at_the_estimate_and_hold_in_the_world() {
     assert!(in_object.rotation.angle_to(&again.rotation) < 1e-3);
     assert_eq!(first.spread, second.spread);
     // The planned grasp, run by the simulated executor on the object at the origin, holds.
-    let item = world::load_object(&specs[0], &world::default_objects_dir()).unwrap();
-    let sim = world::SimWorld::new(
-        item.object.clone(),
-        world::PoseError::default(),
-        item.on_table,
-        world::WorldSettings::default(),
-    );
+    let item = world::load_object(CYLINDER, &world::default_objects_dir()).unwrap();
+    let sim = sim_world::SimWorld::of_item(&item, sim_world::PoseError::default());
     let outcome = sim.execute(&again, second.spread).unwrap();
     let a = sim.analyse(&outcome);
     assert!(a.force_closure && a.lift_ok && a.shake_ok, "{a:?}");
@@ -142,18 +133,10 @@ fn a_search_that_ends_without_a_grasp_is_answered_no_grasp_found() {
     // to return: `top_k` 0; any search ending without one takes this path): the planner
     // says so, and the trial ends with that reason. Before, the estimate was dropped and
     // the trial waited for a command until the runner gave up (no_report after 120 s).
-    let specs = vec!["cylinder:diameter=60,height=150".to_string()];
-    let settings = planner::PlannerSettings {
+    let planner = planning(planner::PlannerSettings {
         top_k: 0,
         ..planner::PlannerSettings::default()
-    };
-    let planner = GraspPlanner::from_experiment(
-        &specs,
-        &world::default_objects_dir(),
-        config::GraspSource::Planned,
-        settings,
-    )
-    .unwrap();
+    });
     let c = planner
         .on_pose(&estimate(0, [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]), 3)
         .unwrap();

@@ -13,6 +13,7 @@ use sim_hand::SimHand;
 use std::sync::Arc;
 use trial::LoopSettings;
 
+// The grasp planner's arguments too: see there.
 #[derive(Parser, Debug)]
 #[command(
     name = "hand_executor",
@@ -20,7 +21,7 @@ use trial::LoopSettings;
 )]
 struct Args {
     #[command(flatten)]
-    service: ipc::ServiceArgs,
+    service: pipeline_process::ServiceArgs,
     #[command(flatten)]
     experiment: config::ExperimentArgs,
 }
@@ -122,5 +123,5 @@ fn run(args: &Args) -> Result<()> {
 
 fn main() -> std::process::ExitCode {
     let args = Args::parse();
-    ipc::process::main("hand_executor", || run(&args))
+    pipeline_process::main("hand_executor", || run(&args))
 }

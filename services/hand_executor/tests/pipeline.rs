@@ -4,16 +4,11 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly by design
 
-#[path = "../../../tests/support/in_process.rs"]
-mod in_process;
-
-use iceoryx2::node::Node;
 use ipc::testing::ServiceProcess;
-use ipc::{Header, Receiver, Sender, TactileFrame, TrialReport, TrialSetup, TrialStart};
+use ipc::{Receiver, TactileFrame};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
-
-const CONFIG: &str = include_str!("../../../tests/data/db-small-2d.toml");
+use test_support::pipeline::{assert_matches_in_process, Runner, ScratchFiles};
 
 fn sibling(name: &str) -> PathBuf {
     let exe = Path::new(env!("CARGO_BIN_EXE_hand_executor")).with_file_name(name);
@@ -38,21 +33,11 @@ struct Scratch {
 impl Scratch {
     fn new(tag: &str) -> Self {
         let prefix = ipc::testing::unique_prefix(tag);
-        let dir = std::env::temp_dir().join(&prefix);
-        std::fs::create_dir_all(&dir).unwrap();
-        let db = dir.join("db.rkyv");
-        let config = config::DbConfig::parse(CONFIG, Path::new("test.toml")).unwrap();
-        experience::write_database(
-            &experience::build(&config, CONFIG, 2, &experience::Progress::default()).unwrap(),
-            &db,
-        )
-        .unwrap();
-        let experiment = dir.join("experiment.toml");
-        std::fs::write(
-            &experiment,
-            "objects = [\"cylinder:diameter=60,height=150\"]\ntrials_per_object = 1\nseed = 1\nmax_adjustments = 2\n[pose_error]\nx_mm = 30.0\ny_mm = 30.0\ntheta_deg = 20.0\n",
-        )
-        .unwrap();
+        let ScratchFiles {
+            dir,
+            db,
+            experiment,
+        } = ScratchFiles::new(&prefix);
         let text = |p: &Path| p.to_str().unwrap().to_string();
         Scratch {
             db: text(&db),
@@ -90,71 +75,6 @@ impl Scratch {
     }
 }
 
-/// The runner's side of a test pipeline: it sets up and starts trials (the pose error to
-/// the executor alone, as the launcher does) and collects reports.
-struct Runner {
-    setups: Sender<TrialSetup>,
-    starts: Sender<TrialStart>,
-    reports: Receiver<TrialReport>,
-    _node: Node<ipc::Transport>,
-}
-
-impl Runner {
-    fn new(prefix: &str) -> Self {
-        let (node, names) = ipc::open_node(prefix).unwrap();
-        Runner {
-            setups: Sender::open(&node, &names.trial_setup()).unwrap(),
-            starts: Sender::open(&node, &names.trial_start()).unwrap(),
-            reports: Receiver::open(&node, &names.trial_report()).unwrap(),
-            _node: node,
-        }
-    }
-
-    /// Starts a trial with adjustment on the experiment's first object.
-    fn start(&self, trial: u32, pose_error: [f32; 3]) {
-        let header = Header {
-            trial,
-            attempt: 0,
-            seq: 0,
-            _reserved: 0,
-            sent_ns: ipc::now_ns(),
-        };
-        self.setups
-            .send(TrialSetup {
-                header,
-                object: 0,
-                adjust: 1,
-                pose_error,
-                _reserved: 0,
-            })
-            .unwrap();
-        self.starts
-            .send(TrialStart {
-                header,
-                object: 0,
-                adjust: 1,
-            })
-            .unwrap();
-    }
-
-    fn report(&self, trial: u32, timeout: Duration) -> TrialReport {
-        let deadline = Instant::now() + timeout;
-        loop {
-            if let Some(r) = self
-                .reports
-                .drain()
-                .unwrap()
-                .into_iter()
-                .find(|r| r.header.trial == trial)
-            {
-                return r;
-            }
-            assert!(Instant::now() < deadline, "no report for trial {trial}");
-            std::thread::sleep(Duration::from_millis(5));
-        }
-    }
-}
-
 #[test]
 fn five_processes_run_a_trial_to_its_report() {
     let scratch = Scratch::new("pipeline");
@@ -173,19 +93,7 @@ fn five_processes_run_a_trial_to_its_report() {
         runner.start(trial, error);
         let report = runner.report(trial, Duration::from_secs(20));
         // What came over iceoryx2 is the trial the loop runs in-process, attempt by attempt.
-        let want = in_process::expected_trial(
-            true,
-            std::path::Path::new(&scratch.db),
-            "cylinder:diameter=60,height=150",
-            error,
-            true,
-            2,
-            trial,
-        );
-        assert_eq!(
-            trial::TrialTrace::of_report(&report).without_timings(),
-            want.trace().without_timings()
-        );
+        assert_matches_in_process(&report, Path::new(&scratch.db), error, trial);
         if trial == 1 {
             assert_eq!(
                 (report.score, report.adjustments),

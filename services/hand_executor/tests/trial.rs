@@ -4,9 +4,6 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly by design
 
-#[path = "../../../tests/support/in_process.rs"]
-mod in_process;
-
 use experience_query::ExperienceQueryService;
 use hand_executor::{Executor, Outgoing};
 use ipc::{FailReason, Header, TrialReport, TrialSetup};
@@ -217,7 +214,8 @@ fn the_executor_over_messages_runs_the_same_trial_as_the_loop_in_process() {
     {
         let trial = 20 + k as u32;
         let (report, _) = run(&mut p, trial, true, error);
-        let want = in_process::expected_trial(false, &database(), CYLINDER, error, true, 3, trial);
+        let want =
+            test_support::expected_trial(false, &database(), CYLINDER, error, true, 3, trial);
         assert_eq!(
             TrialTrace::of_report(&report).without_timings(),
             want.trace().without_timings(),
@@ -331,7 +329,7 @@ fn with_the_oracle_judge_adjustment_raises_the_mean_score() {
                 &command,
                 &mut oracle,
                 &mut |f: &ipc::TactileFrame, v: &ipc::StabilityVerdict| {
-                    service.adjustment_for(f, v, 0)
+                    service.advisor().adjustment_for(f, v, 0)
                 },
             );
             score[!adjust as usize] += record.score() / errors.len() as f32;

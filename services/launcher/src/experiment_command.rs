@@ -111,7 +111,7 @@ fn override_trials(
     Ok((written, header + &text))
 }
 
-pub(crate) fn experiment(
+pub fn experiment(
     config: &Path,
     pipeline: &Path,
     db_config: &Path,

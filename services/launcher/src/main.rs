@@ -3,22 +3,11 @@
 //! with their name, restarts a crashed one per its policy, and on SIGINT/SIGTERM stops them
 //! all (SIGTERM, grace period, SIGKILL), removes the pipeline's shared-memory files and exits 0.
 
-mod build;
-mod experiment;
-mod experiment_command;
-mod lifetime;
-mod record;
-mod replay;
-mod run_identity;
-mod status;
-mod stdout;
-mod supervisor;
-mod tables;
-
 use clap::{Parser, Subcommand};
+use launcher::supervisor::{run_with, RunOptions};
+use launcher::{experiment_command, record, replay, status};
 use std::io::IsTerminal;
 use std::path::PathBuf;
-use supervisor::{run_with, RunOptions};
 
 #[derive(Parser, Debug)]
 #[command(name = "tgrasp", about = "Runs the tactile-grasp pipeline")]
@@ -82,7 +71,7 @@ fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     // Every file the launcher writes (shared memory, recordings, results) is the user's
     // alone; its children inherit the mask.
-    ipc::process::private_files();
+    pipeline_process::private_files();
     // Plain text when the log goes to a file or a pipe; the level from RUST_LOG.
     tracing_subscriber::fmt()
         .with_env_filter(

@@ -124,7 +124,7 @@ pub fn record(args: &RecordArgs) -> Result<()> {
 
 /// The launcher's watcher of a running pipeline, on a thread of its own (iceoryx2 ports
 /// stay on the thread that made them).
-pub struct Watcher {
+pub(crate) struct Watcher {
     stop: Arc<AtomicBool>,
     counts: Arc<Mutex<BTreeMap<String, u64>>>,
     thread: std::thread::JoinHandle<Result<()>>,

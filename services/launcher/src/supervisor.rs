@@ -4,7 +4,7 @@
 //! on every way out.
 
 use crate::stdout::say;
-use crate::{build, lifetime, record, status};
+use crate::{lifetime, record, status};
 use anyhow::{bail, Context, Result};
 use config::{PipelineConfig, Restart, StabilityJudge};
 use std::collections::BTreeMap;
@@ -17,12 +17,15 @@ use std::time::{Duration, Instant};
 
 /// Where a process's binary is: a path as given, or a name beside this launcher.
 pub(crate) fn find_binary(binary: &str) -> Result<PathBuf> {
-    Ok(ipc::process::sibling_binary(binary)?)
+    Ok(pipeline_process::sibling_binary(binary)?)
 }
 
 /// Brings the pipeline's binaries up to date (under `cargo run` only).
 pub(crate) fn build_missing_binaries(config: &PipelineConfig) -> Result<()> {
-    build::build_pipeline_binaries(config.processes.values().map(|p| p.binary.as_str()))
+    Ok(pipeline_process::build::build_pipeline_binaries(
+        env!("CARGO_PKG_NAME"),
+        config.processes.values().map(|p| p.binary.as_str()),
+    )?)
 }
 
 pub(crate) struct Running {
@@ -56,7 +59,7 @@ pub(crate) fn start(
     }
     // Their stderr is a pipe to us: they colour their logs when ours goes to a terminal.
     command.env(
-        ipc::process::LOG_ANSI_ENV,
+        pipeline_process::LOG_ANSI_ENV,
         if std::io::stderr().is_terminal() {
             "1"
         } else {
@@ -206,16 +209,16 @@ impl Drop for Pipeline {
 
 /// What a pipeline run is given besides its config.
 #[derive(Debug, Clone)]
-pub(crate) struct RunOptions {
+pub struct RunOptions {
     /// The experiment config, for the processes that read one.
-    pub(crate) experiment: PathBuf,
+    pub experiment: PathBuf,
     /// Record every message into this MCAP file.
-    pub(crate) record: Option<PathBuf>,
+    pub record: Option<PathBuf>,
 }
 
 /// Starts the pipeline, calls `job` (with the prefix) on every supervision round until it
 /// says it is done or a signal comes, then stops everything.
-pub(crate) fn run_with(
+pub fn run_with(
     config_path: &Path,
     options: &RunOptions,
     job: &mut dyn FnMut(&str) -> Result<bool>,
@@ -253,14 +256,19 @@ pub(crate) fn run_with(
         _lock: lock,
     };
     ipc::make_files_private(Path::new("/dev/shm"), &config.prefix)?;
-    let timeout = Duration::from_secs_f64(config.ready_timeout_s);
+    let starter = Starter {
+        config: &config,
+        options,
+        binaries: &binaries,
+        timeout: Duration::from_secs_f64(config.ready_timeout_s),
+    };
     let mut status = status::StatusFile::new(&config.prefix, config_path);
     status.update("starting", &running_view(&[]), &BTreeMap::new());
-    for (name, exe) in &binaries {
+    for (name, _) in &binaries {
         if stop.load(Ordering::Relaxed) {
             return Ok(());
         }
-        let child = start(name, exe, &config, options, &config.prefix, timeout)?;
+        let child = starter.start(name)?;
         pipeline.running.push(Running {
             name: name.clone(),
             child,
@@ -277,12 +285,9 @@ pub(crate) fn run_with(
     let watcher = record::Watcher::start(&config.prefix, options)?;
     say!("pipeline ready");
     let result = supervise(
-        &config,
-        options,
-        &binaries,
+        &starter,
         &mut pipeline.running,
         &stop,
-        timeout,
         &mut |running: &[Running]| {
             status.update("running", &running_view(running), &watcher.counts())
         },
@@ -310,19 +315,62 @@ fn running_view(running: &[Running]) -> Vec<status::ProcessView> {
         .collect()
 }
 
+/// What the supervisor does about a process that exited while no stop was asked for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum OnExit {
+    /// Start it again after this wait (the policy's backoff, doubled at each restart).
+    Restart { after: Duration },
+    /// Stop the pipeline: the process may not be restarted (any more).
+    GiveUp,
+}
+
+/// The decision for a process under `policy` that has been restarted `restarts` times.
+pub(crate) fn on_exit(policy: Restart, restarts: u32) -> OnExit {
+    match policy {
+        Restart::OnFailure { max, backoff_ms } if restarts < max => OnExit::Restart {
+            after: Duration::from_millis(backoff_ms.saturating_mul(1 << restarts.min(16))),
+        },
+        _ => OnExit::GiveUp,
+    }
+}
+
+/// What starting (and restarting) a process of this pipeline takes.
+struct Starter<'a> {
+    config: &'a PipelineConfig,
+    options: &'a RunOptions,
+    binaries: &'a [(String, PathBuf)],
+    timeout: Duration,
+}
+
+impl Starter<'_> {
+    fn start(&self, name: &str) -> Result<Child> {
+        let exe = &self
+            .binaries
+            .iter()
+            .find(|(n, _)| n == name)
+            .with_context(|| format!("no binary for {name}"))?
+            .1;
+        start(
+            name,
+            exe,
+            self.config,
+            self.options,
+            &self.config.prefix,
+            self.timeout,
+        )
+    }
+}
+
 /// Waits for a signal; restarts a process that exits, per its policy; reports each round
 /// to `round` (the status file).
-#[allow(clippy::too_many_arguments)]
 fn supervise(
-    config: &PipelineConfig,
-    options: &RunOptions,
-    binaries: &[(String, PathBuf)],
+    starter: &Starter,
     running: &mut [Running],
     stop: &AtomicBool,
-    timeout: Duration,
     round: &mut dyn FnMut(&[Running]),
     job: &mut dyn FnMut(&str) -> Result<bool>,
 ) -> Result<()> {
+    let config = starter.config;
     while !stop.load(Ordering::Relaxed) {
         std::thread::sleep(Duration::from_millis(50));
         round(running);
@@ -339,28 +387,93 @@ fn supervise(
                 return Ok(());
             }
             let name = r.name.clone();
-            let policy = config.processes[&name].restart;
-            let restarts = r.restarts;
-            match policy {
-                Restart::OnFailure { max, backoff_ms } if restarts < max => {
-                    let wait =
-                        Duration::from_millis(backoff_ms.saturating_mul(1 << restarts.min(16)));
+            match on_exit(config.processes[&name].restart, r.restarts) {
+                OnExit::Restart { after } => {
+                    let max = match config.processes[&name].restart {
+                        Restart::OnFailure { max, .. } => max,
+                        Restart::Never => 0,
+                    };
                     eprintln!(
-                        "tgrasp: {name} exited ({status}); restart {} of {max} in {wait:?}",
-                        restarts + 1
+                        "tgrasp: {name} exited ({status}); restart {} of {max} in {after:?}",
+                        r.restarts + 1
                     );
-                    std::thread::sleep(wait);
-                    let exe = &binaries
-                        .iter()
-                        .find(|(n, _)| *n == name)
-                        .context("binary")?
-                        .1;
-                    r.child = start(&name, exe, config, options, &config.prefix, timeout)?;
+                    std::thread::sleep(after);
+                    r.child = starter.start(&name)?;
                     r.restarts += 1;
                 }
-                _ => bail!("{name} exited ({status}) and its restart policy is spent"),
+                OnExit::GiveUp => bail!("{name} exited ({status}) and its restart policy is spent"),
             }
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_failing_process_is_restarted_with_a_doubling_backoff_until_its_policy_is_spent() {
+        let policy = Restart::OnFailure {
+            max: 3,
+            backoff_ms: 100,
+        };
+        let waits: Vec<OnExit> = (0..4).map(|restarts| on_exit(policy, restarts)).collect();
+        let after = |ms| OnExit::Restart {
+            after: Duration::from_millis(ms),
+        };
+        assert_eq!(waits, [after(100), after(200), after(400), OnExit::GiveUp]);
+    }
+
+    #[test]
+    fn a_process_that_may_never_restart_stops_the_pipeline_at_its_first_exit() {
+        assert_eq!(on_exit(Restart::Never, 0), OnExit::GiveUp);
+        // No budget at all: the first exit is the last.
+        let none = Restart::OnFailure {
+            max: 0,
+            backoff_ms: 100,
+        };
+        assert_eq!(on_exit(none, 0), OnExit::GiveUp);
+    }
+
+    #[test]
+    fn the_backoff_stops_doubling_after_sixteen_restarts_and_never_overflows() {
+        let policy = Restart::OnFailure {
+            max: u32::MAX,
+            backoff_ms: u64::MAX / 2,
+        };
+        let capped = on_exit(policy, 40);
+        assert_eq!(
+            capped,
+            OnExit::Restart {
+                after: Duration::from_millis(u64::MAX)
+            }
+        );
+        let small = Restart::OnFailure {
+            max: u32::MAX,
+            backoff_ms: 1,
+        };
+        assert_eq!(
+            on_exit(small, 40),
+            OnExit::Restart {
+                after: Duration::from_millis(1 << 16)
+            }
+        );
+    }
+
+    #[test]
+    fn the_shipped_pipeline_starts_every_process_after_those_it_depends_on() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/pipeline.toml");
+        let config = PipelineConfig::load(&path).unwrap();
+        let order = config.start_order().unwrap();
+        assert_eq!(order.len(), config.processes.len());
+        for (at, name) in order.iter().enumerate() {
+            for needed in &config.processes[name].depends_on {
+                let before = order.iter().position(|n| n == needed).unwrap();
+                assert!(before < at, "{name} starts before {needed}: {order:?}");
+            }
+        }
+        // The hand executor drives trials: it comes last, once everything it talks to is up.
+        assert_eq!(order.last().map(String::as_str), Some("hand_executor"));
+    }
 }

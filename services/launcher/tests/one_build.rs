@@ -31,13 +31,7 @@ fn resolved(packages: &[String]) -> BTreeSet<String> {
     for p in packages {
         c.args(["-p", p]);
     }
-    let out = c.output().unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8(out.stdout)
+    String::from_utf8(test_support::cli::output_ok(&mut c).stdout)
         .unwrap()
         .lines()
         // Feature lines name who asked for a feature; the package lines carry the result.
@@ -48,16 +42,13 @@ fn resolved(packages: &[String]) -> BTreeSet<String> {
 
 #[test]
 fn the_launchers_build_resolves_what_the_services_binaries_need() {
-    let out = cargo()
-        .args(["metadata", "--locked", "--no-deps", "--format-version", "1"])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let meta: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let meta = test_support::cli::json_ok(cargo().args([
+        "metadata",
+        "--locked",
+        "--no-deps",
+        "--format-version",
+        "1",
+    ]));
     let services: Vec<String> = meta["packages"]
         .as_array()
         .unwrap()

@@ -14,7 +14,7 @@ use perception::Perception;
 )]
 struct Args {
     #[command(flatten)]
-    service: ipc::ServiceArgs,
+    service: pipeline_process::ServiceArgs,
 }
 
 fn run(args: &Args) -> Result<()> {
@@ -49,5 +49,5 @@ fn run(args: &Args) -> Result<()> {
 
 fn main() -> std::process::ExitCode {
     let args = Args::parse();
-    ipc::process::main("perception", || run(&args))
+    pipeline_process::main("perception", || run(&args))
 }

@@ -24,7 +24,7 @@ enum JudgeArg {
 #[command(name = "stability", about = "Judges tactile frames: stable or not")]
 struct Args {
     #[command(flatten)]
-    service: ipc::ServiceArgs,
+    service: pipeline_process::ServiceArgs,
     /// How frames are judged.
     #[arg(long, value_enum, default_value_t = JudgeArg::Analytic)]
     judge: JudgeArg,
@@ -80,5 +80,5 @@ fn run(args: &Args) -> Result<()> {
 
 fn main() -> std::process::ExitCode {
     let args = Args::parse();
-    ipc::process::main("stability", || run(&args))
+    pipeline_process::main("stability", || run(&args))
 }

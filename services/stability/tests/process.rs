@@ -8,6 +8,27 @@ use ipc::{Header, Receiver, Sender, StabilityVerdict, TactileFrame};
 use std::path::Path;
 use std::time::{Duration, Instant};
 
+/// The stability process on `prefix` with `args`, and this test's ends of its services:
+/// (process, node, frames in, verdicts out).
+fn judging(
+    prefix: &str,
+    args: &[&str],
+) -> (
+    ipc::testing::ServiceProcess,
+    ipc::PipelineNode,
+    Sender<TactileFrame>,
+    Receiver<StabilityVerdict>,
+) {
+    let mut all = vec!["--prefix", prefix];
+    all.extend_from_slice(args);
+    let process =
+        ipc::testing::ServiceProcess::start(env!("CARGO_BIN_EXE_stability"), &all, prefix).unwrap();
+    let (node, names) = ipc::open_node(prefix).unwrap();
+    let frames = Sender::open(&node, &names.tactile_frame()).unwrap();
+    let verdicts = Receiver::open(&node, &names.stability_verdict()).unwrap();
+    (process, node, frames, verdicts)
+}
+
 #[test]
 fn judges_frames_across_processes_and_stops_cleanly_when_blocking() {
     judges_frames_and_stops_cleanly("block");
@@ -25,16 +46,7 @@ fn judges_frames_across_processes_and_stops_cleanly_when_busy_polling() {
 
 fn judges_frames_and_stops_cleanly(idle: &str) {
     let prefix = ipc::testing::unique_prefix("stability");
-    let process = ipc::testing::ServiceProcess::start(
-        env!("CARGO_BIN_EXE_stability"),
-        &["--prefix", &prefix, "--idle", idle],
-        &prefix,
-    )
-    .unwrap();
-    let (node, names) = ipc::open_node(&prefix).unwrap();
-    let frames: Sender<TactileFrame> = Sender::open(&node, &names.tactile_frame()).unwrap();
-    let verdicts: Receiver<StabilityVerdict> =
-        Receiver::open(&node, &names.stability_verdict()).unwrap();
+    let (process, node, frames, verdicts) = judging(&prefix, &["--idle", idle]);
 
     let item = world::load_object(
         "cylinder:diameter=60,height=150",
@@ -42,7 +54,7 @@ fn judges_frames_and_stops_cleanly(idle: &str) {
     )
     .unwrap();
     let g = item.grasp(None).unwrap().to_pose().unwrap();
-    let sim = world::SimWorld::new(
+    let sim = sim_world::SimWorld::new(
         item.object.clone(),
         Default::default(),
         false,
@@ -107,23 +119,8 @@ fn the_classifier_process_gives_the_models_verdicts() {
     let model = stability::StabilityModel::load(&model_path).unwrap();
     let prefix = ipc::testing::unique_prefix("stability_classifier");
     let model_arg = model_path.display().to_string();
-    let process = ipc::testing::ServiceProcess::start(
-        env!("CARGO_BIN_EXE_stability"),
-        &[
-            "--prefix",
-            &prefix,
-            "--judge",
-            "classifier",
-            "--model",
-            &model_arg,
-        ],
-        &prefix,
-    )
-    .unwrap();
-    let (node, names) = ipc::open_node(&prefix).unwrap();
-    let frames: Sender<TactileFrame> = Sender::open(&node, &names.tactile_frame()).unwrap();
-    let verdicts: Receiver<StabilityVerdict> =
-        Receiver::open(&node, &names.stability_verdict()).unwrap();
+    let (process, node, frames, verdicts) =
+        judging(&prefix, &["--judge", "classifier", "--model", &model_arg]);
     // The model's own reference frames: both verdicts among them.
     let sent: Vec<TactileFrame> = model
         .reference

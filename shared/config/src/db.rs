@@ -2,152 +2,15 @@
 
 use crate::ConfigError;
 use serde::{Deserialize, Serialize};
+use sim_world::WorldSettings;
 use std::path::Path;
-use world::{Primitive, WorldSettings};
+use world::Primitive;
 
 /// Most local entries (grid points times models) a database may hold.
 pub const MAX_ENTRIES: u64 = 100_000_000;
 
 /// Largest |bound| of a range (mm or degrees).
 pub const MAX_GRID_VALUE: f32 = 1000.0;
-
-/// `value` within `lo..=hi`, or the error naming the field.
-fn within(
-    path: &Path,
-    field: &str,
-    value: f64,
-    lo: f64,
-    hi: f64,
-    why: &str,
-) -> Result<(), ConfigError> {
-    if value.is_finite() && (lo..=hi).contains(&value) {
-        return Ok(());
-    }
-    Err(ConfigError::Invalid {
-        path: path.to_path_buf(),
-        field: field.to_string(),
-        value: value.to_string(),
-        why: why.to_string(),
-    })
-}
-
-/// The simulation settings of `[world]`, each within where the simulation means something.
-fn check_world(w: &WorldSettings, path: &Path) -> Result<(), ConfigError> {
-    let (c, t, q) = (&w.closure, &w.tactile, &w.quality);
-    let f = |name: &str| format!("world.{name}");
-    within(
-        path,
-        &f("closure.contact_tolerance_mm"),
-        c.contact_tolerance_mm as f64,
-        1e-4,
-        10.0,
-        "must be 0.0001 to 10 mm",
-    )?;
-    within(
-        path,
-        &f("closure.min_step_deg"),
-        c.min_step_deg as f64,
-        1e-3,
-        10.0,
-        "must be 0.001 to 10 degrees",
-    )?;
-    within(
-        path,
-        &f("closure.approach_backoff_mm"),
-        c.approach_backoff_mm as f64,
-        0.0,
-        1000.0,
-        "must be 0 to 1000 mm",
-    )?;
-    within(
-        path,
-        &f("closure.adjustment_backoff_mm"),
-        c.adjustment_backoff_mm as f64,
-        0.0,
-        1000.0,
-        "must be 0 to 1000 mm",
-    )?;
-    within(
-        path,
-        &f("closure.bisection_steps"),
-        c.bisection_steps as f64,
-        0.0,
-        64.0,
-        "must be 0 to 64",
-    )?;
-    within(
-        path,
-        &f("tactile.active_distance_mm"),
-        t.active_distance_mm as f64,
-        1e-3,
-        20.0,
-        "must be 0.001 to 20 mm",
-    )?;
-    within(
-        path,
-        &f("quality.friction"),
-        q.friction as f64,
-        1e-3,
-        5.0,
-        "a friction coefficient of 0.001 to 5",
-    )?;
-    within(
-        path,
-        &f("quality.cone_edges"),
-        q.cone_edges as f64,
-        3.0,
-        64.0,
-        "must be 3 to 64 edges",
-    )?;
-    within(
-        path,
-        &f("quality.torsional_radius_mm"),
-        q.torsional_radius_mm as f64,
-        0.0,
-        50.0,
-        "must be 0 to 50 mm",
-    )?;
-    within(
-        path,
-        &f("quality.finger_force_limit_n"),
-        q.finger_force_limit_n as f64,
-        1e-3,
-        1000.0,
-        "must be 0.001 to 1000 N",
-    )?;
-    within(
-        path,
-        &f("quality.palm_force_limit_n"),
-        q.palm_force_limit_n as f64,
-        1e-3,
-        1000.0,
-        "must be 0.001 to 1000 N",
-    )?;
-    within(
-        path,
-        &f("quality.shake_deg"),
-        q.shake_deg as f64,
-        0.0,
-        180.0,
-        "must be 0 to 180 degrees",
-    )?;
-    within(
-        path,
-        &f("quality.shake_steps"),
-        q.shake_steps as f64,
-        1.0,
-        1000.0,
-        "must be 1 to 1000",
-    )?;
-    within(
-        path,
-        &f("quality.force_closure_min_epsilon"),
-        q.force_closure_min_epsilon,
-        0.0,
-        1.0,
-        "must be 0 to 1",
-    )
-}
 
 /// An inclusive range of values: `{ from = 30, to = 100, step = 5 }`.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -350,7 +213,12 @@ impl DbConfig {
                 });
             }
         }
-        check_world(&self.world, path)?;
+        self.world.validate().map_err(|e| ConfigError::Invalid {
+            path: path.to_path_buf(),
+            field: format!("world.{}", e.field),
+            value: e.value.to_string(),
+            why: e.why.to_string(),
+        })?;
         self.grid.x_mm.check(path, "grid.x_mm")?;
         self.grid.y_mm.check(path, "grid.y_mm")?;
         self.grid.theta_deg.check(path, "grid.theta_deg")?;

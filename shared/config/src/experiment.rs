@@ -96,11 +96,11 @@ pub struct ExperimentConfig {
     pub planner: PlannerConfig,
     /// What counts as held firmly (score 1) and as dropped, in the dynamic world.
     #[serde(default)]
-    pub score: world::dynamics::ScoreThresholds,
+    pub score: sim_world::dynamics::ScoreThresholds,
     /// The dynamic world's figures (torques, speeds, time step), each with its source in
-    /// `world::dynamics::DynamicsSettings`; every key optional.
+    /// `sim_world::dynamics::DynamicsSettings`; every key optional.
     #[serde(default)]
-    pub dynamics: world::dynamics::DynamicsSettings,
+    pub dynamics: sim_world::dynamics::DynamicsSettings,
 }
 
 impl ExperimentConfig {

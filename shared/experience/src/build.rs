@@ -8,11 +8,13 @@ use crate::schema::{
     quantise_normal, quantise_reading, ExperienceData, ModelRecord, StableGraspRecord, READINGS,
 };
 use config::DbConfig;
+use hand::pose_to_array;
 use nalgebra::Isometry3;
+use sim_world::{GraspOutcome, PoseError, SimWorld};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Arc;
 use world::grasp::primitive_grasp;
-use world::{GraspOutcome, GraspPose, Object, PoseError, Primitive, SimWorld};
+use world::{GraspPose, Object, Primitive};
 
 /// A build that cannot go on.
 #[derive(Debug, thiserror::Error)]
@@ -89,11 +91,20 @@ impl GraspRecord {
     }
 }
 
-/// Pose as `[x, y, z, qw, qx, qy, qz]`.
-pub fn pose_to_array(p: &Isometry3<f32>) -> [f32; 7] {
-    let q = p.rotation.quaternion();
-    let t = p.translation.vector;
-    [t.x, t.y, t.z, q.w, q.i, q.j, q.k]
+/// The database's stable grasp `stable` closed on its own model with a pose error, in the
+/// quasi-static world at its default settings, recorded as the builder records a grasp (None
+/// when the approach is blocked): how checks ask the query about a situation it knows.
+pub fn replay_stable_grasp(
+    db: &crate::ExperienceDb,
+    stable: usize,
+    error: PoseError,
+) -> Option<GraspRecord> {
+    let item =
+        world::load_object(&db.data().model_spec(stable), &world::default_objects_dir()).ok()?;
+    let grasp = item.grasp(None).ok()?.to_pose().ok()?;
+    let sim = SimWorld::of_item(&item, error);
+    let outcome = sim.execute(&grasp.hand_in_object, grasp.spread).ok()?;
+    Some(GraspRecord::from_outcome(&outcome))
 }
 
 /// The adjustment that undoes a pose error for a hand planned at `hand` (object frame, the

@@ -24,7 +24,6 @@
 use crate::schema::{ArchivedExperienceData, ExperienceData, SCHEMA_DESCRIPTION};
 use memmap2::Mmap;
 use std::fs::File;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 pub const MAGIC: [u8; 8] = *b"TGRASPDB";
@@ -267,27 +266,7 @@ pub fn write_database(data: &ExperienceData, path: &Path) -> Result<Header, DbEr
         payload_len: payload.len() as u64,
         checksum: crc32fast::hash(&payload),
     };
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    std::fs::create_dir_all(dir).map_err(io)?;
-    let name = path
-        .file_name()
-        .map_or("experience".into(), |n| n.to_string_lossy().into_owned());
-    let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
-    let result = (|| {
-        let mut f = File::create(&tmp)?;
-        f.write_all(&header.to_bytes())?;
-        f.write_all(&payload)?;
-        f.sync_all()?;
-        std::fs::rename(&tmp, path)?;
-        File::open(dir)?.sync_all()
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result.map_err(io)?;
+    atomic_file::write_atomically(path, &[&header.to_bytes(), &payload]).map_err(io)?;
     Ok(header)
 }
 

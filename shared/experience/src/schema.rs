@@ -28,18 +28,9 @@ pub const BLOCK_ENTRIES: usize = 9;
 pub const GROUP_BLOCKS: usize = 16;
 
 /// One shape primitive model.
-#[derive(
-    Archive,
-    Serialize,
-    Deserialize,
-    serde::Serialize,
-    serde::Deserialize,
-    Debug,
-    Clone,
-    Copy,
-    PartialEq,
-)]
+#[derive(Archive, Serialize, Deserialize, Debug, Clone, Copy, PartialEq)]
 #[rkyv(derive(Debug))]
+#[derive(serde::Serialize, serde::Deserialize)] // `inspect --json`
 pub struct ModelRecord {
     /// 0 box (width, depth, height), 1 cylinder (diameter, height, 0), 2 ellipsoid (a, b, c),
     /// 3 sphere (diameter, 0, 0).
@@ -48,18 +39,9 @@ pub struct ModelRecord {
 }
 
 /// One stable grasp and where its local experience lies in the entry arrays.
-#[derive(
-    Archive,
-    Serialize,
-    Deserialize,
-    serde::Serialize,
-    serde::Deserialize,
-    Debug,
-    Clone,
-    Copy,
-    PartialEq,
-)]
+#[derive(Archive, Serialize, Deserialize, Debug, Clone, Copy, PartialEq)]
 #[rkyv(derive(Debug))]
+#[derive(serde::Serialize, serde::Deserialize)] // `inspect --json`
 pub struct StableGraspRecord {
     /// Index into `models`.
     pub model: u32,
@@ -81,13 +63,13 @@ pub struct StableGraspRecord {
     Archive,
     Serialize,
     Deserialize,
-    serde::Serialize,
-    serde::Deserialize,
     Debug,
     Clone,
     PartialEq,
     Default,
-)]
+    serde::Serialize,
+    serde::Deserialize,
+)] // for `inspect --json`
 pub struct ExperienceData {
     /// The build config (TOML) the file was built from.
     pub build_config: String,

@@ -5,14 +5,15 @@
 
 mod common;
 
+use experience::build::replay_stable_grasp;
 use experience::query::{
     grasp_distance, weighted_average, ActualGrasp, Decision, ExperienceQuery, QuerySettings,
 };
 use experience::ExperienceDb;
 use nalgebra::{UnitQuaternion, Vector3};
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
+use sim_world::PoseError;
 use std::sync::OnceLock;
-use world::{load_object, PoseError, SimWorld, WorldSettings};
 
 /// Archived f32s from plain ones, through a tiny archive.
 fn archived(values: &[f32]) -> rkyv::util::AlignedVec {
@@ -161,21 +162,8 @@ fn feel(
     stable: usize,
     error: PoseError,
 ) -> Option<(f32, Vec<[f32; 3]>, Vec<u8>)> {
-    let item = load_object(&db.data().model_spec(stable), &world::default_objects_dir()).unwrap();
-    let grasp = item.grasp(None).unwrap().to_pose().unwrap();
-    let sim = SimWorld::new(
-        item.object.clone(),
-        error,
-        item.on_table,
-        WorldSettings::default(),
-    );
-    let o = sim.execute(&grasp.hand_in_object, grasp.spread).ok()?;
-    let c = &o.tactile.contacts;
-    Some((
-        o.joints.spread,
-        c.iter().map(|c| c.position.coords.into()).collect(),
-        c.iter().map(|c| c.cell as u8).collect(),
-    ))
+    let felt = replay_stable_grasp(db, stable, error)?;
+    Some((felt.joints[0], felt.contacts, felt.cells))
 }
 
 /// `feel` on the database's `i`-th model (cyclically), with a random pose error over the
@@ -185,11 +173,7 @@ fn feel_random(
     rng: &mut rand_chacha::ChaCha8Rng,
     i: usize,
 ) -> Option<(f32, Vec<[f32; 3]>, Vec<u8>)> {
-    let error = PoseError {
-        x_mm: rng.random_range(-30.0..30.0),
-        y_mm: rng.random_range(-30.0..30.0),
-        theta_deg: rng.random_range(-20.0..20.0),
-    };
+    let error = PoseError::sample_paper_ranges(rng);
     feel(&f.db, i % f.db.data().stable.len(), error)
 }
 

@@ -32,8 +32,9 @@ struct Facet {
 }
 
 /// Unit normal of the hyperplane through six points (null space of the five edge vectors,
-/// by cofactors), or None when they are affinely dependent.
-fn hyperplane(points: &[Wrench], vertices: &[u32; DIM]) -> Option<(Wrench, f64)> {
+/// by cofactors), or None when they are affinely dependent. Public for the tests' brute-force
+/// reference, which enumerates hyperplanes the same way.
+pub fn hyperplane(points: &[Wrench], vertices: &[u32; DIM]) -> Option<(Wrench, f64)> {
     let origin = points[vertices[0] as usize];
     let edges: Vec<Wrench> = vertices[1..]
         .iter()

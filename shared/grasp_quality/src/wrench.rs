@@ -157,6 +157,8 @@ pub fn analyse_grasp(
 /// (one LP), the shake programs, then the epsilon (a 6-D hull, the dearest part). Some only
 /// for a grasp that holds through lift and shake in force closure, and then equal to
 /// `analyse_grasp`'s. A planner screening many closures calls this.
+// The same inputs as `analyse_grasp` (the duplicates tool pairs the two signatures): two
+// entry points to one analysis, both on `HoldProblem`.
 pub fn analyse_grasp_if_holds(
     contacts: &[ObjectContact],
     centre_of_mass: &Point3<f32>,

@@ -3,10 +3,10 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly by design
 
-use grasp_quality::hull::{origin_depth, Wrench, DIM};
+use grasp_quality::hull::{hyperplane, origin_depth, Wrench, DIM};
 use grasp_quality::{analyse_grasp, contact_wrenches, ObjectContact, QualitySettings};
 use hand::{Finger, LinkId};
-use nalgebra::{Matrix5, Point3, Vector3};
+use nalgebra::{Point3, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -105,11 +105,9 @@ fn face_contact(link: LinkId, x: f32, y: f32, z: f32, normal: [f32; 3]) -> Objec
     }
 }
 
-#[test]
-fn opposed_pinch_on_a_box_is_force_closure_and_one_finger_is_not() {
-    // A 60 mm box centred at the origin, pinched on its +-x faces by two fingertips.
-    let settings = QualitySettings::default();
-    let pinch = [
+/// A 60 mm box centred at the origin, pinched on its +-x faces by two fingertips.
+fn box_pinch() -> [ObjectContact; 2] {
+    [
         face_contact(LinkId::Distal(Finger::F1), 30.0, 0.0, 0.0, [1.0, 0.0, 0.0]),
         face_contact(
             LinkId::Distal(Finger::F3),
@@ -118,7 +116,14 @@ fn opposed_pinch_on_a_box_is_force_closure_and_one_finger_is_not() {
             0.0,
             [-1.0, 0.0, 0.0],
         ),
-    ];
+    ]
+}
+
+#[test]
+fn opposed_pinch_on_a_box_is_force_closure_and_one_finger_is_not() {
+    // A 60 mm box centred at the origin, pinched on its +-x faces by two fingertips.
+    let settings = QualitySettings::default();
+    let pinch = box_pinch();
     let down = Vector3::new(0.0, 0.0, -1.0);
     let a = analyse_grasp(&pinch, &Point3::origin(), 52.0, 0.2, &down, &settings);
     assert!(
@@ -139,26 +144,8 @@ fn opposed_pinch_on_a_box_is_force_closure_and_one_finger_is_not() {
 #[test]
 fn pinch_wrenches_brute_force() {
     let settings = QualitySettings::default();
-    let pinch = [
-        face_contact(LinkId::Distal(Finger::F1), 30.0, 0.0, 0.0, [1.0, 0.0, 0.0]),
-        face_contact(
-            LinkId::Distal(Finger::F3),
-            -30.0,
-            0.0,
-            0.0,
-            [-1.0, 0.0, 0.0],
-        ),
-    ];
-    let points: Vec<Wrench> = contact_wrenches(&pinch, &Point3::origin(), 52.0, &settings)
-        .into_iter()
-        .map(|(_, w)| w)
-        .collect();
-    let exact = origin_depth_brute_force(&points);
-    let fast = origin_depth(&points);
-    assert!(
-        (exact - fast).abs() < JOGGLE_ERROR,
-        "brute {exact} fast {fast}"
-    );
+    let pinch = box_pinch();
+    assert_hull_matches_brute_force(&pinch, 52.0, &settings);
 }
 
 #[test]
@@ -178,7 +165,17 @@ fn hull_matches_brute_force_on_a_degenerate_patch_contact() {
             [0.0, -0.2, 0.98],
         ),
     ];
-    let points: Vec<Wrench> = contact_wrenches(&contacts, &Point3::origin(), 45.0, &settings)
+    assert_hull_matches_brute_force(&contacts, 45.0, &settings);
+}
+
+/// The hull's depth of the origin in the contacts' wrenches (about the origin, torques over
+/// `radius_mm`) equals the brute-force reference's.
+fn assert_hull_matches_brute_force(
+    contacts: &[ObjectContact],
+    radius_mm: f32,
+    settings: &QualitySettings,
+) {
+    let points: Vec<Wrench> = contact_wrenches(contacts, &Point3::origin(), radius_mm, settings)
         .into_iter()
         .map(|(_, w)| w)
         .collect();
@@ -243,46 +240,14 @@ fn origin_depth_brute_force(points: &[Wrench]) -> f64 {
     }
 }
 
-/// Unit normal of the hyperplane through six points (null space of the five edge vectors,
-/// by cofactors), or None when they are affinely dependent: the hull's own construction,
-/// repeated here so that the reference needs nothing private.
-fn hyperplane(points: &[Wrench], vertices: &[u32; DIM]) -> Option<(Wrench, f64)> {
-    let origin = points[vertices[0] as usize];
-    let edges: Vec<Wrench> = vertices[1..]
-        .iter()
-        .map(|&v| points[v as usize] - origin)
-        .collect();
-    let mut normal = Wrench::zeros();
-    for (col, n) in normal.iter_mut().enumerate() {
-        let minor = Matrix5::from_fn(|r, c| {
-            let c = if c < col { c } else { c + 1 };
-            edges[r][c]
-        });
-        let sign = if col % 2 == 0 { 1.0 } else { -1.0 };
-        *n = sign * minor.determinant();
-    }
-    let norm = normal.norm();
-    let scale: f64 = edges.iter().map(|e| e.norm()).product();
-    if norm <= 1e-30 * scale.max(1e-300) {
-        return None;
-    }
-    normal /= norm;
-    Some((normal, normal.dot(&origin)))
-}
-
 #[test]
 fn the_early_out_analysis_agrees_with_the_full_one() {
     use grasp_quality::analyse_grasp_if_holds;
     let settings = QualitySettings::default();
+    let [f1, f3] = box_pinch();
     let pinch = [
-        face_contact(LinkId::Distal(Finger::F1), 30.0, 0.0, 0.0, [1.0, 0.0, 0.0]),
-        face_contact(
-            LinkId::Distal(Finger::F3),
-            -30.0,
-            0.0,
-            0.0,
-            [-1.0, 0.0, 0.0],
-        ),
+        f1,
+        f3,
         face_contact(LinkId::Palm, 0.0, -30.0, 0.0, [0.0, -1.0, 0.0]),
     ];
     // Gravity along the pinch's line, the weight held by friction, light and heavy.

@@ -7,8 +7,10 @@ pub mod barrett;
 pub mod kinematics;
 pub mod links;
 pub mod parry_bridge;
+pub mod pose;
 pub mod tactile;
 
 pub use kinematics::{Finger, HandJoints, JointError, LinkId, RECORDED_JOINTS};
 pub use links::{hand_colliders, link_collider, LinkCollider};
+pub use pose::{pose_from_array, pose_to_array};
 pub use tactile::{tactile_cells, TactileCell, CELLS_PER_PAD, CELL_COUNT};

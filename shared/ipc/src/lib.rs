@@ -1,4 +1,5 @@
-//! Inter-process communication of the pipeline: the messages (`messages`), their service
+//! Inter-process communication of the pipeline: the messages' layouts (`messages`), their
+//! checks (`validation`) and bounds (`limits`), the wire codes (`codes`), their service
 //! names (`names`). Services are iceoryx2 publish-subscribe services in shared memory.
 
 pub mod channel;
@@ -7,22 +8,22 @@ pub mod limits;
 pub mod messages;
 pub mod names;
 pub mod node;
-pub mod process;
 pub mod serve;
 #[cfg(feature = "testing")]
 pub mod testing;
+pub mod validation;
 
-pub use channel::{open_node, Receiver, Sender, Tap, TransportError};
+pub use channel::{open_node, subscriber_pids, Receiver, Sender, Tap, TransportError};
 pub use codes::{AttemptDecision, ClosurePhase, FailReason, MotionPhase, PlanOutcome};
-pub use limits::AdjustmentLimits;
+pub use limits::{AdjustmentLimits, MAX_OBJECTS, MAX_POSE_ERROR, MAX_POSITION_MM};
 pub use messages::*;
 pub use names::{PrefixError, ServiceNames};
 pub use node::{
     claim_pipeline, file_prefix, leftover_files, live_nodes, lock_path, make_files_private,
     pipeline_config, remove_pipeline_files, Claim, ClaimError, Cleanup, PipelineConfigError,
-    PrefixLock, Transport,
+    PipelineNode, PrefixLock, Transport,
 };
 pub use serve::{
     install_signal_handling, serve, serve_until, stop_requested, IdleStrategy, Inbox, ServeOptions,
-    ServiceArgs,
 };
+pub use validation::MessageError;

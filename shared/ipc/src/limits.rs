@@ -1,6 +1,17 @@
-//! The limits an adjustment must keep before it may reach the hand.
+//! The bounds a message's numbers must keep: poses within reach, object indices, injected
+//! pose errors, and the adjustment a database can give before it may reach the hand.
 
-use crate::messages::{Adjustment, MessageError};
+use crate::messages::Adjustment;
+use crate::validation::MessageError;
+
+/// Largest |position| a pose in the pipeline's messages may have, mm: the workspace of a hand
+/// on an arm over a table is well under this; anything beyond is a damaged or forged number.
+pub const MAX_POSITION_MM: f32 = 10_000.0;
+/// Largest object index a trial may name (an experiment's list is far shorter; the receiver
+/// checks its own list as well).
+pub const MAX_OBJECTS: u32 = 1024;
+/// Largest injected pose error a trial set-up may carry: mm in x and y, rad in theta.
+pub const MAX_POSE_ERROR: [f32; 3] = [1000.0, 1000.0, std::f32::consts::PI];
 
 /// The largest adjustment a database can give: its synthesised adjustments are weighted
 /// averages of the stored ones, so none is larger than the largest stored (plus rounding).

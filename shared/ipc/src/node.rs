@@ -11,6 +11,9 @@ use std::path::Path;
 /// The iceoryx2 transport the pipeline uses: inter-process shared memory.
 pub type Transport = iceoryx2::service::ipc::Service;
 
+/// A process's iceoryx2 node on the pipeline's transport.
+pub type PipelineNode = iceoryx2::node::Node<Transport>;
+
 /// A pipeline prefix that iceoryx2 cannot use for its files.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum PipelineConfigError {

@@ -97,19 +97,6 @@ impl std::fmt::Display for IdleStrategy {
     }
 }
 
-/// The command-line arguments every pipeline process takes (the launcher passes them).
-#[derive(clap::Args, Clone, Debug)]
-pub struct ServiceArgs {
-    /// Prefix of the pipeline's service names and shared-memory files.
-    #[arg(long, default_value = "tgrasp")]
-    pub prefix: String,
-    /// How the process waits for messages: block (sleep until notified), busy-poll (never
-    /// sleep: lowest latency, a whole core), or spin-then-block:<microseconds> (poll that
-    /// long after the last message, then block).
-    #[arg(long, default_value = "block")]
-    pub idle: IdleStrategy,
-}
-
 /// Where messages arrive: a listener to block on and a cheap check for pending samples.
 pub trait Inbox {
     fn listener(&self) -> &Listener<Transport>;

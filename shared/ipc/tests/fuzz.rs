@@ -204,20 +204,15 @@ proptest! {
 #[test]
 fn the_envelope_refuses_what_a_flipped_bit_makes_of_a_good_adjustment() {
     let good = Adjustment {
-        header: Header::default(),
-        decision: Decision::Adjust as u32,
         nearest_stable_distance: 20.0,
         nearest_experience_distance: 12.0,
-        _pad: 0,
-        position: [3.0, -12.0, 1.0],
-        orientation: [0.995, 0.0, 0.0, 0.0998],
-        spread: 0.05,
-        frame_sent_ns: 0,
-        verdict_received_ns: 0,
-        patch_count: 0,
-        patch_residual_mm: [0.0; ipc::MAX_PATCHES],
-        _pad2: 0,
-        local_geometry_ns: 0,
+        ..Adjustment::moving(
+            Header::default(),
+            Decision::Adjust,
+            [3.0, -12.0, 1.0],
+            [0.995, 0.0, 0.0, 0.0998],
+            0.05,
+        )
     };
     let limits = AdjustmentLimits {
         position_mm: 40.0,

@@ -4,7 +4,7 @@
 
 use iceoryx2::node::NodeBuilder;
 use iceoryx2::service::service_name::ServiceName;
-use ipc::{Adjustment, Header, MessageError, ServiceNames, TactileFrame};
+use ipc::{Adjustment, Decision, Header, MessageError, ServiceNames, TactileFrame};
 
 fn frame() -> TactileFrame {
     let mut f = TactileFrame::empty(Header {
@@ -78,20 +78,15 @@ fn good_frames_pass_and_bad_values_are_named() {
         })
     ));
     let mut a = Adjustment {
-        header: Header::default(),
-        decision: 1,
         nearest_stable_distance: 12.0,
         nearest_experience_distance: 12.0,
-        _pad: 0,
-        position: [1.0, 2.0, 3.0],
-        orientation: [1.0, 0.0, 0.0, 0.0],
-        spread: 0.0,
-        frame_sent_ns: 0,
-        verdict_received_ns: 0,
-        patch_count: 0,
-        patch_residual_mm: [0.0; ipc::MAX_PATCHES],
-        _pad2: 0,
-        local_geometry_ns: 0,
+        ..Adjustment::moving(
+            Header::default(),
+            Decision::Adjust,
+            [1.0, 2.0, 3.0],
+            [1.0, 0.0, 0.0, 0.0],
+            0.0,
+        )
     };
     assert_eq!(a.validate(), Ok(()));
     a.decision = 9;

@@ -3,6 +3,7 @@
 //! patch's steep edges), with points farther than a robust multiple of the residual dropped
 //! as outliers and the fit repeated without them.
 
+pub use crate::error::FitError;
 use crate::frame::local_frame;
 use crate::quadratic::Quadratic;
 use crate::regions::{group_regions, RegionSettings};
@@ -11,17 +12,6 @@ use faer::linalg::solvers::{Solve, SolveLstsq};
 use faer::{Col, Mat};
 use nalgebra::{Isometry3, Point3};
 use serde::{Deserialize, Serialize};
-
-/// Why a region gives no patch.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum FitError {
-    #[error("{found} points, at least {needed} are needed to fit a quadratic patch: explore more")]
-    TooFewPoints { found: usize, needed: usize },
-    #[error("the points lie on a line (they spread {spread_mm:.2} mm across it, at least {needed_mm} mm needed): a patch would be made up")]
-    Collinear { spread_mm: f64, needed_mm: f64 },
-    #[error("no patch: {why}")]
-    Degenerate { why: String },
-}
 
 /// Parameters of the fit.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]

@@ -2,7 +2,7 @@
 //! points' centroid, z along the direction of least spread (the surface normal), turned out of
 //! the object (against the pads' normals, which point into it), x along the greatest spread.
 
-use crate::fit::FitError;
+use crate::error::FitError;
 use crate::ContactPoint;
 use faer::{Mat, Side};
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};

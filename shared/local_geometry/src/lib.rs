@@ -9,6 +9,7 @@
 //! Everything is in the hand frame of the grasp being explored, in mm; the fitting works in
 //! f64 (faer for the dense linear algebra).
 
+pub mod error;
 pub mod fit;
 pub mod frame;
 pub mod mesh;

@@ -13,14 +13,13 @@ pub mod eigengrasp;
 pub mod energy;
 pub mod object_target;
 pub mod search;
+pub mod settings;
 pub mod target;
 
 pub use eigengrasp::Posture;
 pub use energy::{ContactEnergy, HandState};
 pub use grasp_quality::GraspAnalysis;
 pub use object_target::ObjectTarget;
-pub use search::{
-    holding_at, plan, plan_screened, Neighbourhood, Plan, PlanError, PlannedGrasp, PlannerSettings,
-    PoseRobustness,
-};
+pub use search::{holding_at, plan, plan_screened};
+pub use settings::{Neighbourhood, Plan, PlanError, PlannedGrasp, PlannerSettings, PoseRobustness};
 pub use target::{CloseError, ClosedHand, PlanningTarget, SupportPlane, SurfacePoint, TargetLoad};

@@ -9,7 +9,8 @@ use planner::{
     holding_at, plan, CloseError, ClosedHand, ObjectTarget, PlanError, PlannerSettings,
     PlanningTarget, SupportPlane, SurfacePoint, TargetLoad,
 };
-use world::{load_object, PoseError, SimWorld, WorldSettings};
+use sim_world::{PoseError, SimWorld, WorldSettings};
+use world::load_object;
 
 /// A budget no test machine reaches, so that the counts, not the clock, end every search.
 fn settings(seed: u64) -> PlannerSettings {

@@ -7,7 +7,7 @@
 use hand::kinematics::{link_poses, HandJoints, LinkId};
 use hand::parry_bridge::from_glam_point;
 use ipc::{ObjectPoseEstimate, TactileFrame, TrialSetup};
-use nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion};
+use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion};
 use serde_json::{json, Value};
 use std::collections::BTreeMap;
 use std::sync::Arc;
@@ -21,13 +21,6 @@ pub const SCENE_TOPIC: &str = "/scene";
 pub const WORLD_FRAME: &str = "world";
 
 const M_PER_MM: f32 = 1e-3;
-
-fn pose_of(p: &[f32; 7]) -> Isometry3<f32> {
-    Isometry3::from_parts(
-        Translation3::new(p[0], p[1], p[2]),
-        UnitQuaternion::from_quaternion(Quaternion::new(p[3], p[4], p[5], p[6])),
-    )
-}
 
 fn time(ns: u64) -> Value {
     json!({"sec": ns / 1_000_000_000, "nsec": ns % 1_000_000_000})
@@ -127,7 +120,7 @@ impl SceneBuilder {
     /// The scene of one frame, as a `foxglove.SceneUpdate` in JSON.
     pub fn scene(&self, frame: &TactileFrame) -> Value {
         let stamp = time(frame.header.sent_ns);
-        let hand_pose = pose_of(&frame.hand_pose);
+        let hand_pose = hand::pose_from_array(&frame.hand_pose);
         let links = link_poses(&HandJoints::from_recorded(frame.joints));
         let link_triangles: Vec<Value> = self
             .links
@@ -184,9 +177,9 @@ impl SceneBuilder {
         let object = self.objects.get(truth.object as usize)?;
         let nominal = truth
             .nominal
-            .map_or_else(Isometry3::identity, |p| pose_of(&p));
+            .map_or_else(Isometry3::identity, |p| hand::pose_from_array(&p));
         let [x, y, theta] = truth.pose_error;
-        let placed = world::PoseError {
+        let placed = sim_world::PoseError {
             x_mm: x,
             y_mm: y,
             theta_deg: theta.to_degrees(),

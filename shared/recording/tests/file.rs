@@ -56,6 +56,26 @@ fn cylinder() -> Arc<world::Object> {
         .object
 }
 
+/// A recording of the hand alone (no objects) in a fresh folder, trials 1 and 2 written:
+/// (folder, file, writer).
+fn hand_only_recording(name: &str) -> (std::path::PathBuf, std::path::PathBuf, RecordingWriter) {
+    let dir = std::env::temp_dir().join(ipc::testing::unique_prefix(name));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("run.mcap");
+    let mut w = RecordingWriter::create(&path, "p", SceneBuilder::new(Vec::new())).unwrap();
+    write_messages(&mut w, 1..3);
+    (dir, path, w)
+}
+
+/// The recording's first 3-D scene message.
+fn first_scene(rec: &recording::Recording) -> &serde_json::Value {
+    &rec.messages
+        .iter()
+        .find(|m| m.topic == "/scene")
+        .unwrap()
+        .json
+}
+
 fn write_messages(w: &mut RecordingWriter, trials: std::ops::Range<u32>) {
     for t in trials {
         w.write(
@@ -143,12 +163,7 @@ fn a_finished_recording_reads_back_whole() {
     assert_eq!(first.publish_time, header(1, 0).sent_ns);
 
     // The scene: the seven links, a cube per active cell (every third cell reads), the object.
-    let scene = &rec
-        .messages
-        .iter()
-        .find(|m| m.topic == "/scene")
-        .unwrap()
-        .json;
+    let scene = first_scene(&rec);
     let entities = scene["entities"].as_array().unwrap();
     assert_eq!(entities.len(), 2);
     assert_eq!(entities[0]["id"], "hand");
@@ -167,11 +182,7 @@ fn a_finished_recording_reads_back_whole() {
 
 #[test]
 fn a_killed_recorder_leaves_what_it_flushed() {
-    let dir = std::env::temp_dir().join(ipc::testing::unique_prefix("rec_kill"));
-    std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join("run.mcap");
-    let mut w = RecordingWriter::create(&path, "p", SceneBuilder::new(Vec::new())).unwrap();
-    write_messages(&mut w, 1..3);
+    let (dir, path, mut w) = hand_only_recording("rec_kill");
     w.flush().unwrap();
     // Written after the last flush: lost with the process.
     write_messages(&mut w, 3..5);
@@ -186,12 +197,7 @@ fn a_killed_recorder_leaves_what_it_flushed() {
     assert_eq!(rec.channels["/tactile_frame"].messages, 4);
     assert_eq!(rec.channels["/trial_setup"].messages, 2);
     // No object without the experiment's objects: the hand alone.
-    let scene = &rec
-        .messages
-        .iter()
-        .find(|m| m.topic == "/scene")
-        .unwrap()
-        .json;
+    let scene = first_scene(&rec);
     assert_eq!(scene["entities"].as_array().unwrap().len(), 1);
     std::fs::remove_dir_all(&dir).unwrap();
 }
@@ -199,11 +205,7 @@ fn a_killed_recorder_leaves_what_it_flushed() {
 #[test]
 fn a_changed_reading_fails_its_chunks_crc_and_the_file_is_refused_naming_channel_and_offset() {
     // Before, a reading changed from 0.315 to 0.115 replayed and `replay --check` passed.
-    let dir = std::env::temp_dir().join(ipc::testing::unique_prefix("rec_crc"));
-    std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join("run.mcap");
-    let mut w = RecordingWriter::create(&path, "p", SceneBuilder::new(Vec::new())).unwrap();
-    write_messages(&mut w, 1..3);
+    let (dir, path, w) = hand_only_recording("rec_crc");
     w.finish().unwrap();
     assert!(read_recording(&path).is_ok());
     // An existing recording is never overwritten by a new writer.

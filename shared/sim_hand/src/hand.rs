@@ -5,11 +5,12 @@
 
 use crate::tactile_frame;
 use ipc::{Header, MotionPhase, StabilityVerdict, TactileFrame};
-use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
+use nalgebra::Isometry3;
+use sim_world::dynamics::{DynamicWorld, DynamicsSettings, Phase, ScoreThresholds};
+use sim_world::{GraspOutcome, PoseError, SimWorld, WorldSettings};
 use std::sync::{Arc, Mutex};
 use trial::{ClosureMotion, Hand, HandError, HoldOutcome};
-use world::dynamics::{DynamicWorld, DynamicsSettings, Phase, ScoreThresholds};
-use world::{GraspAnalysis, GraspOutcome, Object, PoseError, Scene, SimWorld, WorldSettings};
+use world::{GraspAnalysis, Object, Scene};
 
 /// Which world the simulated hand acts in.
 #[derive(Debug)]
@@ -46,6 +47,29 @@ impl SimHand {
             truth: Arc::new(Mutex::new(world.scene.clone())),
             model: Model::QuasiStatic { world, at: None },
             closed: None,
+        }
+    }
+
+    /// The hand in the default world, dynamic or quasi-static: the offline tools' and the
+    /// tests' choice, with every figure at its default.
+    pub fn in_default_world(
+        object: Arc<Object>,
+        error: PoseError,
+        table: bool,
+        dynamic: bool,
+    ) -> Self {
+        let settings = WorldSettings::default();
+        if dynamic {
+            Self::dynamic(
+                object,
+                error,
+                table,
+                settings,
+                Default::default(),
+                Default::default(),
+            )
+        } else {
+            Self::new(object, error, table, settings)
         }
     }
 
@@ -114,6 +138,7 @@ impl SimHand {
     }
 }
 
+// The trait's signatures, repeated by every hand (the scripted test hand's too).
 impl Hand for SimHand {
     fn guarded_move(
         &mut self,
@@ -250,17 +275,13 @@ impl OracleJudge {
 
     /// The truth's analysis of the grasp a frame was read from.
     pub fn analyse(&self, frame: &TactileFrame) -> GraspAnalysis {
-        let p = &frame.hand_pose;
-        let hand_pose = Isometry3::from_parts(
-            Translation3::new(p[0], p[1], p[2]),
-            UnitQuaternion::from_quaternion(Quaternion::new(p[3], p[4], p[5], p[6])),
-        );
+        let hand_pose = hand::pose_from_array(&frame.hand_pose);
         let joints = hand::HandJoints::from_recorded(frame.joints);
         let scene = self
             .truth
             .lock()
             .map_or_else(|e| e.into_inner().clone(), |s| s.clone());
-        world::analyse_in_scene(
+        sim_world::analyse_in_scene(
             &world::HandSimulator::new(self.settings.closure),
             &scene,
             &hand_pose,
@@ -275,18 +296,7 @@ impl trial::Judge for OracleJudge {
         let a = self.analyse(frame);
         let now = ipc::now_ns();
         let stable = a.force_closure && a.lift_ok && a.shake_ok;
-        StabilityVerdict {
-            header: Header {
-                sent_ns: now,
-                ..frame.header
-            },
-            stable: stable as u32,
-            // The truth is sure of itself.
-            confidently_unstable: !stable as u32,
-            _pad: 0,
-            score: a.epsilon as f32,
-            frame_sent_ns: frame.header.sent_ns,
-            frame_received_ns: now,
-        }
+        // The truth is sure of itself.
+        StabilityVerdict::on_frame(frame, now, stable, !stable, a.epsilon as f32)
     }
 }

@@ -9,7 +9,7 @@ pub mod hand;
 pub use hand::{hold_outcome, OracleJudge, SimHand};
 
 use ipc::{Header, TactileFrame, CELLS};
-use world::GraspOutcome;
+use sim_world::GraspOutcome;
 
 /// The frame of a closed grasp: joints, readings, active cells and the hand pose (world).
 pub fn tactile_frame(header: Header, outcome: &GraspOutcome) -> TactileFrame {
@@ -33,9 +33,9 @@ pub fn tactile_frame(header: Header, outcome: &GraspOutcome) -> TactileFrame {
 
 /// The simulated world of a trial set-up: the object at its true pose (the set-up's pose
 /// error, theta in radians on the wire).
-pub fn pose_error_of(setup: &ipc::TrialSetup) -> world::PoseError {
+pub fn pose_error_of(setup: &ipc::TrialSetup) -> sim_world::PoseError {
     let [x, y, theta] = setup.pose_error;
-    world::PoseError {
+    sim_world::PoseError {
         x_mm: x,
         y_mm: y,
         theta_deg: theta.to_degrees(),

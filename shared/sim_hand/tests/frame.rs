@@ -3,7 +3,8 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly by design
 
 use ipc::Header;
-use world::{load_object, PoseError, SimWorld, WorldSettings};
+use sim_world::{PoseError, SimWorld, WorldSettings};
+use world::load_object;
 
 #[test]
 fn frame_carries_joints_readings_contacts_and_hand_pose() {

@@ -4,8 +4,9 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly by design
 
 use sim_hand::SimHand;
+use sim_world::{PoseError, WorldSettings};
 use trial::{Hand, HandError};
-use world::{load_object, PoseError, WorldSettings};
+use world::load_object;
 
 /// Grasps `spec` with its default grasp: the hold outcome's score, and the truth's analysis.
 fn trial(spec: &str, error: PoseError) -> (f32, world::GraspAnalysis, u32) {

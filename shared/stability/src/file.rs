@@ -13,8 +13,6 @@
 //! the magic, the version, the length and the checksum before the payload is decoded, so a
 //! damaged file is refused with what is wrong with it and never half read.
 
-use std::fs::File;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 pub const HEADER_LEN: usize = 32;
@@ -73,32 +71,13 @@ fn header(kind: &FileKind, payload: &[u8]) -> [u8; HEADER_LEN] {
     b
 }
 
-/// Writes header and payload atomically: temporary file, fsync, rename.
+/// Writes header and payload atomically (`atomic_file`).
 pub fn write(path: &Path, kind: &FileKind, payload: &[u8]) -> Result<(), FileError> {
     let io = |error| FileError::Io {
         path: path.to_path_buf(),
         error,
     };
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    std::fs::create_dir_all(dir).map_err(io)?;
-    let name = path
-        .file_name()
-        .map_or("file".into(), |n| n.to_string_lossy().into_owned());
-    let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
-    let result = (|| {
-        let mut f = File::create(&tmp)?;
-        f.write_all(&header(kind, payload))?;
-        f.write_all(payload)?;
-        f.sync_all()?;
-        std::fs::rename(&tmp, path)
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result.map_err(io)
+    atomic_file::write_atomically(path, &[&header(kind, payload), payload]).map_err(io)
 }
 
 /// Reads a framed file and returns its payload once header and checksum are good.

@@ -22,7 +22,7 @@ use grasp_quality::{
     contact_wrenches, origin_depth, spread_out, ObjectContact, QualitySettings, Wrench,
 };
 use hand::{tactile_cells, HandJoints};
-use ipc::{Header, MessageError, StabilityVerdict, TactileFrame};
+use ipc::{MessageError, StabilityVerdict, TactileFrame};
 use nalgebra::{Point3, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -112,19 +112,15 @@ impl StabilityEstimate {
         frame.validate()?;
         let epsilon = self.epsilon(frame);
         let stable = epsilon >= self.settings.min_epsilon;
-        Ok(StabilityVerdict {
-            header: Header {
-                sent_ns: now_ns,
-                ..frame.header
-            },
-            stable: stable as u32,
-            // No calibration to be confident with: every unstable verdict counts.
-            confidently_unstable: !stable as u32,
-            _pad: 0,
-            score: epsilon as f32,
-            frame_sent_ns: frame.header.sent_ns,
-            frame_received_ns: now_ns,
-        })
+        // No calibration to be confident with: every unstable verdict counts.
+        let confident = !stable;
+        Ok(StabilityVerdict::on_frame(
+            frame,
+            now_ns,
+            stable,
+            confident,
+            epsilon as f32,
+        ))
     }
 }
 

@@ -180,6 +180,8 @@ impl StabilityModel {
     /// The verdict on a frame (it must be valid: a bad frame is not judged). The verdict's
     /// score is the margin over the threshold; confidently unstable at or below
     /// `confidently_unstable_at`.
+    // The analytic estimate's signature too (`StabilityEstimate::judge`): `Judge` dispatches
+    // to either; the verdict itself is built once, by `StabilityVerdict::on_frame`.
     pub fn judge(
         &self,
         frame: &TactileFrame,
@@ -188,18 +190,14 @@ impl StabilityModel {
         frame.validate()?;
         let decision = self.decision(frame);
         let margin = decision - self.threshold;
-        Ok(StabilityVerdict {
-            header: Header {
-                sent_ns: now_ns,
-                ..frame.header
-            },
-            stable: (margin >= 0.0) as u32,
-            confidently_unstable: (margin < 0.0 && decision <= self.confidently_unstable_at) as u32,
-            _pad: 0,
-            score: margin,
-            frame_sent_ns: frame.header.sent_ns,
-            frame_received_ns: now_ns,
-        })
+        let confident = margin < 0.0 && decision <= self.confidently_unstable_at;
+        Ok(StabilityVerdict::on_frame(
+            frame,
+            now_ns,
+            margin >= 0.0,
+            confident,
+            margin,
+        ))
     }
 
     /// What is wrong with the model's shapes, if anything.

@@ -4,10 +4,11 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly by design
 
 use ipc::{Header, TactileFrame};
+use sim_world::{PoseError, SimWorld};
 use stability::StabilityEstimate;
-use world::{load_object, PoseError, SimWorld, WorldSettings};
+use world::load_object;
 
-fn frame(out: &world::GraspOutcome) -> TactileFrame {
+fn frame(out: &sim_world::GraspOutcome) -> TactileFrame {
     sim_hand::tactile_frame(
         Header {
             trial: 1,
@@ -31,12 +32,7 @@ fn default_grasps_are_stable_and_an_empty_frame_is_not() {
     ] {
         let item = load_object(spec, &world::default_objects_dir()).unwrap();
         let g = item.grasp(None).unwrap().to_pose().unwrap();
-        let sim = SimWorld::new(
-            item.object.clone(),
-            PoseError::default(),
-            item.on_table,
-            WorldSettings::default(),
-        );
+        let sim = SimWorld::of_item(&item, PoseError::default());
         let out = sim.execute(&g.hand_in_object, g.spread).unwrap();
         let v = est.judge(&frame(&out), 10).unwrap();
         assert_eq!(v.stable, 1, "{spec}: epsilon {}", v.score);
@@ -65,12 +61,7 @@ fn estimate_agrees_with_ground_truth_force_closure_on_most_perturbed_grasps() {
             y_mm: (i % 5) as f32 * 15.0 - 30.0,
             theta_deg: 0.0,
         };
-        let sim = SimWorld::new(
-            item.object.clone(),
-            e,
-            item.on_table,
-            WorldSettings::default(),
-        );
+        let sim = SimWorld::of_item(&item, e);
         let Ok(out) = sim.execute(&g.hand_in_object, g.spread) else {
             continue;
         };

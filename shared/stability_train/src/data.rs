@@ -14,13 +14,14 @@ use nalgebra::{Translation3, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
 use serde::{Deserialize, Serialize};
 use sim_hand::SimHand;
+use sim_world::dynamics::{DynamicsSettings, ScoreThresholds};
+use sim_world::PoseError;
 use stability::file::{self, FileKind};
 use stability::{FrameRecord, StabilityEstimate};
 use std::path::Path;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use trial::Hand;
-use world::dynamics::{DynamicsSettings, ScoreThresholds};
-use world::{load_object, CatalogObject, PoseError};
+use world::{load_object, CatalogObject};
 
 /// The data set file: "TGSTABDT", version 1.
 pub const DATA_FILE: FileKind = FileKind {
@@ -258,7 +259,7 @@ fn run(d: &Draw, estimate: &StabilityEstimate) -> Result<Option<Sample>, TrainEr
         d.item.object.clone(),
         d.error,
         d.table,
-        world::WorldSettings::default(),
+        sim_world::WorldSettings::default(),
         DynamicsSettings::default(),
         ScoreThresholds::default(),
     );

@@ -7,6 +7,8 @@
 //!   and its figures on the held-out novel objects beside the analytic estimate's.
 
 pub mod data;
+pub mod fit;
+pub mod threshold;
 pub mod train;
 
 pub use data::{DataPlan, Sample, StabilityData, DEFAULT_DATA};

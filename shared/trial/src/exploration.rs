@@ -11,7 +11,7 @@
 
 use crate::hand::{Hand, HandError};
 use ipc::{ExplorationResult, Header, TactileFrame};
-use nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
 /// One exploration move: the goal shifted and turned in the hand frame of the grasp.
@@ -32,7 +32,7 @@ pub struct ExplorationPattern {
     pub moves: Vec<ExplorationMove>,
     pub backoff_mm: f32,
     /// How far from a cell the surface is when its reading falls to 0, mm: the pads' sensing
-    /// range (the simulated pads': 1 mm, `world::TactileSettings::active_distance_mm`).
+    /// range (the simulated pads': 1 mm, `sim_world::TactileSettings::active_distance_mm`).
     pub sensing_range_mm: f32,
 }
 
@@ -97,13 +97,6 @@ pub struct Exploration {
     pub blocked_moves: usize,
 }
 
-fn pose_of(p: &[f32; 7]) -> Isometry3<f32> {
-    Isometry3::from_parts(
-        Translation3::new(p[0], p[1], p[2]),
-        UnitQuaternion::from_quaternion(Quaternion::new(p[3], p[4], p[5], p[6])),
-    )
-}
-
 /// The points of one frame, in the hand frame `base` (world) of the grasp being explored:
 /// for each active cell, the surface point its reading says, `(1 - reading) * range_mm`
 /// out from the cell's face along the pad's normal.
@@ -116,7 +109,7 @@ pub fn felt_points(frame: &TactileFrame, base: &Isometry3<f32>, range_mm: f32) -
     let joints = hand::HandJoints::from_recorded(frame.joints);
     let links = hand::kinematics::link_poses(&joints);
     let cells = hand::tactile_cells();
-    let to_base = base.inverse() * pose_of(&frame.hand_pose);
+    let to_base = base.inverse() * hand::pose_from_array(&frame.hand_pose);
     let (_, ids) = frame.active_contacts();
     ids.iter()
         .filter_map(|&id| cells.get(id as usize))

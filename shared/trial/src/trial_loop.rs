@@ -128,13 +128,6 @@ pub struct TrialLoop<H> {
     explored: Option<Box<ExplorationResult>>,
 }
 
-fn pose_of(p: &[f32; 7]) -> Isometry3<f32> {
-    Isometry3::from_parts(
-        Translation3::new(p[0], p[1], p[2]),
-        UnitQuaternion::from_quaternion(Quaternion::new(p[3], p[4], p[5], p[6])),
-    )
-}
-
 /// The hand motion of an adjustment (hand frame).
 pub fn adjustment_motion(answer: &Adjustment) -> Isometry3<f32> {
     let [x, y, z] = answer.position;
@@ -231,7 +224,7 @@ impl<H: Hand> TrialLoop<H> {
         if command.plan == ipc::PlanOutcome::NoGraspFound as u32 {
             return self.finish(FailReason::NoGraspFound, false);
         }
-        self.planned = pose_of(&command.hand_pose);
+        self.planned = hand::pose_from_array(&command.hand_pose);
         self.spread = command.spread;
         let moved = self.hand.guarded_move(
             &self.planned,

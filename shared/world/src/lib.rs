@@ -1,26 +1,26 @@
-//! The simulated world the hand grasps in: objects on a table (`object`, `catalog`), grasps
-//! in the object frame (`grasp`), guarded approach and closure (`closure`), the tactile pads
-//! (`sensing`). `execute` ties them into one grasp and scores it with the quasi-static
-//! analysis of `grasp_quality`, given the true contacts.
+//! What any process may know of the objects the hand grasps: object models and their meshes
+//! (`object`, `geometry`, `ellipsoid`), the catalog of specs (`catalog`), grasps in the
+//! object frame (`grasp`), a scene of a model at a believed pose on the table (`scene`) and
+//! a hand closing on it (`closure`), as GraspIt! does for planning.
+//!
+//! The truth (the pose error, the object's true pose, its physics, the pads' reading of true
+//! contacts) is the `sim_world` crate's.
 //!
 //! Units: mm, radians (degrees only where a name says `_deg`), kg, N.
 
 pub mod catalog;
 pub mod closure;
-pub mod dynamics;
+pub mod contacts;
 pub mod ellipsoid;
-pub mod execute;
 pub mod geometry;
 pub mod grasp;
+pub mod mesh;
 pub mod object;
 pub mod scene;
-pub mod sensing;
 
 pub use catalog::{default_objects_dir, load_object, CatalogObject, SpecError, NOVEL_OBJECTS};
 pub use closure::{ClosureSettings, FingerStop, HandSimulator, MotionError};
-pub use execute::{analyse_in_scene, residual, GraspOutcome, SimWorld, WorldSettings};
 pub use grasp::{GraspPose, GraspSpec};
 pub use grasp_quality::{GraspAnalysis, QualitySettings};
-pub use object::{Object, PoseError, Primitive};
+pub use object::{Object, Primitive};
 pub use scene::Scene;
-pub use sensing::{TactileReading, TactileSettings};

@@ -3,7 +3,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly by design
 
 use std::io::Write;
-use world::{load_object, SimWorld, SpecError};
+use world::{load_object, SpecError};
 
 fn objects_dir() -> std::path::PathBuf {
     world::default_objects_dir()
@@ -112,7 +112,7 @@ fn tempdir(tag: &str) -> std::path::PathBuf {
 }
 
 #[test]
-fn obj_meshes_load_scaled_and_can_be_grasped() {
+fn obj_meshes_load_scaled_with_their_mass() {
     // A 0.06 m cube in metres, scale 1000: a 60 mm cube standing on the table.
     let dir = tempdir("mesh");
     let path = dir.join("cube.obj");
@@ -149,15 +149,7 @@ fn obj_meshes_load_scaled_and_can_be_grasped() {
         "60 mm cube at 0.5 g/cm^3, got {}",
         o.mass_kg
     );
-    let grasp = item.grasp(None).unwrap().to_pose().unwrap();
-    let sim = SimWorld::new(o.clone(), Default::default(), true, Default::default());
-    let out = sim.execute(&grasp.hand_in_object, grasp.spread).unwrap();
-    assert!(!out.tactile.contacts.is_empty());
-    assert!(
-        sim.simulator
-            .max_penetration(&sim.scene, &out.hand_pose, &out.joints)
-            < 0.05
-    );
+    assert!(item.grasp(None).unwrap().to_pose().is_ok());
     let bad = dir.join("empty.obj");
     std::fs::write(&bad, "# nothing\n").unwrap();
     let e = load_object(&format!("mesh:{}", bad.display()), &objects_dir())
@@ -179,7 +171,7 @@ fn obj_meshes_load_scaled_and_can_be_grasped() {
 }
 
 #[test]
-fn the_shipped_mesh_object_has_its_mass_and_can_be_grasped() {
+fn the_shipped_mesh_object_has_its_mass_and_size() {
     let item = load_object("novel:hex_can", &objects_dir()).unwrap();
     let o = &item.object;
     assert_eq!(o.mass_kg, 0.3);
@@ -187,12 +179,4 @@ fn the_shipped_mesh_object_has_its_mass_and_can_be_grasped() {
     assert!((o.aabb_max.y - 35.0).abs() < 1e-3, "{:?}", o.aabb_max);
     assert!((o.aabb_max.x - 30.31).abs() < 1e-2, "{:?}", o.aabb_max);
     assert!((o.aabb_max.z - 120.0).abs() < 1e-3);
-    let grasp = item.grasp(None).unwrap().to_pose().unwrap();
-    let sim = SimWorld::new(o.clone(), Default::default(), true, Default::default());
-    let out = sim.execute(&grasp.hand_in_object, grasp.spread).unwrap();
-    assert!(
-        out.tactile.contacts.len() >= 3,
-        "{}",
-        out.tactile.contacts.len()
-    );
 }

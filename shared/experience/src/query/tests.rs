@@ -6,11 +6,12 @@
 
 use super::distance::{grasp_distance, SoaContacts};
 use super::{ActualGrasp, ExperienceQuery, QuerySettings};
+use crate::build::replay_stable_grasp;
 use crate::schema::{BLOCK_ENTRIES, GROUP_BLOCKS};
 use crate::ExperienceDb;
 use rand::{Rng, SeedableRng};
+use sim_world::PoseError;
 use std::path::Path;
-use world::{load_object, PoseError, SimWorld, WorldSettings};
 
 impl ExperienceQuery<'_> {
     /// The k nearest stable grasps by the reference arithmetic and by the fast one, for
@@ -92,27 +93,9 @@ fn feel_random(
     rng: &mut rand_chacha::ChaCha8Rng,
     i: usize,
 ) -> Option<(f32, Vec<[f32; 3]>, Vec<u8>)> {
-    let error = PoseError {
-        x_mm: rng.random_range(-30.0..30.0),
-        y_mm: rng.random_range(-30.0..30.0),
-        theta_deg: rng.random_range(-20.0..20.0),
-    };
-    let stable = i % db.data().stable.len();
-    let item = load_object(&db.data().model_spec(stable), &world::default_objects_dir()).unwrap();
-    let grasp = item.grasp(None).unwrap().to_pose().unwrap();
-    let sim = SimWorld::new(
-        item.object.clone(),
-        error,
-        item.on_table,
-        WorldSettings::default(),
-    );
-    let o = sim.execute(&grasp.hand_in_object, grasp.spread).ok()?;
-    let c = &o.tactile.contacts;
-    Some((
-        o.joints.spread,
-        c.iter().map(|c| c.position.coords.into()).collect(),
-        c.iter().map(|c| c.cell as u8).collect(),
-    ))
+    let error = PoseError::sample_paper_ranges(rng);
+    let felt = replay_stable_grasp(db, i % db.data().stable.len(), error)?;
+    Some((felt.joints[0], felt.contacts, felt.cells))
 }
 
 #[test]

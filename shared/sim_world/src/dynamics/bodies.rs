@@ -9,13 +9,13 @@
 //! value, and a link body's pose is its kinematic link frame.
 
 use super::{DynamicsSettings, GRAVITY_MM_S2};
-use crate::object::Object;
 use hand::barrett;
 use hand::kinematics::{finger_base, link_poses};
 use hand::parry_bridge::{from_pose, to_pose};
 use hand::{Finger, HandJoints, LinkId};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use rapier3d::prelude::*;
+use world::object::Object;
 
 /// Collision groups: the table, the object, the hand.
 const TABLE: Group = Group::GROUP_1;
@@ -161,7 +161,7 @@ impl Physics {
 
         let mut mass = object
             .shape
-            .mass_properties(crate::object::DEFAULT_DENSITY_KG_PER_MM3);
+            .mass_properties(world::object::DEFAULT_DENSITY_KG_PER_MM3);
         mass.set_mass(object.mass_kg, true);
         let object_body = world.bodies.insert(
             RigidBodyBuilder::dynamic()

@@ -1,109 +1,18 @@
-//! What the hand senses once closed: the 96 tactile readings with the contacts of the
-//! active cells, and (for the grasp analysis, not visible to the pipeline) the contacts of
-//! every link with the object.
+//! Contacts between the hand's links and an object in a scene, hand frame: what the grasp
+//! analysis takes, for a model closed on by the planner as for the true scene. Not what the
+//! pads sense (that is the simulated world's `sensing`).
 
 use crate::closure::HandSimulator;
 use crate::scene::Scene;
 use grasp_quality::{spread_out, ObjectContact};
 use hand::parry_bridge::{from_glam_point, from_vec, to_glam_point, to_pose};
-use hand::{tactile_cells, HandJoints, LinkId, CELL_COUNT};
-use nalgebra::{Isometry3, Point3, Vector3};
-use parry3d::shape::Cuboid;
-use serde::{Deserialize, Serialize};
+use hand::{HandJoints, LinkId};
+use nalgebra::Isometry3;
 
 /// A gripping-surface sample this close to the object is part of the contact patch, mm.
 const PATCH_DISTANCE_MM: f32 = 1.0;
 
-/// Parameters of the simulated tactile pads.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct TactileSettings {
-    /// A cell is active when the object surface is within this distance of it, mm. Its
-    /// reading falls from 1 (touching) to 0 at this distance.
-    pub active_distance_mm: f32,
-}
-
-impl Default for TactileSettings {
-    fn default() -> Self {
-        TactileSettings {
-            active_distance_mm: 1.0,
-        }
-    }
-}
-
-/// One active cell, in the hand frame.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
-pub struct TactileContact {
-    pub cell: usize,
-    /// Cell centre, mm.
-    pub position: Point3<f32>,
-    /// The object's outward surface normal nearest the cell.
-    pub normal: Vector3<f32>,
-}
-
-/// The 96 readings and the contacts they imply.
-#[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct TactileReading {
-    pub readings: Vec<f32>,
-    pub contacts: Vec<TactileContact>,
-}
-
-impl TactileReading {
-    pub fn active_cells(&self) -> Vec<usize> {
-        self.contacts.iter().map(|c| c.cell).collect()
-    }
-}
-
 impl HandSimulator {
-    /// Reads the tactile pads of a hand at `hand_pose` (world) with `joints`.
-    pub fn read_tactile(
-        &self,
-        scene: &Scene,
-        hand_pose: &Isometry3<f32>,
-        joints: &HandJoints,
-        settings: &TactileSettings,
-    ) -> TactileReading {
-        let link_poses = hand::kinematics::link_poses(joints);
-        let world_to_hand = hand_pose.inverse();
-        let object_pose = to_pose(&scene.object_pose);
-        let reach = settings.active_distance_mm;
-        let mut near = [false; 7];
-        for link in LinkId::ALL {
-            let c = &self.colliders[link.index()];
-            let pose = c.shape_pose(&(hand_pose * link_poses[link.index()]));
-            near[link.index()] = scene.object_distance(c.shape.as_ref(), &pose) <= reach;
-        }
-        let mut readings = vec![0.0; CELL_COUNT];
-        let mut contacts = Vec::new();
-        for cell in tactile_cells() {
-            if !near[cell.link.index()] {
-                continue;
-            }
-            let cell_in_hand = cell.pose_in_hand(&link_poses[cell.link.index()]);
-            let pose = to_pose(&(hand_pose * cell_in_hand));
-            let h = cell.half_extents;
-            let shape = Cuboid::new(parry3d::math::Vector::new(h.x, h.y, h.z));
-            let Some(contact) = scene
-                .object
-                .shape
-                .contact(&object_pose, &shape, &pose, reach)
-            else {
-                continue;
-            };
-            let distance = contact.dist.max(0.0);
-            if distance > reach {
-                continue;
-            }
-            readings[cell.index] = (1.0 - distance / reach).max(1e-3);
-            contacts.push(TactileContact {
-                cell: cell.index,
-                position: Point3::from(cell_in_hand.translation.vector),
-                normal: world_to_hand.rotation * from_vec(contact.normal2),
-            });
-        }
-        TactileReading { readings, contacts }
-    }
-
     /// Contacts between the links and the object, hand frame: for each touching link, the
     /// patch where its gripping surface lies within `patch_distance_mm` of the object, as up
     /// to three of its points spread as far apart as possible (a line or face contact must

@@ -20,6 +20,8 @@ pub mod trial;
 
 pub use trial::{ClosureMotion, DynamicOutcome, DynamicWorld, Phase};
 
+use crate::settings_check::within;
+pub use crate::settings_check::BadSetting;
 use serde::{Deserialize, Serialize};
 
 /// One newton in the physics world's force unit (kg mm / s^2).
@@ -156,29 +158,6 @@ impl Default for ScoreThresholds {
             dropped_displacement_mm: 50.0,
             lost_contact_s: 0.1,
         }
-    }
-}
-
-/// A dynamics setting out of its range.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("{field} = {value}: {why}")]
-pub struct BadSetting {
-    pub field: &'static str,
-    pub value: f64,
-    pub why: &'static str,
-}
-
-fn within(
-    field: &'static str,
-    value: f64,
-    lo: f64,
-    hi: f64,
-    why: &'static str,
-) -> Result<(), BadSetting> {
-    if value.is_finite() && (lo..=hi).contains(&value) {
-        Ok(())
-    } else {
-        Err(BadSetting { field, value, why })
     }
 }
 

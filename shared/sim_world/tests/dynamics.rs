@@ -6,9 +6,10 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly by design
 
 use nalgebra::Isometry3;
+use sim_world::dynamics::{DynamicOutcome, DynamicWorld, DynamicsSettings, Phase, ScoreThresholds};
+use sim_world::{GraspOutcome, PoseError, WorldSettings};
 use std::sync::Arc;
-use world::dynamics::{DynamicOutcome, DynamicWorld, DynamicsSettings, Phase, ScoreThresholds};
-use world::{load_object, GraspOutcome, GraspSpec, Object, PoseError, Primitive, WorldSettings};
+use world::{load_object, GraspSpec, Object, Primitive};
 
 fn cylinder(mass_kg: f32) -> Arc<Object> {
     let p = Primitive::Cylinder {
@@ -149,7 +150,13 @@ fn closing_to_touch_moves_a_100_g_cylinder_less_than_2_mm_when_one_finger_touche
     // Felt where it stands: the cells active are those the object touches there.
     let scene = world::Scene::new(object, after, false);
     let sim = world::HandSimulator::new(Default::default());
-    let read = sim.read_tactile(&scene, &felt.hand_pose, &felt.joints, &Default::default());
+    let read = sim_world::sensing::read_tactile(
+        &sim,
+        &scene,
+        &felt.hand_pose,
+        &felt.joints,
+        &Default::default(),
+    );
     assert_eq!(read.active_cells(), felt.tactile.active_cells());
 }
 

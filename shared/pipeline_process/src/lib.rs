@@ -1,8 +1,26 @@
 //! What every pipeline process's `main` does: log to stderr (level from `RUST_LOG`, default
-//! info; colours only on a terminal), run, and turn an error into one line and exit code 1.
+//! info; colours only on a terminal), run, and turn an error into one line and exit code 1;
+//! the arguments every pipeline process takes; finding the pipeline's binaries and, under
+//! `cargo run`, bringing them up to date (`build`). Apart from `ipc` so that the message
+//! crate needs neither clap, nor a log subscriber, nor cargo.
+
+pub mod build;
 
 use std::io::IsTerminal;
 use std::path::PathBuf;
+
+/// The command-line arguments every pipeline process takes (the launcher passes them).
+#[derive(clap::Args, Clone, Debug)]
+pub struct ServiceArgs {
+    /// Prefix of the pipeline's service names and shared-memory files.
+    #[arg(long, default_value = "tgrasp")]
+    pub prefix: String,
+    /// How the process waits for messages: block (sleep until notified), busy-poll (never
+    /// sleep: lowest latency, a whole core), or spin-then-block:<microseconds> (poll that
+    /// long after the last message, then block).
+    #[arg(long, default_value = "block")]
+    pub idle: ipc::IdleStrategy,
+}
 
 /// Set by the launcher for its children, whose stderr is a pipe to it: `1` when the
 /// launcher's own stderr is a terminal (colour the log), `0` when not (plain text).
@@ -26,7 +44,7 @@ pub fn main<E: std::fmt::Display>(
     name: &str,
     run: impl FnOnce() -> Result<(), E>,
 ) -> std::process::ExitCode {
-    crate::serve::install_signal_handling();
+    ipc::install_signal_handling();
     private_files();
     tracing_subscriber::fmt()
         .with_env_filter(
@@ -38,7 +56,7 @@ pub fn main<E: std::fmt::Display>(
     match run() {
         Ok(()) => std::process::ExitCode::SUCCESS,
         // Asked to stop while starting (a receiver still opening, say): an orderly stop.
-        Err(_) if crate::serve::stop_requested() => std::process::ExitCode::SUCCESS,
+        Err(_) if ipc::stop_requested() => std::process::ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("{name}: error: {e:#}");
             std::process::ExitCode::FAILURE
@@ -77,7 +95,7 @@ pub fn cpu_time(pid: u32) -> Option<std::time::Duration> {
     Some(std::time::Duration::from_nanos(ns))
 }
 
-/// Why a pipeline binary cannot be found or built.
+/// Why a pipeline binary cannot be found.
 #[derive(Debug, thiserror::Error)]
 pub enum ProcessError {
     /// The running executable's own path is unknown, so no binary beside it can be found.
@@ -86,16 +104,6 @@ pub enum ProcessError {
     /// No file where the binary should be: build the workspace, or fix the path.
     #[error("binary {binary:?} not found (looked for {}); build the workspace first", .path.display())]
     NotFound { binary: String, path: PathBuf },
-    /// cargo itself could not be started.
-    #[error("running cargo build: {error}")]
-    CargoNotRun { error: std::io::Error },
-    /// `cargo build` ran and failed: its own output above says why.
-    #[error("building the pipeline's processes failed ({status})")]
-    BuildFailed { status: std::process::ExitStatus },
-}
-
-fn current_exe() -> Result<PathBuf, ProcessError> {
-    std::env::current_exe().map_err(|error| ProcessError::CurrentExe { error })
 }
 
 /// Where a pipeline binary is: a path as given, or a name beside the running executable.
@@ -103,7 +111,9 @@ pub fn sibling_binary(binary: &str) -> Result<PathBuf, ProcessError> {
     let path = if binary.contains('/') {
         PathBuf::from(binary)
     } else {
-        current_exe()?.with_file_name(binary)
+        std::env::current_exe()
+            .map_err(|error| ProcessError::CurrentExe { error })?
+            .with_file_name(binary)
     };
     if !path.is_file() {
         return Err(ProcessError::NotFound {
@@ -112,45 +122,4 @@ pub fn sibling_binary(binary: &str) -> Result<PathBuf, ProcessError> {
         });
     }
     Ok(path)
-}
-
-/// Under `cargo run` (CARGO is set), builds the workspace's binaries, in the running
-/// executable's own profile, when any of `binaries` is missing beside it: `cargo run
-/// --release -p launcher` then works on a fresh clone.
-pub fn build_missing_binaries<'a>(
-    binaries: impl IntoIterator<Item = &'a str>,
-) -> Result<(), ProcessError> {
-    if binaries.into_iter().all(|b| sibling_binary(b).is_ok()) {
-        return Ok(());
-    }
-    build_sibling_binaries()
-}
-
-/// Under `cargo run` (CARGO is set), brings the workspace's binaries beside the running
-/// executable up to date (a no-op when they are). Without cargo, does nothing.
-pub fn build_sibling_binaries() -> Result<(), ProcessError> {
-    let Some(cargo) = std::env::var_os("CARGO") else {
-        return Ok(());
-    };
-    let exe = current_exe()?;
-    let profile = match exe
-        .parent()
-        .and_then(|d| d.file_name())
-        .and_then(|n| n.to_str())
-    {
-        Some("debug") => "dev".to_string(),
-        Some(dir) => dir.to_string(),
-        None => return Ok(()),
-    };
-    eprintln!(
-        "building the pipeline's processes (cargo build --profile {profile} --workspace --bins)"
-    );
-    let status = std::process::Command::new(cargo)
-        .args(["build", "--profile", &profile, "--workspace", "--bins"])
-        .status()
-        .map_err(|error| ProcessError::CargoNotRun { error })?;
-    if !status.success() {
-        return Err(ProcessError::BuildFailed { status });
-    }
-    Ok(())
 }

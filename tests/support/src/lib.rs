@@ -2,7 +2,13 @@
 //! the stability estimate and the experience query service, on the shared trial loop. Tests
 //! of the real processes compare what came over iceoryx2 with this.
 //!
-//! Included by path (`#[path = ...] mod in_process;`) from the tests that need it.
+//! A dev-dependency of the tests that need it (`test_support`), with what several test
+//! crates share: a test pipeline's files and runner (`pipeline`), the launcher's tests'
+//! commands and config (`launcher`), running a command-line tool (`cli`).
+
+pub mod cli;
+pub mod launcher;
+pub mod pipeline;
 
 use std::path::Path;
 use std::sync::Arc;
@@ -32,7 +38,7 @@ pub fn expected_trial(
         _reserved: 0,
     };
     let (object, error) = (Arc::clone(&item.object), sim_hand::pose_error_of(&setup));
-    let settings = world::WorldSettings::default();
+    let settings = sim_world::WorldSettings::default();
     let hand = if dynamic {
         sim_hand::SimHand::dynamic(
             object,
@@ -59,7 +65,7 @@ pub fn expected_trial(
         max_adjustments,
         ..trial::LoopSettings::default()
     };
-    let service = experience_query::ExperienceQueryService::new(
+    let advisor = advice::ExperienceAdvisor::new(
         experience::ExperienceDb::open(db).expect("database"),
         experience::query::QuerySettings::default(),
     );
@@ -68,25 +74,6 @@ pub fn expected_trial(
         trial::TrialLoop::new(&setup.start(), hand, settings),
         &command,
         &mut |f: &ipc::TactileFrame| estimate.judge(f, 0).expect("a valid frame"),
-        &mut ServiceAdvisor(&service),
+        &mut &advisor,
     )
-}
-
-/// The experience query service answering in-process, frames and explorations alike.
-struct ServiceAdvisor<'a>(&'a experience_query::ExperienceQueryService);
-
-impl trial::Advisor for ServiceAdvisor<'_> {
-    fn advise(
-        &mut self,
-        frame: &ipc::TactileFrame,
-        verdict: &ipc::StabilityVerdict,
-    ) -> ipc::Adjustment {
-        self.0.adjustment_for(frame, verdict, 0)
-    }
-
-    fn explored(&mut self, exploration: &ipc::ExplorationResult) -> ipc::Adjustment {
-        self.0
-            .answer_exploration(exploration, 0)
-            .unwrap_or_else(|_| ipc::Adjustment::no_local_plan(exploration))
-    }
 }

@@ -23,15 +23,16 @@
 use super::bodies::Physics;
 use super::fingers::{Closing, DrivePhase, FingerDrive};
 use super::{DynamicsSettings, ScoreThresholds};
-use crate::closure::{FingerStop, HandSimulator, MotionError};
 use crate::execute::{GraspOutcome, WorldSettings};
-use crate::object::{Object, PoseError};
-use crate::scene::Scene;
+use crate::PoseError;
 use grasp_quality::GraspAnalysis;
 use hand::Finger;
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use serde::Serialize;
 use std::sync::Arc;
+use world::closure::{FingerStop, HandSimulator, MotionError};
+use world::scene::Scene;
+use world::Object;
 
 /// A phase of the grasp's end: where the object moved too much, or fell (only in the lift or
 /// the shake).
@@ -291,7 +292,8 @@ impl DynamicWorld {
         let hand_pose = self.hand_pose();
         let joints = self.physics.joints(self.spread);
         let finger_stops: [FingerStop; 3] = [0, 1, 2].map(|f| self.fingers[f].stop);
-        let tactile = self.simulator.read_tactile(
+        let tactile = crate::sensing::read_tactile(
+            &self.simulator,
             &self.scene(),
             &hand_pose,
             &joints,

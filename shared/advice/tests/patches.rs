@@ -5,16 +5,17 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly by design
 
-use experience_query::local::{
+use advice::patches::{
     fitted_patches, plan_on_patches, under_uncertainty, LocalGeometryError, LocalGeometrySettings,
     PatchTarget, PATCH_UNCERTAINTY,
 };
 use ipc::{ExplorationResult, Header};
 use local_geometry::{fit_patches, ContactPoint, FitSettings, Patch, RegionSettings};
 use sim_hand::SimHand;
+use sim_world::{PoseError, WorldSettings};
 use trial::exploration::{explore, ExplorationPattern};
 use trial::Hand;
-use world::{load_object, PoseError, WorldSettings};
+use world::load_object;
 
 /// Grasps `spec` with `grasp` under `error`, explores with the default pattern: what the
 /// pads felt, as the executor sends it to the experience query.

@@ -4,8 +4,9 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly by design
 
 use nalgebra::Point3;
+use sim_world::{PoseError, SimWorld, WorldSettings};
 use std::sync::Arc;
-use world::{load_object, CatalogObject, GraspSpec, PoseError, Primitive, SimWorld, WorldSettings};
+use world::{load_object, CatalogObject, GraspSpec, Primitive};
 
 /// The paper's Fig. 4 primitive ranges as configs/db.toml has them (the dimensions the paper
 /// leaves open, and boxes to 95 mm: see `a_box_as_wide_as_the_knuckle_span_has_no_side_grasp`).
@@ -48,12 +49,7 @@ fn all_objects() -> Vec<CatalogObject> {
 }
 
 fn world_for(item: &CatalogObject, error: PoseError) -> SimWorld {
-    SimWorld::new(
-        item.object.clone(),
-        error,
-        item.on_table,
-        WorldSettings::default(),
-    )
+    SimWorld::of_item(item, error)
 }
 
 #[test]
@@ -256,4 +252,21 @@ fn a_grasp_that_holds_its_weight_fails_the_shake_with_little_friction() {
     }
     let mu = found.expect("no friction at which the lift holds and the shake does not");
     eprintln!("lift holds but shake fails at friction {mu}");
+}
+
+#[test]
+fn the_shipped_mesh_object_is_grasped_without_penetration() {
+    let item = catalog("novel:hex_can");
+    let grasp = item.grasp(None).unwrap().to_pose().unwrap();
+    let sim = world_for(&item, PoseError::default());
+    let out = sim.execute(&grasp.hand_in_object, grasp.spread).unwrap();
+    assert!(
+        out.tactile.contacts.len() >= 3,
+        "{}",
+        out.tactile.contacts.len()
+    );
+    let depth = sim
+        .simulator
+        .max_penetration(&sim.scene, &out.hand_pose, &out.joints);
+    assert!(depth < 0.05, "penetration {depth} mm");
 }

@@ -6,10 +6,10 @@
 //! given only when the planned grasp holds under the patches' uncertainty
 //! ([`PATCH_UNCERTAINTY`]) and is clearly better than the explored grasp on the same patches.
 //!
-//! It lives in the experience-query process because it answers the same question the
-//! database does ("this grasp is unstable: how should the hand move?") for the frames the
-//! database cannot answer, and the executor already waits for that answer there; a process
-//! of its own would add a hop and a restart to supervise for no separation gained.
+//! Here, beside Algorithm 1, rather than in `planner` or `local_geometry`: it answers the
+//! same question the database does ("this grasp is unstable: how should the hand move?") from
+//! the exploration message the executor sends, while those two crates know nothing of the
+//! wire. The experience-query process serves it; the offline tools call it in-process.
 
 use hand::parry_bridge::{from_glam_point, to_glam_point};
 use ipc::{ExplorationResult, MAX_PATCHES};

@@ -2,16 +2,17 @@
 //! quasi-static analysis. This is what the hand executor, the database builder and the probe
 //! all run.
 
-use crate::closure::{ClosureSettings, FingerStop, HandSimulator, MotionError};
-use crate::grasp::GraspPose;
-use crate::object::{Object, PoseError};
-use crate::scene::Scene;
 use crate::sensing::{TactileReading, TactileSettings};
+use crate::PoseError;
 use grasp_quality::{analyse_grasp, GraspAnalysis, ObjectContact, QualitySettings};
 use hand::HandJoints;
 use nalgebra::{Isometry3, Vector3};
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
+use world::closure::{ClosureSettings, FingerStop, HandSimulator, MotionError};
+use world::grasp::GraspPose;
+use world::scene::Scene;
+use world::Object;
 
 /// All the parameters of the simulated world.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -41,6 +42,17 @@ pub struct SimWorld {
 }
 
 impl SimWorld {
+    /// A catalog object where the pose error puts it, on the table if its entry says so, in
+    /// the default world.
+    pub fn of_item(item: &world::CatalogObject, pose_error: PoseError) -> Self {
+        Self::new(
+            item.object.clone(),
+            pose_error,
+            item.on_table,
+            WorldSettings::default(),
+        )
+    }
+
     /// An object at its nominal pose (the world origin) shifted by a pose error.
     pub fn new(
         object: Arc<Object>,
@@ -108,9 +120,13 @@ impl SimWorld {
     /// Closes the hand where it is.
     pub fn close_at(&self, hand_pose: Isometry3<f32>, spread: f32) -> GraspOutcome {
         let (joints, finger_stops) = self.simulator.close(&self.scene, &hand_pose, spread);
-        let tactile =
-            self.simulator
-                .read_tactile(&self.scene, &hand_pose, &joints, &self.settings.tactile);
+        let tactile = crate::sensing::read_tactile(
+            &self.simulator,
+            &self.scene,
+            &hand_pose,
+            &joints,
+            &self.settings.tactile,
+        );
         GraspOutcome {
             hand_pose,
             joints,

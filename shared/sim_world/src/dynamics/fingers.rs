@@ -16,10 +16,10 @@
 
 use super::bodies::Physics;
 use super::{DynamicsSettings, N_M};
-use crate::closure::FingerStop;
 use hand::{barrett, Finger, LinkId};
 use rapier3d::prelude::{ImpulseJointHandle, JointAxis, MotorModel};
 use std::collections::VecDeque;
+use world::closure::FingerStop;
 
 /// A held joint pushes on with its drive torque when this far short of its hold angle, rad:
 /// the hold is a spring that gives the drive torque at this offset.
