@@ -82,7 +82,7 @@ pub fn scaled(data: &ExperienceData, factor: u32) -> ExperienceData {
     out.neighbourhood_pad_bounds.clear();
     out.neighbourhood_pad_counts.clear();
     out.neighbourhood_spreads.clear();
-    experience::build::add_blocks(&mut out);
+    experience_build::add_blocks(&mut out);
     out
 }
 

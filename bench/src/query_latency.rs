@@ -68,7 +68,7 @@ fn subset(data: &ExperienceData, step: usize) -> ExperienceData {
                 .push((out.local_contacts.len() / 3) as u32);
         }
     }
-    experience::build::add_blocks(&mut out);
+    experience_build::add_blocks(&mut out);
     out
 }
 

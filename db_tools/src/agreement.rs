@@ -104,7 +104,7 @@ struct Draw {
 fn draws(args: &AgreementArgs) -> Result<Vec<Draw>> {
     let config = config::DbConfig::load(&args.db_config)?;
     let models = config.primitives.models();
-    let grid = experience::build::grid_points(&config);
+    let grid = experience_build::grid_points(&config);
     anyhow::ensure!(
         !models.is_empty() && !grid.is_empty(),
         "{}: no models or no grid points",

@@ -44,7 +44,7 @@ pub fn build(args: &BuildArgs) -> Result<()> {
         bar.set_message("building");
         bar
     });
-    let data = experience::build_reporting(
+    let data = experience_build::build_reporting(
         &config,
         &text,
         threads,

@@ -15,7 +15,8 @@ fn answers_an_unstable_frame_across_processes_and_stops_cleanly() {
     let prefix = ipc::testing::unique_prefix("experience_query");
     let db = std::env::temp_dir().join(format!("{prefix}.rkyv"));
     let config = config::DbConfig::parse(CONFIG, Path::new("test.toml")).unwrap();
-    let data = experience::build(&config, CONFIG, 2, &experience::Progress::default()).unwrap();
+    let data = experience_build::build(&config, CONFIG, 2, &experience_build::Progress::default())
+        .unwrap();
     experience::write_database(&data, &db).unwrap();
 
     let process = ipc::testing::ServiceProcess::start(
@@ -110,7 +111,8 @@ fn a_database_with_one_bit_flipped_is_refused_at_start() {
     let prefix = ipc::testing::unique_prefix("experience_query_flip");
     let db = std::env::temp_dir().join(format!("{prefix}.rkyv"));
     let config = config::DbConfig::parse(CONFIG, Path::new("test.toml")).unwrap();
-    let data = experience::build(&config, CONFIG, 2, &experience::Progress::default()).unwrap();
+    let data = experience_build::build(&config, CONFIG, 2, &experience_build::Progress::default())
+        .unwrap();
     experience::write_database(&data, &db).unwrap();
     let mut bytes = std::fs::read(&db).unwrap();
     let at = bytes.len() / 2;

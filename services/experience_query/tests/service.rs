@@ -16,7 +16,8 @@ fn service() -> ExperienceQueryService {
 
 fn service_with(settings: QuerySettings) -> ExperienceQueryService {
     let config = config::DbConfig::parse(CONFIG, Path::new("test.toml")).unwrap();
-    let data = experience::build(&config, CONFIG, 2, &experience::Progress::default()).unwrap();
+    let data = experience_build::build(&config, CONFIG, 2, &experience_build::Progress::default())
+        .unwrap();
     // One file per call: the tests of this binary run in parallel.
     static NEXT: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
     let n = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
@@ -221,7 +222,8 @@ fn an_answer_outside_the_database_envelope_is_withheld_and_counted() {
 
 fn service_db() -> ExperienceDb {
     let config = config::DbConfig::parse(CONFIG, Path::new("test.toml")).unwrap();
-    let data = experience::build(&config, CONFIG, 2, &experience::Progress::default()).unwrap();
+    let data = experience_build::build(&config, CONFIG, 2, &experience_build::Progress::default())
+        .unwrap();
     static NEXT: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
     let n = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
     let path = std::env::temp_dir().join(format!("tgrasp-eqdb-{}-{n}.rkyv", std::process::id()));

@@ -21,7 +21,9 @@ fn database() -> PathBuf {
     static PATH: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
     PATH.get_or_init(|| {
         let config = config::DbConfig::parse(CONFIG, Path::new("test.toml")).unwrap();
-        let data = experience::build(&config, CONFIG, 2, &experience::Progress::default()).unwrap();
+        let data =
+            experience_build::build(&config, CONFIG, 2, &experience_build::Progress::default())
+                .unwrap();
         let path = Path::new(env!("CARGO_TARGET_TMPDIR")).join("hand-executor-trial-db.rkyv");
         experience::write_database(&data, &path).unwrap();
         path

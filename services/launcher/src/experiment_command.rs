@@ -72,7 +72,7 @@ fn build_database(db_config: &Path, path: &Path) -> Result<()> {
         )
         .expect("a valid template"),
     );
-    let data = experience::build_reporting(
+    let data = experience_build::build_reporting(
         &config,
         &text,
         threads,

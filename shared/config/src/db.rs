@@ -2,7 +2,7 @@
 
 use crate::ConfigError;
 use serde::{Deserialize, Serialize};
-use sim_world::WorldSettings;
+use sim_settings::WorldSettings;
 use std::path::Path;
 use world::Primitive;
 

@@ -96,11 +96,11 @@ pub struct ExperimentConfig {
     pub planner: PlannerConfig,
     /// What counts as held firmly (score 1) and as dropped, in the dynamic world.
     #[serde(default)]
-    pub score: sim_world::dynamics::ScoreThresholds,
+    pub score: sim_settings::dynamics::ScoreThresholds,
     /// The dynamic world's figures (torques, speeds, time step), each with its source in
-    /// `sim_world::dynamics::DynamicsSettings`; every key optional.
+    /// `sim_settings::dynamics::DynamicsSettings`; every key optional.
     #[serde(default)]
-    pub dynamics: sim_world::dynamics::DynamicsSettings,
+    pub dynamics: sim_settings::dynamics::DynamicsSettings,
 }
 
 impl ExperimentConfig {

@@ -5,7 +5,6 @@
 
 mod common;
 
-use experience::build::replay_stable_grasp;
 use experience::query::{
     grasp_distance, weighted_average, ActualGrasp, Decision, ExperienceQuery, QuerySettings,
 };
@@ -162,7 +161,7 @@ fn feel(
     stable: usize,
     error: PoseError,
 ) -> Option<(f32, Vec<[f32; 3]>, Vec<u8>)> {
-    let felt = replay_stable_grasp(db, stable, error)?;
+    let felt = experience_build::replay_grasp(&db.data().model_spec(stable), error)?;
     Some((felt.joints[0], felt.contacts, felt.cells))
 }
 
@@ -348,7 +347,7 @@ fn synthetic(entries: &[(f32, Vec<CellContact>)]) -> ExperienceDb {
         d.local_pad_bounds.extend_from_slice(&boxes);
         d.local_pad_counts.extend_from_slice(&counts);
     }
-    experience::build::add_blocks(&mut d);
+    experience_build::add_blocks(&mut d);
     let path = common::temp_dir("synthetic").join("db.rkyv");
     experience::write_database(&d, &path).unwrap();
     let db = ExperienceDb::open(&path).unwrap();

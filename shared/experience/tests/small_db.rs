@@ -75,7 +75,7 @@ fn small_database_holds_every_model_stable_grasp_and_entry() {
 
 #[test]
 fn adjustment_returns_the_hand_to_the_stable_pose_relative_to_the_moved_object() {
-    use experience::build::undoing_adjustment;
+    use experience_build::undoing_adjustment;
     let hand = Isometry3::new(Vector3::new(0.0, -30.0, 75.0), Vector3::new(1.2, 0.3, -0.4));
     let error = sim_world::PoseError {
         x_mm: 25.0,

@@ -2,26 +2,18 @@
 //! quasi-static analysis. This is what the hand executor, the database builder and the probe
 //! all run.
 
-use crate::sensing::{TactileReading, TactileSettings};
+use crate::sensing::TactileReading;
 use crate::PoseError;
 use grasp_quality::{analyse_grasp, GraspAnalysis, ObjectContact, QualitySettings};
 use hand::HandJoints;
 use nalgebra::{Isometry3, Vector3};
-use serde::{Deserialize, Serialize};
 use std::sync::Arc;
-use world::closure::{ClosureSettings, FingerStop, HandSimulator, MotionError};
+use world::closure::{FingerStop, HandSimulator, MotionError};
 use world::grasp::GraspPose;
 use world::scene::Scene;
 use world::Object;
 
-/// All the parameters of the simulated world.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct WorldSettings {
-    pub closure: ClosureSettings,
-    pub tactile: TactileSettings,
-    pub quality: QualitySettings,
-}
+pub use sim_settings::WorldSettings;
 
 /// What one executed grasp produced.
 #[derive(Clone, Debug, PartialEq)]

@@ -6,26 +6,11 @@ use hand::parry_bridge::{from_vec, to_pose};
 use hand::{tactile_cells, HandJoints, LinkId, CELL_COUNT};
 use nalgebra::{Isometry3, Point3, Vector3};
 use parry3d::shape::Cuboid;
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 use world::closure::HandSimulator;
 use world::scene::Scene;
 
-/// Parameters of the simulated tactile pads.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct TactileSettings {
-    /// A cell is active when the object surface is within this distance of it, mm. Its
-    /// reading falls from 1 (touching) to 0 at this distance.
-    pub active_distance_mm: f32,
-}
-
-impl Default for TactileSettings {
-    fn default() -> Self {
-        TactileSettings {
-            active_distance_mm: 1.0,
-        }
-    }
-}
+pub use sim_settings::TactileSettings;
 
 /// One active cell, in the hand frame.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]

@@ -155,7 +155,7 @@ struct Draw {
 
 fn draws(db_config: &config::DbConfig, plan: &DataPlan) -> Result<Vec<Draw>, TrainError> {
     let models = db_config.primitives.models();
-    let grid = experience::build::grid_points(db_config);
+    let grid = experience_build::grid_points(db_config);
     if models.is_empty() || grid.is_empty() {
         return Err(TrainError::NoGrasps);
     }

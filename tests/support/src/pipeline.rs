@@ -31,11 +31,11 @@ impl ScratchFiles {
         let config =
             config::DbConfig::parse(SMALL_DB_CONFIG, Path::new("db.toml")).expect("db config");
         experience::write_database(
-            &experience::build(
+            &experience_build::build(
                 &config,
                 SMALL_DB_CONFIG,
                 2,
-                &experience::Progress::default(),
+                &experience_build::Progress::default(),
             )
             .expect("database"),
             &db,

@@ -6,7 +6,6 @@
 
 use super::distance::{grasp_distance, SoaContacts};
 use super::{ActualGrasp, ExperienceQuery, QuerySettings};
-use crate::build::replay_stable_grasp;
 use crate::schema::{BLOCK_ENTRIES, GROUP_BLOCKS};
 use crate::ExperienceDb;
 use rand::{Rng, SeedableRng};
@@ -74,11 +73,12 @@ fn sorted_n_values(mut all: Vec<f32>, n: usize) -> Vec<f32> {
 fn wide_db() -> ExperienceDb {
     let text = include_str!("../../../../tests/data/db-wide.toml");
     let config = config::DbConfig::parse(text, Path::new("db-wide.toml")).unwrap();
-    let data = crate::build(&config, text, 2, &crate::Progress::default()).unwrap();
     let dir = std::env::temp_dir().join(format!("tgrasp-exp-query-unit-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("wide.rkyv");
-    crate::write_database(&data, &path).unwrap();
+    // Built by the builder's crate, read by this one: they share the file, not the types.
+    let progress = experience_build::Progress::default();
+    experience_build::build_database_file(&config, text, 2, &progress, &path).unwrap();
     let db = ExperienceDb::open(&path).unwrap();
     // The map keeps the data alive; the file can go.
     std::fs::remove_file(&path).unwrap();
@@ -94,7 +94,8 @@ fn feel_random(
     i: usize,
 ) -> Option<(f32, Vec<[f32; 3]>, Vec<u8>)> {
     let error = PoseError::sample_paper_ranges(rng);
-    let felt = replay_stable_grasp(db, i % db.data().stable.len(), error)?;
+    let spec = db.data().model_spec(i % db.data().stable.len());
+    let felt = experience_build::replay_grasp(&spec, error)?;
     Some((felt.joints[0], felt.contacts, felt.cells))
 }
 

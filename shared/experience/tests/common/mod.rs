@@ -2,7 +2,8 @@
 
 #![allow(dead_code, clippy::unwrap_used, clippy::expect_used)]
 
-use experience::{build, write_database, ExperienceData, Progress};
+use experience::{write_database, ExperienceData};
+use experience_build::{build, Progress};
 use std::path::{Path, PathBuf};
 
 /// Test database configs, shared by the crates' tests (tests/data/ at the workspace root).

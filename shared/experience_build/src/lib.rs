@@ -1,13 +1,13 @@
-//! Building the database: find the stable grasps on every primitive model, then simulate the
+//! Building the experience database (the `experience` crate's schema): find the stable grasps on every primitive model, then simulate the
 //! grasps perturbed around each one on the configured grid, on every core.
 //!
 //! Deterministic: the simulation has no randomness and every result lands at the index of
 //! its job, whatever thread ran it, so the same config gives the same bytes.
 
-use crate::schema::{
+use config::DbConfig;
+use experience::schema::{
     quantise_normal, quantise_reading, ExperienceData, ModelRecord, StableGraspRecord, READINGS,
 };
-use config::DbConfig;
 use hand::pose_to_array;
 use nalgebra::Isometry3;
 use sim_world::{GraspOutcome, PoseError, SimWorld};
@@ -91,20 +91,39 @@ impl GraspRecord {
     }
 }
 
-/// The database's stable grasp `stable` closed on its own model with a pose error, in the
-/// quasi-static world at its default settings, recorded as the builder records a grasp (None
-/// when the approach is blocked): how checks ask the query about a situation it knows.
-pub fn replay_stable_grasp(
-    db: &crate::ExperienceDb,
-    stable: usize,
-    error: PoseError,
-) -> Option<GraspRecord> {
-    let item =
-        world::load_object(&db.data().model_spec(stable), &world::default_objects_dir()).ok()?;
+/// The model `spec` (one of the database's: `ExperienceData::model_spec`) closed on with its
+/// own grasp and a pose error, in the quasi-static world at its default settings, recorded as
+/// the builder records a grasp (None when the approach is blocked): how checks ask the query
+/// about a situation the database knows.
+pub fn replay_grasp(spec: &str, error: PoseError) -> Option<GraspRecord> {
+    let item = world::load_object(spec, &world::default_objects_dir()).ok()?;
     let grasp = item.grasp(None).ok()?.to_pose().ok()?;
     let sim = SimWorld::of_item(&item, error);
     let outcome = sim.execute(&grasp.hand_in_object, grasp.spread).ok()?;
     Some(GraspRecord::from_outcome(&outcome))
+}
+
+/// Builds the database of `config` (its text stored for `inspect`) and writes it to `path`
+/// atomically.
+pub fn build_database_file(
+    config: &DbConfig,
+    config_text: &str,
+    threads: usize,
+    progress: &Progress,
+    path: &std::path::Path,
+) -> Result<(), BuildFileError> {
+    let data = build(config, config_text, threads, progress)?;
+    experience::write_database(&data, path)?;
+    Ok(())
+}
+
+/// A database that could not be built or written.
+#[derive(Debug, thiserror::Error)]
+pub enum BuildFileError {
+    #[error(transparent)]
+    Build(#[from] BuildError),
+    #[error(transparent)]
+    Write(#[from] experience::DbError),
 }
 
 /// The adjustment that undoes a pose error for a hand planned at `hand` (object frame, the
@@ -328,7 +347,7 @@ pub fn build(
         data.local_readings.extend_from_slice(&record.readings);
         data.local_contacts.extend(record.contacts.iter().flatten());
         data.local_normals.extend(record.normals.iter().flatten());
-        let (boxes, counts) = crate::schema::pad_bounds(&record.contacts, &record.cells);
+        let (boxes, counts) = experience::schema::pad_bounds(&record.contacts, &record.cells);
         data.local_pad_bounds.extend_from_slice(&boxes);
         data.local_pad_counts.extend_from_slice(&counts);
         data.local_contact_offsets
@@ -341,15 +360,15 @@ pub fn build(
 /// Union of bounds: boxes joined, fewest contacts per pad over the members that have any
 /// contacts (0 on every pad when none has: the empty boxes tell that), spread range joined.
 struct BoundsUnion {
-    boxes: [f32; crate::schema::PAD_BOUNDS_LEN],
-    min_counts: [u8; crate::schema::PADS],
+    boxes: [f32; experience::schema::PAD_BOUNDS_LEN],
+    min_counts: [u8; experience::schema::PADS],
     spreads: [f32; 2],
     any: bool,
 }
 
 impl BoundsUnion {
     fn new() -> Self {
-        use crate::schema::{PADS, PAD_BOUNDS_LEN};
+        use experience::schema::{PADS, PAD_BOUNDS_LEN};
         let mut boxes = [0f32; PAD_BOUNDS_LEN];
         for p in 0..PADS {
             boxes[6 * p..6 * p + 3].fill(f32::INFINITY);
@@ -374,7 +393,7 @@ impl BoundsUnion {
         for (m, &c) in self.min_counts.iter_mut().zip(counts) {
             *m = (*m).min(c);
         }
-        for p in 0..crate::schema::PADS {
+        for p in 0..experience::schema::PADS {
             for k in 0..3 {
                 self.boxes[6 * p + k] = self.boxes[6 * p + k].min(boxes[6 * p + k]);
                 self.boxes[6 * p + 3 + k] = self.boxes[6 * p + 3 + k].max(boxes[6 * p + 3 + k]);
@@ -384,7 +403,7 @@ impl BoundsUnion {
 
     fn push_into(mut self, boxes: &mut Vec<f32>, counts: &mut Vec<u8>, spreads: &mut Vec<f32>) {
         if !self.any {
-            self.min_counts = [0; crate::schema::PADS];
+            self.min_counts = [0; experience::schema::PADS];
         }
         boxes.extend_from_slice(&self.boxes);
         counts.extend_from_slice(&self.min_counts);
@@ -394,7 +413,7 @@ impl BoundsUnion {
 
 /// The per-block and per-group bounds of the query (see `ExperienceData::block_pad_bounds`).
 pub fn add_blocks(data: &mut ExperienceData) {
-    use crate::schema::{BLOCK_ENTRIES, GROUP_BLOCKS, JOINTS, PADS, PAD_BOUNDS_LEN};
+    use experience::schema::{BLOCK_ENTRIES, GROUP_BLOCKS, JOINTS, PADS, PAD_BOUNDS_LEN};
     let entries = data.local_entries();
     let union_of_entries = |data: &ExperienceData, range: std::ops::Range<usize>| {
         let mut union = BoundsUnion::new();
