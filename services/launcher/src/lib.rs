@@ -13,3 +13,14 @@ pub mod status;
 mod stdout;
 pub mod supervisor;
 mod tables;
+
+use std::path::PathBuf;
+
+/// What a pipeline run is given besides its config.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    /// The experiment config, for the processes that read one.
+    pub experiment: PathBuf,
+    /// Record every message into this MCAP file.
+    pub record: Option<PathBuf>,
+}

@@ -2,7 +2,7 @@
 //! (for `tgrasp status`) and, when asked, recorded into an MCAP file (`recording`).
 
 use crate::stdout::say;
-use crate::supervisor::RunOptions;
+use crate::RunOptions;
 use anyhow::{Context, Result};
 use recording::{Recorder, RecordingWriter, SceneBuilder, Service};
 use std::collections::BTreeMap;

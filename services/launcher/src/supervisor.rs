@@ -4,6 +4,7 @@
 //! on every way out.
 
 use crate::stdout::say;
+pub use crate::RunOptions;
 use crate::{lifetime, record, status};
 use anyhow::{bail, Context, Result};
 use config::{PipelineConfig, Restart, StabilityJudge};
@@ -205,15 +206,6 @@ impl Drop for Pipeline {
             eprintln!("tgrasp: removing the shared memory of {}: {e}", self.prefix);
         }
     }
-}
-
-/// What a pipeline run is given besides its config.
-#[derive(Debug, Clone)]
-pub struct RunOptions {
-    /// The experiment config, for the processes that read one.
-    pub experiment: PathBuf,
-    /// Record every message into this MCAP file.
-    pub record: Option<PathBuf>,
 }
 
 /// Starts the pipeline, calls `job` (with the prefix) on every supervision round until it

@@ -1,9 +1,8 @@
 //! The numbered codes the pipeline puts on the wire (u32 fields of the messages) and writes
 //! into the results by name: why a trial ended below 1, what became of an attempt, where the
-//! object moved or fell, which closure a frame was read in. Each is declared once, as a list
+//! object moved or fell, which closure a frame was read in, what the experience query
+//! decided. Each is declared once, as a list
 //! of (variant, number, name); the conversions come from that list.
-
-use crate::messages::Decision;
 
 /// Declares a wire code: the enum with its numbers, `ALL` in order, `from_u32`, `name` and
 /// `from_name`, all from one list.
@@ -80,6 +79,23 @@ wire_code! {
         /// No grasp found (an object the planner cannot grasp, a budget spent): the trial
         /// ends with `FailReason::NoGraspFound` instead of waiting for a command.
         NoGraspFound = 1 => "no_grasp_found",
+    }
+}
+
+wire_code! {
+    /// What the experience query answers (the paper's Fig. 2 and Algorithm 1).
+    pub enum Decision {
+        CloseEnough = 0 => "close_enough",
+        Adjust = 1 => "adjust",
+        /// Farther than t2 from all experience, and no grasp from local geometry either (not
+        /// asked: the path is off or the verdict not confident the grasp fails; or nothing
+        /// could be planned on what the hand felt): lift as it is.
+        NoSimilarExperience = 2 => "no_similar_experience",
+        /// Farther than t2 from all experience: explore the local geometry and send what the
+        /// pads felt (`ExplorationResult`); the answer to that follows.
+        Explore = 3 => "explore",
+        /// An adjustment planned on the quadratic patches fitted to the explored points.
+        LocalGeometry = 4 => "local_geometry",
     }
 }
 

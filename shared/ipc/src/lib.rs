@@ -4,6 +4,7 @@
 
 pub mod channel;
 pub mod codes;
+pub mod error;
 pub mod limits;
 pub mod messages;
 pub mod names;
@@ -14,7 +15,8 @@ pub mod testing;
 pub mod validation;
 
 pub use channel::{open_node, subscriber_pids, Receiver, Sender, Tap, TransportError};
-pub use codes::{AttemptDecision, ClosurePhase, FailReason, MotionPhase, PlanOutcome};
+pub use codes::{AttemptDecision, ClosurePhase, Decision, FailReason, MotionPhase, PlanOutcome};
+pub use error::MessageError;
 pub use limits::{AdjustmentLimits, MAX_OBJECTS, MAX_POSE_ERROR, MAX_POSITION_MM};
 pub use messages::*;
 pub use names::{PrefixError, ServiceNames};
@@ -26,4 +28,3 @@ pub use node::{
 pub use serve::{
     install_signal_handling, serve, serve_until, stop_requested, IdleStrategy, Inbox, ServeOptions,
 };
-pub use validation::MessageError;

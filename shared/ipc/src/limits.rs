@@ -1,8 +1,8 @@
 //! The bounds a message's numbers must keep: poses within reach, object indices, injected
 //! pose errors, and the adjustment a database can give before it may reach the hand.
 
+use crate::error::MessageError;
 use crate::messages::Adjustment;
-use crate::validation::MessageError;
 
 /// Largest |position| a pose in the pipeline's messages may have, mm: the workspace of a hand
 /// on an arm over a table is well under this; anything beyond is a damaged or forged number.

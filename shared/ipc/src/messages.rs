@@ -6,7 +6,7 @@
 //! Units: mm, radians, nanoseconds since the UNIX epoch (CLOCK_REALTIME, shared by every
 //! process on the machine). Poses are `[x, y, z, qw, qx, qy, qz]`.
 
-use crate::codes::{AttemptDecision, ClosurePhase, FailReason, MotionPhase, PlanOutcome};
+use crate::codes::{AttemptDecision, ClosurePhase, Decision, FailReason, MotionPhase, PlanOutcome};
 use iceoryx2::prelude::ZeroCopySend;
 
 /// Tactile cells on the Barrett hand (K = 96).
@@ -133,23 +133,6 @@ pub struct StabilityVerdict {
     pub frame_sent_ns: u64,
     /// When the stability process took that frame from its queue, ns.
     pub frame_received_ns: u64,
-}
-
-/// What the experience query answers (the paper's Fig. 2 and Algorithm 1).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-#[repr(u32)]
-pub enum Decision {
-    CloseEnough = 0,
-    Adjust = 1,
-    /// Farther than t2 from all experience, and no grasp from local geometry either (not
-    /// asked: the path is off or the verdict not confident the grasp fails; or nothing could
-    /// be planned on what the hand felt): lift as it is.
-    NoSimilarExperience = 2,
-    /// Farther than t2 from all experience: explore the local geometry and send what the
-    /// pads felt ([`ExplorationResult`]); the answer to that follows.
-    Explore = 3,
-    /// An adjustment planned on the quadratic patches fitted to the explored points.
-    LocalGeometry = 4,
 }
 
 /// A hand adjustment <p, o, s> in the hand frame, with the decision that produced it.
@@ -452,14 +435,7 @@ impl Adjustment {
     }
 
     pub fn decision(&self) -> Option<Decision> {
-        match self.decision {
-            0 => Some(Decision::CloseEnough),
-            1 => Some(Decision::Adjust),
-            2 => Some(Decision::NoSimilarExperience),
-            3 => Some(Decision::Explore),
-            4 => Some(Decision::LocalGeometry),
-            _ => None,
-        }
+        Decision::from_u32(self.decision)
     }
 }
 

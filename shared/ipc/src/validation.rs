@@ -3,30 +3,13 @@
 //! message, the field and the value ([`MessageError`]); the bounds are in `limits`.
 
 use crate::codes::{ClosurePhase, MotionPhase, PlanOutcome};
+use crate::error::MessageError;
 use crate::limits::{MAX_OBJECTS, MAX_POSE_ERROR, MAX_POSITION_MM};
 use crate::messages::{
     Adjustment, ExplorationResult, GraspCommand, ObjectPoseEstimate, StabilityVerdict,
     TactileFrame, TrialReport, TrialSetup, TrialStart, CELLS, MAX_ATTEMPTS, MAX_FELT_POINTS,
     MAX_PATCHES,
 };
-
-/// A message that must not go further: what is wrong with it.
-#[derive(Debug, thiserror::Error, PartialEq)]
-pub enum MessageError {
-    #[error("{message}.{field} = {value} is not a finite number")]
-    NotFinite {
-        message: &'static str,
-        field: &'static str,
-        value: f32,
-    },
-    #[error("{message}.{field} = {value} is out of range ({range})")]
-    OutOfRange {
-        message: &'static str,
-        field: &'static str,
-        value: f64,
-        range: &'static str,
-    },
-}
 
 fn finite(message: &'static str, field: &'static str, values: &[f32]) -> Result<(), MessageError> {
     match values.iter().find(|v| !v.is_finite()) {

@@ -2,7 +2,7 @@
 //! smartcore's SVM (RBF kernel) exported to `stability::model::RbfSvm`, and its decisions.
 
 use crate::data::Sample;
-use crate::train::TrainOptions;
+use crate::options::TrainOptions;
 use crate::TrainError;
 use rand::{Rng, SeedableRng};
 use smartcore::linalg::basic::matrix::DenseMatrix;

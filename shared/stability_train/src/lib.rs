@@ -2,12 +2,16 @@
 //!
 //! - `data`: grasps run in the dynamic world, each kept as the pipeline's tactile frame with
 //!   the outcome of its lift and shake; the data set file.
-//! - `train`: the codebook, cross-validation over feature sets and the SVM's
-//!   hyper-parameters, the decision threshold for the precision of "stable", the final model,
-//!   and its figures on the held-out novel objects beside the analytic estimate's.
+//! - `options`: what a training tries.
+//! - `fit`: the codebook, the descriptors, the standardisation and one SVM fit.
+//! - `threshold`: the decision threshold for the precision of "stable" and the "confidently
+//!   unstable" level.
+//! - `train`: cross-validation over feature sets and the SVM's hyper-parameters, the final
+//!   model, and its figures on the held-out novel objects beside the analytic estimate's.
 
 pub mod data;
 pub mod fit;
+pub mod options;
 pub mod threshold;
 pub mod train;
 
