@@ -14,6 +14,7 @@ pub mod mesh;
 pub mod plan;
 pub mod probe;
 pub mod query;
+pub mod shapes;
 pub mod stability;
 pub mod svg;
 pub mod sweep;

@@ -4,7 +4,7 @@
 
 use clap::{Parser, Subcommand};
 use db_tools::{
-    agreement, database, eval_adjust, explore, mesh, plan, probe, query, stability, sweep,
+    agreement, database, eval_adjust, explore, mesh, plan, probe, query, shapes, stability, sweep,
 };
 use std::process::ExitCode;
 
@@ -58,6 +58,9 @@ enum Command {
     /// Write one of the project's own test meshes (a bottle of revolution, a torus, a bent
     /// box) as a Wavefront OBJ file in mm.
     Mesh(mesh::MeshArgs),
+    /// Write shapes of the library (superquadrics, frusta, cones, tori, convex hulls) as OBJ
+    /// files with a shapes.json index: seeded, the same on any machine.
+    Shapes(shapes::ShapesArgs),
     /// Where adjustment pays: the trial loop in-process on the five novel objects, with and
     /// without adjustment, against the pose error's magnitude, the fingers' friction or the
     /// objects' mass; a JSON of the scores with 95% intervals and an SVG plot.
@@ -87,6 +90,7 @@ fn main() -> ExitCode {
         Command::Explore(args) => explore::run(&args),
         Command::Plan(args) => plan::run(&args),
         Command::Mesh(args) => mesh::run(&args),
+        Command::Shapes(args) => shapes::run(&args),
         Command::Sweep(args) => sweep::run(&args),
     };
     match result {

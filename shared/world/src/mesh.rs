@@ -33,11 +33,17 @@ fn check_mesh_solid(
         ));
     }
     // In f64: a large mesh's small triangles must not round to zero area.
-    let corners = |t: &[u32; 3]| t.map(|i| vertices[i as usize].as_dvec3());
+    // (nalgebra's f64 vectors: glam's `as_dvec3` needs a glam feature this crate does not ask for.)
+    let corners = |t: &[u32; 3]| {
+        t.map(|i| {
+            let v = vertices[i as usize];
+            nalgebra::Vector3::new(v.x as f64, v.y as f64, v.z as f64)
+        })
+    };
     let real = indices
         .iter()
         .map(corners)
-        .filter(|[a, b, c]| (*b - *a).cross(*c - *a).length() > 1e-9)
+        .filter(|[a, b, c]| (b - a).cross(&(c - a)).norm() > 1e-9)
         .count();
     if real == 0 {
         return Err(format!(
@@ -56,7 +62,7 @@ fn check_mesh_solid(
     let volume = indices
         .iter()
         .map(corners)
-        .map(|[a, b, c]| a.dot(b.cross(c)))
+        .map(|[a, b, c]| a.dot(&b.cross(&c)))
         .sum::<f64>()
         .abs()
         / 6.0;

@@ -1,0 +1,227 @@
+//! Closed triangle meshes of the families: built on parameter grids (poles and cap centres as
+//! single vertices, so every edge is shared by exactly two triangles), turned outward by the
+//! sign of their volume, and written as Wavefront OBJ.
+
+use hand::parry_bridge::{from_glam_point, to_glam_point};
+use nalgebra::Point3;
+use std::collections::HashMap;
+use std::f32::consts::{FRAC_PI_2, PI, TAU};
+
+/// A triangle mesh in mm, triangles counter-clockwise seen from outside.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TriangleMesh {
+    pub vertices: Vec<Point3<f32>>,
+    pub triangles: Vec<[u32; 3]>,
+}
+
+impl TriangleMesh {
+    /// The volume it encloses, mm^3 (divergence theorem; positive when the triangles face
+    /// outward).
+    pub fn volume_mm3(&self) -> f64 {
+        self.triangles
+            .iter()
+            .map(|t| {
+                let [a, b, c] = t.map(|i| self.vertices[i as usize].coords.cast::<f64>());
+                a.dot(&b.cross(&c))
+            })
+            .sum::<f64>()
+            / 6.0
+    }
+
+    /// Why the mesh is not a closed surface, if it is not: every directed edge must appear
+    /// once and its reverse once, and no triangle may be degenerate.
+    pub fn closed_surface_error(&self) -> Option<String> {
+        let mut edges: HashMap<(u32, u32), usize> = HashMap::new();
+        for (k, t) in self.triangles.iter().enumerate() {
+            if t[0] == t[1] || t[1] == t[2] || t[0] == t[2] {
+                return Some(format!("triangle {k} {t:?} repeats a vertex"));
+            }
+            let [a, b, c] = t.map(|i| self.vertices[i as usize]);
+            if (b - a).cross(&(c - a)).norm() <= 1e-9 {
+                return Some(format!("triangle {k} {t:?} has no area"));
+            }
+            for e in [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])] {
+                *edges.entry(e).or_default() += 1;
+            }
+        }
+        for (&(a, b), &n) in &edges {
+            if n != 1 || edges.get(&(b, a)) != Some(&1) {
+                return Some(format!(
+                    "edge {a}-{b} is used {n} times one way and {} the other",
+                    edges.get(&(b, a)).copied().unwrap_or(0)
+                ));
+            }
+        }
+        None
+    }
+
+    /// Wavefront OBJ text (1-based indices).
+    pub fn to_obj(&self, name: &str) -> String {
+        let mut out = format!("# {name}: tactile-grasp shape library, mm\no {name}\n");
+        for v in &self.vertices {
+            out.push_str(&format!("v {} {} {}\n", v.x, v.y, v.z));
+        }
+        for t in &self.triangles {
+            out.push_str(&format!("f {} {} {}\n", t[0] + 1, t[1] + 1, t[2] + 1));
+        }
+        out
+    }
+
+    /// The same surface with its triangles facing outward.
+    fn outward(mut self) -> Self {
+        if self.volume_mm3() < 0.0 {
+            for t in &mut self.triangles {
+                t.swap(1, 2);
+            }
+        }
+        self
+    }
+}
+
+/// A closed surface over a grid of `rings` latitudes (poles excluded) and `segments`
+/// longitudes, with a single vertex at each pole: `point(latitude, longitude)` with latitude
+/// in (-pi/2, pi/2), and the poles given.
+fn latitude_grid(
+    rings: usize,
+    segments: usize,
+    bottom: Point3<f32>,
+    top: Point3<f32>,
+    point: impl Fn(f32, f32) -> Point3<f32>,
+) -> TriangleMesh {
+    let mut vertices = vec![bottom];
+    for r in 0..rings {
+        let latitude = -FRAC_PI_2 + PI * (r + 1) as f32 / (rings + 1) as f32;
+        for s in 0..segments {
+            vertices.push(point(latitude, TAU * s as f32 / segments as f32));
+        }
+    }
+    let top_index = vertices.len() as u32;
+    vertices.push(top);
+    let at = |r: usize, s: usize| (1 + r * segments + s % segments) as u32;
+    let mut triangles = Vec::new();
+    for s in 0..segments {
+        triangles.push([0, at(0, s + 1), at(0, s)]);
+        triangles.push([top_index, at(rings - 1, s), at(rings - 1, s + 1)]);
+    }
+    for r in 0..rings - 1 {
+        for s in 0..segments {
+            triangles.push([at(r, s), at(r, s + 1), at(r + 1, s + 1)]);
+            triangles.push([at(r, s), at(r + 1, s + 1), at(r + 1, s)]);
+        }
+    }
+    TriangleMesh {
+        vertices,
+        triangles,
+    }
+    .outward()
+}
+
+/// `sign(w) |w|^m`: the superquadric's signed power.
+fn signed_power(w: f32, m: f32) -> f32 {
+    w.signum() * w.abs().powf(m)
+}
+
+/// A superquadric of semi-axes `a`, `b`, `c` (x, y, z) and exponents `e1` (latitude: 1 round,
+/// towards 0 a flat top and bottom) and `e2` (longitude: 1 round, towards 0 square).
+pub fn superquadric(
+    semi_axes: [f32; 3],
+    exponents: [f32; 2],
+    rings: usize,
+    segments: usize,
+) -> TriangleMesh {
+    let [a, b, c] = semi_axes;
+    let [e1, e2] = exponents;
+    latitude_grid(
+        rings,
+        segments,
+        Point3::new(0.0, 0.0, -c),
+        Point3::new(0.0, 0.0, c),
+        |eta, omega| {
+            let ce = signed_power(eta.cos(), e1);
+            Point3::new(
+                a * ce * signed_power(omega.cos(), e2),
+                b * ce * signed_power(omega.sin(), e2),
+                c * signed_power(eta.sin(), e1),
+            )
+        },
+    )
+}
+
+/// A frustum standing on z = 0: radius `bottom` there, `top` at `height` (0: a cone, its apex
+/// a single vertex).
+pub fn frustum(bottom: f32, top: f32, height: f32, segments: usize) -> TriangleMesh {
+    let ring = |radius: f32, z: f32| {
+        (0..segments).map(move |s| {
+            let angle = TAU * s as f32 / segments as f32;
+            Point3::new(radius * angle.cos(), radius * angle.sin(), z)
+        })
+    };
+    let mut vertices = vec![Point3::new(0.0, 0.0, 0.0)];
+    vertices.extend(ring(bottom, 0.0));
+    let apex = top <= 0.0;
+    if !apex {
+        vertices.extend(ring(top, height));
+    }
+    let top_centre = vertices.len() as u32;
+    vertices.push(Point3::new(0.0, 0.0, height));
+    let lower = |s: usize| (1 + s % segments) as u32;
+    let upper = |s: usize| (1 + segments + s % segments) as u32;
+    let mut triangles = Vec::new();
+    for s in 0..segments {
+        triangles.push([0, lower(s + 1), lower(s)]);
+        if apex {
+            triangles.push([lower(s), lower(s + 1), top_centre]);
+        } else {
+            triangles.push([lower(s), lower(s + 1), upper(s + 1)]);
+            triangles.push([lower(s), upper(s + 1), upper(s)]);
+            triangles.push([top_centre, upper(s), upper(s + 1)]);
+        }
+    }
+    TriangleMesh {
+        vertices,
+        triangles,
+    }
+    .outward()
+}
+
+/// A torus about the z axis (lying flat on the table): `major` from the axis to
+/// the tube's centre, `minor` the tube's radius.
+pub fn torus(major: f32, minor: f32, rings: usize, segments: usize) -> TriangleMesh {
+    let mut vertices = Vec::with_capacity(rings * segments);
+    for s in 0..segments {
+        let u = TAU * s as f32 / segments as f32;
+        for r in 0..rings {
+            let v = TAU * r as f32 / rings as f32;
+            let radius = major + minor * v.cos();
+            vertices.push(Point3::new(
+                radius * u.cos(),
+                radius * u.sin(),
+                minor * v.sin(),
+            ));
+        }
+    }
+    let at = |s: usize, r: usize| ((s % segments) * rings + r % rings) as u32;
+    let mut triangles = Vec::with_capacity(2 * rings * segments);
+    for s in 0..segments {
+        for r in 0..rings {
+            triangles.push([at(s, r), at(s + 1, r), at(s + 1, r + 1)]);
+            triangles.push([at(s, r), at(s + 1, r + 1), at(s, r + 1)]);
+        }
+    }
+    TriangleMesh {
+        vertices,
+        triangles,
+    }
+    .outward()
+}
+
+/// The convex hull of `points` (parry3d's), outward.
+pub fn convex_hull(points: &[Point3<f32>]) -> TriangleMesh {
+    let glam: Vec<_> = points.iter().map(to_glam_point).collect();
+    let (vertices, triangles) = parry3d::transformation::convex_hull(&glam);
+    TriangleMesh {
+        vertices: vertices.into_iter().map(from_glam_point).collect(),
+        triangles,
+    }
+    .outward()
+}
