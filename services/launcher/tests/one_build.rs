@@ -1,6 +1,6 @@
 //! The main command compiles each crate once: `cargo run -p launcher` resolves the same
 //! packages with the same features as the launcher's nested build of the pipeline's binaries
-//! (`src/build.rs`), so the nested build finds everything it needs up to date. A service that
+//! (`pipeline_process::build`), so the nested build finds everything it needs up to date. A service that
 //! gains a dependency (or a feature) the launcher's tree lacks fails here, not on a fresh
 //! clone's second compile.
 
