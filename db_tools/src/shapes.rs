@@ -48,7 +48,11 @@ pub fn run(args: &ShapesArgs) -> Result<()> {
     for s in &drawn {
         let file = format!("{}.obj", s.name);
         let path = args.out.join(&file);
-        std::fs::write(&path, s.mesh.to_obj(&s.name))
+        let header = format!(
+            "{}: tactile-grasp shape library (`tgrasp-db shapes`), mm",
+            s.name
+        );
+        std::fs::write(&path, s.mesh.to_obj(&[&header]))
             .with_context(|| format!("writing {}", path.display()))?;
         let names = args.family.ranges().iter().map(|r| r.0);
         index.push(Entry {

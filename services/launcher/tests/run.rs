@@ -95,7 +95,8 @@ fn runs_trials_restarts_a_killed_process_and_stops_cleanly() {
     // Of the pipeline's processes, only the hand executor reads the trial setup (the pose
     // error, the simulated world's truth); the launcher's own watcher counts it.
     let (node, names) = ipc::open_node(&prefix).unwrap();
-    let readers = ipc::subscriber_pids::<ipc::TrialSetup>(&node, &names.trial_setup()).unwrap();
+    let readers =
+        ipc::testing::subscriber_pids::<ipc::TrialSetup>(&node, &names.trial_setup()).unwrap();
     let pid_of = |p: &serde_json::Value| p["pid"].as_u64().unwrap() as u32;
     let setup_readers: Vec<&str> = processes
         .iter()
@@ -108,7 +109,8 @@ fn runs_trials_restarts_a_killed_process_and_stops_cleanly() {
         "readers {readers:?} of {processes:?}"
     );
     // The same count sees the frame's two judges, so it does see subscribers.
-    let frames = ipc::subscriber_pids::<ipc::TactileFrame>(&node, &names.tactile_frame()).unwrap();
+    let frames =
+        ipc::testing::subscriber_pids::<ipc::TactileFrame>(&node, &names.tactile_frame()).unwrap();
     let frame_readers = processes
         .iter()
         .filter(|p| frames.contains(&pid_of(p)))

@@ -65,7 +65,7 @@ type PubSub<T> = iceoryx2::service::port_factory::publish_subscribe::PortFactory
 type Event = iceoryx2::service::port_factory::event::PortFactory<Transport>;
 
 /// The pub-sub service and its paired event service of one channel.
-fn open_services<T: Debug + ZeroCopySend + Copy + 'static>(
+pub(crate) fn open_services<T: Debug + ZeroCopySend + Copy + 'static>(
     node: &Node<Transport>,
     name: &str,
 ) -> Result<(PubSub<T>, Event), TransportError> {
@@ -165,27 +165,6 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
         }
         Ok(out)
     }
-}
-
-/// The processes (pids, sorted) with a subscriber on the pub-sub service `name`: who reads
-/// what, for the checks that only the right process takes a service's messages.
-pub fn subscriber_pids<T: Debug + ZeroCopySend + Copy + 'static>(
-    node: &Node<Transport>,
-    name: &str,
-) -> Result<Vec<u32>, TransportError> {
-    use iceoryx2::prelude::CallbackProgression;
-    use iceoryx2::service::port_factory::PortFactory;
-    let (ps, _) = open_services::<T>(node, name)?;
-    let mut pids = Vec::new();
-    ps.dynamic_config().list_subscribers(|details| {
-        if let Ok(pid) = details.node_id.pid::<Transport>() {
-            pids.push(pid.value() as u32);
-        }
-        CallbackProgression::Continue
-    });
-    pids.sort_unstable();
-    pids.dedup();
-    Ok(pids)
 }
 
 /// Opens a pipeline process's iceoryx2 node (files named after the prefix) and its names.

@@ -14,7 +14,7 @@ pub mod serve;
 pub mod testing;
 pub mod validation;
 
-pub use channel::{open_node, subscriber_pids, Receiver, Sender, Tap, TransportError};
+pub use channel::{open_node, Receiver, Sender, Tap, TransportError};
 pub use codes::{AttemptDecision, ClosurePhase, Decision, FailReason, MotionPhase, PlanOutcome};
 pub use error::MessageError;
 pub use limits::{AdjustmentLimits, MAX_OBJECTS, MAX_POSE_ERROR, MAX_POSITION_MM};

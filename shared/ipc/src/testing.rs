@@ -75,3 +75,24 @@ impl Drop for ServiceProcess {
         }
     }
 }
+
+/// The processes (pids, sorted) with a subscriber on the pub-sub service `name`: who reads
+/// what, for the checks that only the right process takes a service's messages.
+pub fn subscriber_pids<T: std::fmt::Debug + iceoryx2::prelude::ZeroCopySend + Copy + 'static>(
+    node: &crate::PipelineNode,
+    name: &str,
+) -> Result<Vec<u32>, crate::TransportError> {
+    use iceoryx2::prelude::CallbackProgression;
+    use iceoryx2::service::port_factory::PortFactory;
+    let (ps, _) = crate::channel::open_services::<T>(node, name)?;
+    let mut pids = Vec::new();
+    ps.dynamic_config().list_subscribers(|details| {
+        if let Ok(pid) = details.node_id.pid::<crate::Transport>() {
+            pids.push(pid.value() as u32);
+        }
+        CallbackProgression::Continue
+    });
+    pids.sort_unstable();
+    pids.dedup();
+    Ok(pids)
+}

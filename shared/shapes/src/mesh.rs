@@ -6,6 +6,7 @@ use hand::parry_bridge::{from_glam_point, to_glam_point};
 use nalgebra::Point3;
 use std::collections::HashMap;
 use std::f32::consts::{FRAC_PI_2, PI, TAU};
+use std::fmt::Write;
 
 /// A triangle mesh in mm, triangles counter-clockwise seen from outside.
 #[derive(Clone, Debug, PartialEq)]
@@ -55,14 +56,47 @@ impl TriangleMesh {
         None
     }
 
-    /// Wavefront OBJ text (1-based indices).
-    pub fn to_obj(&self, name: &str) -> String {
-        let mut out = format!("# {name}: tactile-grasp shape library, mm\no {name}\n");
+    /// Closes a stack of rings (each counter-clockwise seen from its top side, all with the
+    /// same count) with side quads, a bottom fan around `bottom` and a top fan around `top`
+    /// (one ring: a double cone, the top fan its side).
+    pub fn loft(rings: &[Vec<Point3<f32>>], bottom: Point3<f32>, top: Point3<f32>) -> Self {
+        let n = rings[0].len();
+        let mut vertices: Vec<Point3<f32>> = rings.iter().flatten().copied().collect();
+        let at = |i: usize, j: usize| (i * n + j % n) as u32;
+        let mut triangles = Vec::with_capacity(2 * n * rings.len());
+        for i in 0..rings.len() - 1 {
+            for j in 0..n {
+                triangles.push([at(i, j), at(i, j + 1), at(i + 1, j)]);
+                triangles.push([at(i, j + 1), at(i + 1, j + 1), at(i + 1, j)]);
+            }
+        }
+        let b = vertices.len() as u32;
+        vertices.push(bottom);
+        let t = vertices.len() as u32;
+        vertices.push(top);
+        let last = rings.len() - 1;
+        for j in 0..n {
+            triangles.push([b, at(0, j + 1), at(0, j)]);
+            triangles.push([t, at(last, j), at(last, j + 1)]);
+        }
+        TriangleMesh {
+            vertices,
+            triangles,
+        }
+    }
+
+    /// Wavefront OBJ text: `header` as comment lines, then the vertices (mm, to 0.1 um) and
+    /// the triangles (1-based).
+    pub fn to_obj(&self, header: &[&str]) -> String {
+        let mut out = String::new();
+        for line in header {
+            let _ = writeln!(out, "# {line}");
+        }
         for v in &self.vertices {
-            out.push_str(&format!("v {} {} {}\n", v.x, v.y, v.z));
+            let _ = writeln!(out, "v {:.4} {:.4} {:.4}", v.x, v.y, v.z);
         }
         for t in &self.triangles {
-            out.push_str(&format!("f {} {} {}\n", t[0] + 1, t[1] + 1, t[2] + 1));
+            let _ = writeln!(out, "f {} {} {}", t[0] + 1, t[1] + 1, t[2] + 1);
         }
         out
     }
@@ -88,32 +122,15 @@ fn latitude_grid(
     top: Point3<f32>,
     point: impl Fn(f32, f32) -> Point3<f32>,
 ) -> TriangleMesh {
-    let mut vertices = vec![bottom];
-    for r in 0..rings {
-        let latitude = -FRAC_PI_2 + PI * (r + 1) as f32 / (rings + 1) as f32;
-        for s in 0..segments {
-            vertices.push(point(latitude, TAU * s as f32 / segments as f32));
-        }
-    }
-    let top_index = vertices.len() as u32;
-    vertices.push(top);
-    let at = |r: usize, s: usize| (1 + r * segments + s % segments) as u32;
-    let mut triangles = Vec::new();
-    for s in 0..segments {
-        triangles.push([0, at(0, s + 1), at(0, s)]);
-        triangles.push([top_index, at(rings - 1, s), at(rings - 1, s + 1)]);
-    }
-    for r in 0..rings - 1 {
-        for s in 0..segments {
-            triangles.push([at(r, s), at(r, s + 1), at(r + 1, s + 1)]);
-            triangles.push([at(r, s), at(r + 1, s + 1), at(r + 1, s)]);
-        }
-    }
-    TriangleMesh {
-        vertices,
-        triangles,
-    }
-    .outward()
+    let stack: Vec<Vec<Point3<f32>>> = (0..rings)
+        .map(|r| {
+            let latitude = -FRAC_PI_2 + PI * (r + 1) as f32 / (rings + 1) as f32;
+            (0..segments)
+                .map(|s| point(latitude, TAU * s as f32 / segments as f32))
+                .collect()
+        })
+        .collect();
+    TriangleMesh::loft(&stack, bottom, top).outward()
 }
 
 /// `sign(w) |w|^m`: the superquadric's signed power.
@@ -150,38 +167,19 @@ pub fn superquadric(
 /// A frustum standing on z = 0: radius `bottom` there, `top` at `height` (0: a cone, its apex
 /// a single vertex).
 pub fn frustum(bottom: f32, top: f32, height: f32, segments: usize) -> TriangleMesh {
-    let ring = |radius: f32, z: f32| {
-        (0..segments).map(move |s| {
-            let angle = TAU * s as f32 / segments as f32;
-            Point3::new(radius * angle.cos(), radius * angle.sin(), z)
-        })
+    let ring = |radius: f32, z: f32| -> Vec<Point3<f32>> {
+        (0..segments)
+            .map(|s| {
+                let angle = TAU * s as f32 / segments as f32;
+                Point3::new(radius * angle.cos(), radius * angle.sin(), z)
+            })
+            .collect()
     };
-    let mut vertices = vec![Point3::new(0.0, 0.0, 0.0)];
-    vertices.extend(ring(bottom, 0.0));
-    let apex = top <= 0.0;
-    if !apex {
-        vertices.extend(ring(top, height));
+    let mut stack = vec![ring(bottom, 0.0)];
+    if top > 0.0 {
+        stack.push(ring(top, height));
     }
-    let top_centre = vertices.len() as u32;
-    vertices.push(Point3::new(0.0, 0.0, height));
-    let lower = |s: usize| (1 + s % segments) as u32;
-    let upper = |s: usize| (1 + segments + s % segments) as u32;
-    let mut triangles = Vec::new();
-    for s in 0..segments {
-        triangles.push([0, lower(s + 1), lower(s)]);
-        if apex {
-            triangles.push([lower(s), lower(s + 1), top_centre]);
-        } else {
-            triangles.push([lower(s), lower(s + 1), upper(s + 1)]);
-            triangles.push([lower(s), upper(s + 1), upper(s)]);
-            triangles.push([top_centre, upper(s), upper(s + 1)]);
-        }
-    }
-    TriangleMesh {
-        vertices,
-        triangles,
-    }
-    .outward()
+    TriangleMesh::loft(&stack, Point3::origin(), Point3::new(0.0, 0.0, height)).outward()
 }
 
 /// A torus about the z axis (lying flat on the table): `major` from the axis to

@@ -144,7 +144,7 @@ fn a_shape_written_as_obj_loads_back_with_its_triangles() {
     let dir = std::env::temp_dir().join(format!("tgrasp-shapes-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join(format!("{}.obj", s.name));
-    std::fs::write(&path, s.mesh.to_obj(&s.name)).unwrap();
+    std::fs::write(&path, s.mesh.to_obj(&[&s.name])).unwrap();
     let object = world::Object::from_obj_file(&path, 1.0, Some(s.mass_kg)).unwrap();
     assert_eq!(object.mass_kg, s.mass_kg);
     let text = std::fs::read_to_string(&path).unwrap();
