@@ -89,6 +89,12 @@ struct Summary {
     models: usize,
     models_by_kind: [usize; 4],
     stable_grasps: usize,
+    /// Stable grasps on the boxes, cylinders, ellipsoids and spheres.
+    stable_grasps_by_model_kind: [usize; 4],
+    /// The fewest stable grasps on any one model.
+    stable_grasps_per_model_min: usize,
+    /// Stable grasps per candidate grasp name of the build config, in its order.
+    stable_grasps_by_grasp: Vec<(String, usize)>,
     local_entries: usize,
     local_entries_per_stable_grasp: f64,
     contacts_per_entry_min: usize,
@@ -109,6 +115,30 @@ pub fn inspect(args: &InspectArgs) -> Result<()> {
             *k += 1;
         }
     }
+    let mut per_model = vec![0usize; d.models.len()];
+    let mut stable_by_kind = [0usize; 4];
+    let names = config::DbConfig::parse(&d.build_config, &args.path)
+        .map(|c| c.stable_grasps.candidates)
+        .unwrap_or_default();
+    let mut by_grasp: Vec<(String, usize)> = names.iter().map(|n| (n.clone(), 0)).collect();
+    for s in d.stable.iter() {
+        let m = s.model.to_native() as usize;
+        if let Some(count) = per_model.get_mut(m) {
+            *count += 1;
+        }
+        if let Some(k) = d
+            .models
+            .get(m)
+            .and_then(|model| stable_by_kind.get_mut(model.kind.to_native() as usize))
+        {
+            *k += 1;
+        }
+        let g = s.grasp.to_native() as usize;
+        match by_grasp.get_mut(g) {
+            Some((_, count)) => *count += 1,
+            None => by_grasp.push((format!("grasp {g}"), 1)),
+        }
+    }
     let summary = Summary {
         path: args.path.display().to_string(),
         format_version: db.header().format_version,
@@ -116,6 +146,9 @@ pub fn inspect(args: &InspectArgs) -> Result<()> {
         models: d.models.len(),
         models_by_kind: by_kind,
         stable_grasps: d.stable.len(),
+        stable_grasps_by_model_kind: stable_by_kind,
+        stable_grasps_per_model_min: per_model.iter().copied().min().unwrap_or(0),
+        stable_grasps_by_grasp: by_grasp,
         local_entries: n,
         local_entries_per_stable_grasp: n as f64 / d.stable.len().max(1) as f64,
         contacts_per_entry_min: counts.iter().copied().min().unwrap_or(0),
@@ -139,7 +172,21 @@ pub fn inspect(args: &InspectArgs) -> Result<()> {
             s.models_by_kind[2],
             s.models_by_kind[3]
         );
-        println!("stable grasps   {}", s.stable_grasps);
+        println!(
+            "stable grasps   {} (boxes {}, cylinders {}, ellipsoids {}, spheres {}; at least {} a model)",
+            s.stable_grasps,
+            s.stable_grasps_by_model_kind[0],
+            s.stable_grasps_by_model_kind[1],
+            s.stable_grasps_by_model_kind[2],
+            s.stable_grasps_by_model_kind[3],
+            s.stable_grasps_per_model_min
+        );
+        let by_grasp: Vec<String> = s
+            .stable_grasps_by_grasp
+            .iter()
+            .map(|(name, count)| format!("{name} {count}"))
+            .collect();
+        println!("  by grasp      {}", by_grasp.join(", "));
         println!(
             "local entries   {} ({} per stable grasp)",
             s.local_entries, s.local_entries_per_stable_grasp

@@ -9,6 +9,7 @@
 pub mod agreement;
 pub mod database;
 pub mod eval_adjust;
+pub mod evaluation;
 pub mod explore;
 pub mod mesh;
 pub mod plan;

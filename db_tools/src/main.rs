@@ -58,8 +58,9 @@ enum Command {
     /// Write one of the project's own test meshes (a bottle of revolution, a torus, a bent
     /// box) as a Wavefront OBJ file in mm.
     Mesh(mesh::MeshArgs),
-    /// Write shapes of the library (superquadrics, frusta, cones, tori, convex hulls) as OBJ
-    /// files with a shapes.json index: seeded, the same on any machine.
+    /// Write shapes of the library (superquadrics, frusta, cones, tori, convex hulls, mugs,
+    /// boxes with a lid or a stem, bottles) as OBJ files with a shapes.json index: seeded,
+    /// the same on any machine.
     Shapes(shapes::ShapesArgs),
     /// Where adjustment pays: the trial loop in-process on the five novel objects, with and
     /// without adjustment, against the pose error's magnitude, the fingers' friction or the

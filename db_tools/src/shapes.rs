@@ -9,7 +9,8 @@ use std::path::PathBuf;
 
 #[derive(Args, Debug)]
 pub struct ShapesArgs {
-    /// The family: superquadric, frustum, cone, torus or convex_hull.
+    /// The family: superquadric, frustum, cone, torus, convex_hull, mug, box_lid, box_stem or
+    /// bottle.
     #[arg(long, value_parser = parse_family)]
     pub family: Family,
     /// How many shapes.

@@ -105,9 +105,10 @@ fn bad_input_is_a_clear_error_with_a_non_zero_exit() {
         "/no/such.obj does not exist",
     );
     fails_with(&["--object", "novel:teapot"], "known novel objects");
+    // Across a box's depth: a cylinder has no such grasp (its symmetry makes it the side).
     fails_with(
-        &["--object", CYLINDER, "--grasp", "pinch"],
-        "no grasp named \"pinch\"",
+        &["--object", CYLINDER, "--grasp", "side_across"],
+        "no grasp named \"side_across\"",
     );
     fails_with(
         &["--object", CYLINDER, "--pose-error", "1,2"],

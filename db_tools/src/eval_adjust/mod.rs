@@ -31,6 +31,9 @@ pub enum ObjectSet {
     Primitives,
     /// The paper's five novel objects.
     Novel,
+    /// The project's own novel evaluation set (`configs/evaluation.toml`: library shapes
+    /// and meshes no build or training sees), grouped by family.
+    Evaluation,
 }
 
 /// Which world simulates the trials.
@@ -142,6 +145,7 @@ pub fn eval_adjust(args: &EvalArgs) -> Result<()> {
         args.physics,
         settings,
     )?;
+    let mut family_of: BTreeMap<String, String> = BTreeMap::new();
     let items: Vec<CatalogObject> = match args.objects {
         ObjectSet::Primitives => {
             let db = ExperienceDb::open(&args.db)?;
@@ -151,6 +155,13 @@ pub fn eval_adjust(args: &EvalArgs) -> Result<()> {
                 .collect::<Result<_, _>>()?
         }
         ObjectSet::Novel => novel_objects()?,
+        ObjectSet::Evaluation => crate::evaluation::evaluation_objects()?
+            .into_iter()
+            .map(|(item, family)| {
+                family_of.insert(item.spec.clone(), family);
+                item
+            })
+            .collect(),
     };
     let judge_name = match args.judge {
         JudgeKind::Estimate => {
@@ -195,6 +206,10 @@ pub fn eval_adjust(args: &EvalArgs) -> Result<()> {
     let group = |t: &Trial| match args.objects {
         ObjectSet::Primitives => kind_of(&t.object),
         ObjectSet::Novel => t.object.trim_start_matches("novel:").to_string(),
+        ObjectSet::Evaluation => family_of
+            .get(&t.object)
+            .cloned()
+            .unwrap_or_else(|| kind_of(&t.object)),
     };
     let mut groups: BTreeMap<String, Vec<&Trial>> = BTreeMap::new();
     for t in &trials {
@@ -222,6 +237,7 @@ pub fn eval_adjust(args: &EvalArgs) -> Result<()> {
         let set = match args.objects {
             ObjectSet::Primitives => "primitives",
             ObjectSet::Novel => "novel",
+            ObjectSet::Evaluation => "evaluation",
         };
         println!(
             "{}",

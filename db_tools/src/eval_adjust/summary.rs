@@ -24,6 +24,15 @@ pub struct Summary {
     pub unstable_reaching_force_closure_within_cap: f32,
     /// Of the unstable starts that did not reach force closure: how their loop ended.
     pub unstable_failures: BTreeMap<String, usize>,
+    /// Attempts (with adjustment) the judge called unstable, and the share of them that
+    /// found no similar experience (farther than t2 from all of it: lifted as it was, or
+    /// explored).
+    pub unstable_verdicts: usize,
+    pub no_similar_experience_share: f32,
+    /// Trials whose first grasp the judge called unstable, and the share of them that ended
+    /// held (score above 0) within the cap of adjustments.
+    pub unstable_first_verdicts: usize,
+    pub unstable_first_held_within_cap: f32,
     pub mean_adjustments: f32,
     pub score: f32,
     pub score_without_adjustment: f32,
@@ -109,6 +118,38 @@ pub fn summarise(trials: &[&Trial]) -> Summary {
         let why = trial::Ending::of(&t.trace).heading().to_string();
         *s.unstable_failures.entry(why).or_default() += 1;
     }
+    let far = [
+        AttemptDecision::NoSimilarExperience,
+        AttemptDecision::LocalGeometry,
+        AttemptDecision::NoLocalPlan,
+    ];
+    let unstable_attempts = trials
+        .iter()
+        .flat_map(|t| &t.trace.attempts)
+        .filter(|a| a.stable == Some(false));
+    let (mut verdicts, mut far_off) = (0, 0);
+    for a in unstable_attempts {
+        verdicts += 1;
+        if AttemptDecision::from_name(&a.decision).is_some_and(|d| far.contains(&d)) {
+            far_off += 1;
+        }
+    }
+    s.unstable_verdicts = verdicts;
+    s.no_similar_experience_share = frac(far_off, verdicts);
+    let unstable_first: Vec<&&Trial> = trials
+        .iter()
+        .filter(|t| {
+            t.trace
+                .attempts
+                .first()
+                .is_some_and(|a| a.stable == Some(false))
+        })
+        .collect();
+    s.unstable_first_verdicts = unstable_first.len();
+    s.unstable_first_held_within_cap = frac(
+        unstable_first.iter().filter(|t| t.score > 0.0).count(),
+        unstable_first.len(),
+    );
     s.mean_adjustments = mean(trials.iter().map(|t| t.adjustments as f32));
     s.score = mean(trials.iter().map(|t| t.score));
     s.score_without_adjustment = mean(trials.iter().map(|t| t.score_without_adjustment));

@@ -130,11 +130,48 @@ impl PrimitiveSet {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct StableGraspConfig {
-    /// Named primitive grasps tried on every model (`side`, `top`); each one that is force
-    /// closure and holds through lift and shake is kept.
+    /// Named primitive grasps tried on every model that has them (`world::grasp::PRIMITIVE_GRASPS`);
+    /// each one that is force closure, holds through lift and shake and is distinct from
+    /// those kept before it is kept.
     pub candidates: Vec<String>,
     /// Whether the table blocks the hand while the database is built.
     pub table: bool,
+    /// Whether a candidate must also hold in the dynamic world (approach, close to touch,
+    /// squeeze, lift, shake with the object on the table, no pose error) and score 1 there:
+    /// the experiment's own test of a grasp. The quasi-static analysis alone keeps grasps
+    /// that the squeeze would shove. Models that cannot stand on a table by themselves (the
+    /// ellipsoids, on their pole) get the quasi-static analysis alone.
+    #[serde(default = "yes")]
+    pub dynamic_check: bool,
+    /// Two grasps on one model closer than all of these are one: the later is not kept.
+    #[serde(default)]
+    pub distinct: DistinctGrasps,
+}
+
+fn yes() -> bool {
+    true
+}
+
+/// How far apart two stable grasps of one model must be (in any one of these) to be kept
+/// both: palm position, palm orientation, spread.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DistinctGrasps {
+    pub position_mm: f32,
+    pub turn_deg: f32,
+    pub spread_deg: f32,
+}
+
+impl Default for DistinctGrasps {
+    fn default() -> Self {
+        // About the database's own perturbation steps times three: grasps nearer than that
+        // lie in each other's local experience.
+        DistinctGrasps {
+            position_mm: 15.0,
+            turn_deg: 15.0,
+            spread_deg: 15.0,
+        }
+    }
 }
 
 /// The perturbation grid of the local experience (paper: 13 x 13 x 9 x 3 = 4563).
@@ -237,7 +274,10 @@ impl DbConfig {
                 why: "needs 1 to 100 offsets, each within +-180 degrees".to_string(),
             });
         }
-        let entries = self.grid.len() as u64 * self.primitives.models().len() as u64;
+        // At most every candidate kept on every model.
+        let entries = self.grid.len() as u64
+            * self.primitives.models().len() as u64
+            * self.stable_grasps.candidates.len().max(1) as u64;
         if entries > MAX_ENTRIES {
             return Err(ConfigError::Invalid {
                 path: path.to_path_buf(),
@@ -245,6 +285,21 @@ impl DbConfig {
                 value: format!("{entries} entries"),
                 why: "at most 100 000 000 local entries (the file's offsets are u32)".to_string(),
             });
+        }
+        let d = self.stable_grasps.distinct;
+        for (field, v) in [
+            ("stable_grasps.distinct.position_mm", d.position_mm),
+            ("stable_grasps.distinct.turn_deg", d.turn_deg),
+            ("stable_grasps.distinct.spread_deg", d.spread_deg),
+        ] {
+            if !(v.is_finite() && (0.0..=180.0).contains(&v)) {
+                return Err(ConfigError::Invalid {
+                    path: path.to_path_buf(),
+                    field: field.to_string(),
+                    value: v.to_string(),
+                    why: "must be 0 to 180 (0: every grasp that holds is kept)".to_string(),
+                });
+            }
         }
         for name in &self.stable_grasps.candidates {
             if !world::grasp::PRIMITIVE_GRASPS.contains(&name.as_str()) {

@@ -2,10 +2,12 @@
 //! the file, the key and where it is, not a silently ignored setting.
 
 pub mod db;
+pub mod evaluation;
 pub mod experiment;
 pub mod pipeline;
 
-pub use db::{DbConfig, GridConfig, PrimitiveSet, Range, StableGraspConfig};
+pub use db::{DbConfig, DistinctGrasps, GridConfig, PrimitiveSet, Range, StableGraspConfig};
+pub use evaluation::EvaluationSet;
 pub use experiment::{
     ExperimentArgs, ExperimentConfig, GraspSource, Physics, PlannerConfig, PoseErrorRange,
 };

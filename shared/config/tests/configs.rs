@@ -307,6 +307,16 @@ fn out_of_range_values_are_errors_naming_file_field_and_value() {
             "x_mm = { from = -3e30, to = 30, step = 5 }",
             "grid.x_mm",
         ),
+        (
+            "table = false",
+            "table = false\n[stable_grasps.distinct]\nposition_mm = 15.0\nturn_deg = 400.0\nspread_deg = 15.0",
+            "stable_grasps.distinct.turn_deg",
+        ),
+        (
+            "candidates = [\"side\",",
+            "candidates = [\"sidewise\",",
+            "stable_grasps.candidates",
+        ),
     ] {
         let e = DbConfig::parse(&db.replacen(from, to, 1), p)
             .unwrap_err()

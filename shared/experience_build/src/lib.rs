@@ -147,6 +147,64 @@ fn model_record(p: &Primitive) -> ModelRecord {
     ModelRecord { kind, dims_mm }
 }
 
+/// Whether the grasp holds in the dynamic world with the object on the table where it
+/// should be: approach, close to touch, squeeze, lift and shake, scored 1 (held, moving less
+/// than the thresholds).
+fn holds_in_dynamic_world(
+    object: Arc<Object>,
+    pose: &GraspPose,
+    table: bool,
+    settings: sim_world::WorldSettings,
+) -> bool {
+    use sim_world::dynamics::{DynamicWorld, DynamicsSettings, ScoreThresholds};
+    let backoff = settings.closure.approach_backoff_mm;
+    let mut world = DynamicWorld::new(
+        object,
+        PoseError::default(),
+        table,
+        settings,
+        DynamicsSettings::default(),
+    );
+    if world
+        .guarded_move(&pose.hand_in_object, pose.spread, backoff)
+        .is_err()
+    {
+        return false;
+    }
+    world.close_to_touch();
+    world
+        .squeeze_lift_and_shake(&ScoreThresholds::default())
+        .score
+        >= 1.0
+}
+
+/// Whether two grasps on one model are one by `distinct`: nearer than all its limits.
+pub fn same_grasp(a: &GraspPose, b: &GraspPose, distinct: &config::DistinctGrasps) -> bool {
+    let shift = (a.hand_in_object.translation.vector - b.hand_in_object.translation.vector).norm();
+    let turn = a
+        .hand_in_object
+        .rotation
+        .angle_to(&b.hand_in_object.rotation)
+        .to_degrees();
+    let spread = (a.spread - b.spread).abs().to_degrees();
+    shift < distinct.position_mm && turn < distinct.turn_deg && spread < distinct.spread_deg
+}
+
+/// The grasps that hold, in model then candidate order, less each one that is the same as
+/// one of its model's kept before it.
+fn distinct_grasps(holding: Vec<Stable>, distinct: &config::DistinctGrasps) -> Vec<Stable> {
+    let mut kept: Vec<Stable> = Vec::with_capacity(holding.len());
+    for s in holding {
+        let repeats = kept
+            .iter()
+            .any(|k| k.model == s.model && same_grasp(&k.pose, &s.pose, distinct));
+        if !repeats {
+            kept.push(s);
+        }
+    }
+    kept
+}
+
 struct Stable {
     model: usize,
     grasp_index: usize,
@@ -261,6 +319,7 @@ pub fn build(
                 })
         })
         .collect::<Result<_, _>>()?;
+    let dynamic_check = config.stable_grasps.dynamic_check;
     let tries = parallel_map(models.len() * candidates.len(), threads, |i| {
         let (m, c) = (i / candidates.len(), i % candidates.len());
         let result = primitive_grasp(&models[m], &candidates[c])
@@ -269,7 +328,13 @@ pub fn build(
                 let sim = SimWorld::new(objects[m].clone(), PoseError::default(), table, settings);
                 let outcome = sim.execute(&pose.hand_in_object, pose.spread).ok()?;
                 let a = sim.analyse(&outcome);
-                (a.force_closure && a.lift_ok && a.shake_ok).then(|| Stable {
+                let holds = a.force_closure
+                    && a.lift_ok
+                    && a.shake_ok
+                    && (!dynamic_check
+                        || !models[m].stands_on_table()
+                        || holds_in_dynamic_world(objects[m].clone(), &pose, table, settings));
+                holds.then(|| Stable {
                     model: m,
                     grasp_index: c,
                     pose,
@@ -281,7 +346,10 @@ pub fn build(
         progress.done.fetch_add(1, Ordering::Relaxed);
         result
     });
-    let stable: Vec<Stable> = tries.into_iter().flatten().collect();
+    let stable = distinct_grasps(
+        tries.into_iter().flatten().collect(),
+        &config.stable_grasps.distinct,
+    );
     for (m, model) in models.iter().enumerate() {
         if !stable.iter().any(|s| s.model == m) {
             return Err(BuildError::NoStableGrasp(model.spec()));

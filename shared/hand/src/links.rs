@@ -187,7 +187,12 @@ pub fn link_collider(link: LinkId) -> LinkCollider {
     }
 }
 
-/// Colliders of all seven links, in `LinkId::ALL` order.
+/// Colliders of all seven links, in `LinkId::ALL` order. Made once per process: their
+/// convex hulls were a fifth of the database build's time when every simulated grasp made
+/// them again (the shapes are shared, not copied).
 pub fn hand_colliders() -> Vec<LinkCollider> {
-    LinkId::ALL.iter().map(|&l| link_collider(l)).collect()
+    static COLLIDERS: std::sync::OnceLock<Vec<LinkCollider>> = std::sync::OnceLock::new();
+    COLLIDERS
+        .get_or_init(|| LinkId::ALL.iter().map(|&l| link_collider(l)).collect())
+        .clone()
 }

@@ -27,15 +27,27 @@ pub enum Family {
     Torus,
     /// The convex hull of random points in an ellipsoid: faceted, irregular.
     ConvexHull,
+    /// A cylinder with a ring handle on its side.
+    Mug,
+    /// A box with a wider, flat lid on top.
+    BoxWithLid,
+    /// A box with a narrow stem (a knob, a spout) on top.
+    BoxWithStem,
+    /// A cylinder, a shoulder and a neck.
+    Bottle,
 }
 
 impl Family {
-    pub const ALL: [Family; 5] = [
+    pub const ALL: [Family; 9] = [
         Family::Superquadric,
         Family::Frustum,
         Family::Cone,
         Family::Torus,
         Family::ConvexHull,
+        Family::Mug,
+        Family::BoxWithLid,
+        Family::BoxWithStem,
+        Family::Bottle,
     ];
 
     pub fn name(self) -> &'static str {
@@ -45,6 +57,10 @@ impl Family {
             Family::Cone => "cone",
             Family::Torus => "torus",
             Family::ConvexHull => "convex_hull",
+            Family::Mug => "mug",
+            Family::BoxWithLid => "box_lid",
+            Family::BoxWithStem => "box_stem",
+            Family::Bottle => "bottle",
         }
     }
 
@@ -78,6 +94,35 @@ impl Family {
                 ("semi_axis_y_mm", 25.0, 60.0),
                 ("semi_axis_z_mm", 25.0, 80.0),
                 ("points", 8.0, 40.0),
+            ],
+            // Ranges that keep the parts apart: the handle within the body's height, the
+            // stem and the neck narrower than what they stand on.
+            Family::Mug => &[
+                ("radius_mm", 30.0, 50.0),
+                ("height_mm", 80.0, 130.0),
+                ("handle_major_mm", 15.0, 25.0),
+                ("handle_minor_mm", 5.0, 8.0),
+            ],
+            Family::BoxWithLid => &[
+                ("width_mm", 40.0, 90.0),
+                ("depth_mm", 40.0, 90.0),
+                ("height_mm", 60.0, 160.0),
+                ("lid_overhang_mm", 3.0, 10.0),
+                ("lid_height_mm", 10.0, 30.0),
+            ],
+            Family::BoxWithStem => &[
+                ("width_mm", 40.0, 90.0),
+                ("depth_mm", 40.0, 90.0),
+                ("height_mm", 60.0, 160.0),
+                ("stem_width_mm", 15.0, 30.0),
+                ("stem_height_mm", 20.0, 60.0),
+            ],
+            Family::Bottle => &[
+                ("body_radius_mm", 20.0, 45.0),
+                ("body_height_mm", 80.0, 170.0),
+                ("shoulder_height_mm", 10.0, 40.0),
+                ("neck_radius_mm", 8.0, 16.0),
+                ("neck_height_mm", 20.0, 60.0),
             ],
         }
     }
@@ -190,6 +235,13 @@ impl ShapeParams {
                     .collect();
                 mesh::convex_hull(&points)
             }
+            Family::Mug => mesh::mug(v[0], v[1], v[2], v[3], RINGS, SEGMENTS),
+            Family::BoxWithLid => {
+                let lid = [v[0] + 2.0 * v[3], v[1] + 2.0 * v[3], v[4]];
+                mesh::stepped_box([v[0], v[1], v[2]], lid)
+            }
+            Family::BoxWithStem => mesh::stepped_box([v[0], v[1], v[2]], [v[3], v[3], v[4]]),
+            Family::Bottle => mesh::bottle(v[0], v[1], v[2], v[3], v[4], SEGMENTS),
         })
     }
 }

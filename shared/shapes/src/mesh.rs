@@ -167,17 +167,9 @@ pub fn superquadric(
 /// A frustum standing on z = 0: radius `bottom` there, `top` at `height` (0: a cone, its apex
 /// a single vertex).
 pub fn frustum(bottom: f32, top: f32, height: f32, segments: usize) -> TriangleMesh {
-    let ring = |radius: f32, z: f32| -> Vec<Point3<f32>> {
-        (0..segments)
-            .map(|s| {
-                let angle = TAU * s as f32 / segments as f32;
-                Point3::new(radius * angle.cos(), radius * angle.sin(), z)
-            })
-            .collect()
-    };
-    let mut stack = vec![ring(bottom, 0.0)];
+    let mut stack = vec![circle(bottom, 0.0, segments)];
     if top > 0.0 {
-        stack.push(ring(top, height));
+        stack.push(circle(top, height, segments));
     }
     TriangleMesh::loft(&stack, Point3::origin(), Point3::new(0.0, 0.0, height)).outward()
 }
@@ -222,4 +214,89 @@ pub fn convex_hull(points: &[Point3<f32>]) -> TriangleMesh {
         triangles,
     }
     .outward()
+}
+
+/// A ring of `segments` points of `radius` at height `z`, counter-clockwise from above.
+fn circle(radius: f32, z: f32, segments: usize) -> Vec<Point3<f32>> {
+    (0..segments)
+        .map(|s| {
+            let angle = TAU * s as f32 / segments as f32;
+            Point3::new(radius * angle.cos(), radius * angle.sin(), z)
+        })
+        .collect()
+}
+
+/// A bottle standing on z = 0: a body of `body_radius` to `body_height`, a shoulder narrowing
+/// to the neck over `shoulder_height`, a neck of `neck_radius` for `neck_height`.
+pub fn bottle(
+    body_radius: f32,
+    body_height: f32,
+    shoulder_height: f32,
+    neck_radius: f32,
+    neck_height: f32,
+    segments: usize,
+) -> TriangleMesh {
+    let shoulder_top = body_height + shoulder_height;
+    let top = shoulder_top + neck_height;
+    let stack = [
+        circle(body_radius, 0.0, segments),
+        circle(body_radius, body_height, segments),
+        circle(neck_radius, shoulder_top, segments),
+        circle(neck_radius, top, segments),
+    ];
+    TriangleMesh::loft(&stack, Point3::origin(), Point3::new(0.0, 0.0, top)).outward()
+}
+
+/// A box of `size` (x, y, z) standing on z = 0 with a second box of `top_size` (x, y, z)
+/// centred on its top face: wider, a lid; narrower, a stem.
+pub fn stepped_box(size: [f32; 3], top_size: [f32; 3]) -> TriangleMesh {
+    let rectangle = |x: f32, y: f32, z: f32| -> Vec<Point3<f32>> {
+        let (hx, hy) = (x / 2.0, y / 2.0);
+        vec![
+            Point3::new(-hx, -hy, z),
+            Point3::new(hx, -hy, z),
+            Point3::new(hx, hy, z),
+            Point3::new(-hx, hy, z),
+        ]
+    };
+    let top = size[2] + top_size[2];
+    let stack = [
+        rectangle(size[0], size[1], 0.0),
+        rectangle(size[0], size[1], size[2]),
+        rectangle(top_size[0], top_size[1], size[2]),
+        rectangle(top_size[0], top_size[1], top),
+    ];
+    TriangleMesh::loft(&stack, Point3::origin(), Point3::new(0.0, 0.0, top)).outward()
+}
+
+/// A mug: a cylinder of `radius` and `height` standing on z = 0, and a handle, a torus of
+/// `handle_major` and `handle_minor` standing in the xz plane, its centre on the body's +x
+/// wall at mid-height (its inner half inside the body). Two closed surfaces in one mesh, as
+/// a mug modelled in parts is: the enclosed volume counts the handle's inner half twice, a
+/// few per cent of the whole.
+pub fn mug(
+    radius: f32,
+    height: f32,
+    handle_major: f32,
+    handle_minor: f32,
+    rings: usize,
+    segments: usize,
+) -> TriangleMesh {
+    let body = frustum(radius, radius, height, segments);
+    let handle = torus(handle_major, handle_minor, rings, segments);
+    let offset = body.vertices.len() as u32;
+    let mut vertices = body.vertices;
+    // Torus about z turned to stand about y: (x, y, z) -> (x, z, -y), then moved to the wall.
+    vertices.extend(
+        handle
+            .vertices
+            .iter()
+            .map(|p| Point3::new(p.x + radius, p.z, -p.y + height / 2.0)),
+    );
+    let mut triangles = body.triangles;
+    triangles.extend(handle.triangles.iter().map(|t| t.map(|i| i + offset)));
+    TriangleMesh {
+        vertices,
+        triangles,
+    }
 }

@@ -92,6 +92,34 @@ fn volumes_match_their_formulas_within_the_meshing_error() {
         2.0 * PI * PI * major * minor * minor,
         "torus",
     );
+    // The compound shapes: their parts' volumes.
+    close(
+        volume_of(Family::BoxWithLid, &[60.0, 50.0, 100.0, 5.0, 20.0]),
+        60.0 * 50.0 * 100.0 + 70.0 * 60.0 * 20.0,
+        "box with lid",
+    );
+    close(
+        volume_of(Family::BoxWithStem, &[60.0, 50.0, 100.0, 20.0, 40.0]),
+        60.0 * 50.0 * 100.0 + 20.0 * 20.0 * 40.0,
+        "box with stem",
+    );
+    let (body, neck) = (35.0, 12.0);
+    close(
+        volume_of(
+            Family::Bottle,
+            &[body as f32, 120.0, 30.0, neck as f32, 40.0],
+        ),
+        PI * body * body * 120.0
+            + PI * 30.0 / 3.0 * (body * body + body * neck + neck * neck)
+            + PI * neck * neck * 40.0,
+        "bottle",
+    );
+    // The handle's torus counted whole (its inner half overlaps the body).
+    close(
+        volume_of(Family::Mug, &[40.0, 100.0, 20.0, 6.0]),
+        PI * 40.0 * 40.0 * 100.0 + 2.0 * PI * PI * 20.0 * 6.0 * 6.0,
+        "mug",
+    );
     // Low exponents square the superquadric towards its bounding box.
     let boxy = volume_of(Family::Superquadric, &[30.0, 30.0, 30.0, 0.3, 0.3]);
     assert!(

@@ -190,11 +190,7 @@ pub fn load_object(spec: &str, objects_dir: &Path) -> Result<CatalogObject, Spec
         "mesh" => load_mesh_spec(spec, body),
         _ => {
             let primitive = parse_primitive(spec)?;
-            let mut object = Object::from_primitive(&primitive)?;
-            object.symmetric_about_vertical = matches!(
-                primitive,
-                Primitive::Cylinder { .. } | Primitive::Sphere { .. }
-            );
+            let object = Object::from_primitive(&primitive)?;
             let vertical_symmetry = object.symmetric_about_vertical;
             let object = Arc::new(object);
             let grasps = PRIMITIVE_GRASPS

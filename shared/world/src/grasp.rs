@@ -83,16 +83,45 @@ impl GraspSpec {
     }
 }
 
-/// Names of the grasps every primitive has; the first is the default.
-pub const PRIMITIVE_GRASPS: [&str; 2] = ["side", "top"];
+/// Names of the grasps a primitive may have, the default first; `primitive_grasp` says
+/// which ones a given primitive has.
+pub const PRIMITIVE_GRASPS: [&str; 10] = [
+    "side",
+    "side_spread",
+    "side_wide",
+    "pinch",
+    "side_tilt",
+    "side_across",
+    "side_low",
+    "side_high",
+    "top",
+    "top_spread",
+];
 
-/// A named grasp on a primitive, after the paper's Fig. 4.
+/// How far the palm stands off the surface in `pinch`, mm: far enough that the fingertips,
+/// not the palm or the proximal links, make the grasp (a Barrett's distal pads reach about
+/// 110 mm from the palm; the planned grasps on meshes look like this).
+pub const PINCH_STANDOFF_MM: f32 = 25.0;
+
+/// A named grasp on a primitive, after the paper's Fig. 4, or None when the primitive does
+/// not have it (a grasp that its symmetry makes the same as another, or that does not fit).
 ///
 /// `side` (the default): the hand approaches horizontally (+y) at mid-height with the palm
 /// against the object and closes its fingers around it in the horizontal plane; on a box this
 /// pinches across the width. On a sphere, F1 and F2 are spread to 90 deg so that they wrap
 /// the equator from both sides while F3 closes over the top: a spread-0 side grasp would put
 /// the lower finger under the table for spheres below 75 mm. `top`: from above, palm down.
+///
+/// The others are the side grasp varied, for a database with several stable grasps per
+/// model (each kept only when it holds): `side_spread` and `side_wide` spread F1 and F2 by
+/// 30 and 60 deg (on a sphere 60 and 120); `pinch` stands the palm off by
+/// `PINCH_STANDOFF_MM` (a fingertip grasp); `side_tilt` rolls the hand 30 deg about its
+/// approach, so the fingers close on a slant (not on a sphere, where it is the side grasp
+/// again); `side_across` (boxes) approaches the narrow face along +x and pinches across the
+/// depth; `side_low` and `side_high` (ellipsoids, whose section changes with height) grasp
+/// at 30% and 70% of the height; `top_spread` is the top grasp with F1 and F2 spread by
+/// 60 deg, three fingers round the rim. Every grasp on a cylinder or sphere at another azimuth is
+/// one of these turned about the vertical: the same touch.
 pub fn primitive_grasp(primitive: &Primitive, name: &str) -> Option<GraspSpec> {
     let (depth_half, height) = match *primitive {
         Primitive::Box { depth, height, .. } => (depth / 2.0, height),
@@ -100,26 +129,49 @@ pub fn primitive_grasp(primitive: &Primitive, name: &str) -> Option<GraspSpec> {
         Primitive::Ellipsoid { a, b, .. } => (b, 2.0 * a),
         Primitive::Sphere { diameter } => (diameter / 2.0, diameter),
     };
+    let sphere = matches!(primitive, Primitive::Sphere { .. });
+    let side = |height_fraction: f32, standoff: f32, spread_deg: f32| GraspSpec {
+        position_mm: [0.0, -depth_half - standoff, height * height_fraction],
+        approach: [0.0, 1.0, 0.0],
+        palm_y: if sphere {
+            [0.0, 0.0, -1.0]
+        } else {
+            [1.0, 0.0, 0.0]
+        },
+        spread_deg,
+    };
+    let spread_deg = if sphere { 90.0 } else { 0.0 };
     match name {
-        "side" => Some(match primitive {
-            Primitive::Sphere { .. } => GraspSpec {
-                position_mm: [0.0, -depth_half, height / 2.0],
-                approach: [0.0, 1.0, 0.0],
-                palm_y: [0.0, 0.0, -1.0],
-                spread_deg: 90.0,
-            },
-            _ => GraspSpec {
-                position_mm: [0.0, -depth_half, height / 2.0],
-                approach: [0.0, 1.0, 0.0],
-                palm_y: [1.0, 0.0, 0.0],
+        "side" => Some(side(0.5, 0.0, spread_deg)),
+        "side_spread" => Some(side(0.5, 0.0, if sphere { 60.0 } else { 30.0 })),
+        "side_wide" => Some(side(0.5, 0.0, if sphere { 120.0 } else { 60.0 })),
+        "pinch" => Some(side(0.5, PINCH_STANDOFF_MM, spread_deg)),
+        "side_tilt" if !sphere => {
+            let roll = 30f32.to_radians();
+            Some(GraspSpec {
+                palm_y: [roll.cos(), 0.0, roll.sin()],
+                ..side(0.5, 0.0, spread_deg)
+            })
+        }
+        "side_across" => match *primitive {
+            Primitive::Box { width, height, .. } => Some(GraspSpec {
+                position_mm: [-width / 2.0, 0.0, height / 2.0],
+                approach: [1.0, 0.0, 0.0],
+                palm_y: [0.0, 1.0, 0.0],
                 spread_deg: 0.0,
-            },
-        }),
-        "top" => Some(GraspSpec {
+            }),
+            _ => None,
+        },
+        "side_low" | "side_high" if matches!(primitive, Primitive::Ellipsoid { .. }) => Some(side(
+            if name == "side_low" { 0.3 } else { 0.7 },
+            0.0,
+            spread_deg,
+        )),
+        "top" | "top_spread" => Some(GraspSpec {
             position_mm: [0.0, 0.0, height],
             approach: [0.0, 0.0, -1.0],
             palm_y: [1.0, 0.0, 0.0],
-            spread_deg: 0.0,
+            spread_deg: if name == "top" { 0.0 } else { 60.0 },
         }),
         _ => None,
     }

@@ -37,6 +37,13 @@ pub enum Primitive {
 }
 
 impl Primitive {
+    /// Whether the model stands still on a table by itself. An ellipsoid stands on the pole
+    /// of its vertical axis `a`, a balance the first touch tips over: the dynamic world
+    /// cannot try a grasp on it as it lies (the database's GraspIt!-style models float).
+    pub fn stands_on_table(&self) -> bool {
+        !matches!(self, Primitive::Ellipsoid { .. })
+    }
+
     pub fn kind(&self) -> &'static str {
         match self {
             Primitive::Box { .. } => "box",
@@ -384,8 +391,15 @@ impl Object {
         Self::finish(name, ObjectShape::new(shapes), mass_kg, outline)
     }
 
+    /// The primitive as an object, its symmetry about the vertical known (cylinders and
+    /// spheres: a turn about their axis is no motion).
     pub fn from_primitive(primitive: &Primitive) -> Result<Self, ObjectError> {
-        Self::from_parts(&primitive.spec(), &[primitive.part()], None)
+        let mut object = Self::from_parts(&primitive.spec(), &[primitive.part()], None)?;
+        object.symmetric_about_vertical = matches!(
+            primitive,
+            Primitive::Cylinder { .. } | Primitive::Sphere { .. }
+        );
+        Ok(object)
     }
 
     pub(crate) fn finish(

@@ -61,11 +61,16 @@ fn bad_specs_name_what_is_wrong() {
     assert!(error_of("mesh:/no/such/file.obj").contains("does not exist"));
     let err = load_object("cylinder:diameter=60,height=150", &objects_dir())
         .unwrap()
-        .grasp(Some("pinch"))
+        .grasp(Some("side_across"))
         .map(|_| ())
         .unwrap_err();
     assert!(matches!(err, SpecError::UnknownGrasp { .. }));
-    assert!(err.to_string().contains("side, top"), "{err}");
+    // The cylinder's own grasps are named: across a box's depth is not one of them.
+    let e = err.to_string();
+    assert!(
+        e.contains("side, side_spread") && e.contains("top_spread"),
+        "{e}"
+    );
 }
 
 #[test]

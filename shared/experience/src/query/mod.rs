@@ -102,12 +102,13 @@ impl Default for QuerySettings {
     fn default() -> Self {
         QuerySettings {
             alpha: 100.0,
-            // Every stable grasp of the default database (56). The k nearest by Eq. 1 to the
-            // stable grasps alone miss the right neighbourhood when the pose error is large
-            // (the distance to a stable grasp grows with the error): with k = 10, half the
-            // primitive trials of `eval-adjust` found no similar experience; with all 56,
-            // 9%. It costs query time: see bench/README.md.
-            k: 56,
+            // Every stable grasp of the default database (258 on 55 models). The k nearest by
+            // Eq. 1 to the stable grasps alone miss the right neighbourhood when the pose error
+            // is large (the distance to a stable grasp grows with the error): with k = 10 of
+            // the one-grasp database's 55, half the primitive trials of `eval-adjust` found no
+            // similar experience; with all of them, 9%. It costs query time: see
+            // bench/README.md.
+            k: 1024,
             best_entries: 5,
             t1: 10.0,
             t2: 30.0,
@@ -214,7 +215,7 @@ impl<'db> ExperienceQuery<'db> {
         self.data.local_joints[j * crate::schema::JOINTS].to_native()
     }
 
-    /// The k nearest stable grasps, shared by both paths (56 distances, no pruning). The
+    /// The k nearest stable grasps, shared by both paths (one distance per stable grasp, no pruning). The
     /// structure-of-arrays distance gives the reference arithmetic's result bit for bit
     /// (tested), faster.
     fn neighbours(&self, actual: &ActualGrasp, soa: &mut SoaContacts) -> Vec<(f32, usize)> {
