@@ -170,6 +170,7 @@ pub fn run(db_path: &Path, out: &Path, queries: usize, reference_every: usize) -
                 spread: s.spread,
                 contacts: &s.contacts,
                 cells: &s.cells,
+                down: None,
             };
             // Each query five times. The fastest run is the query's own cost; the others
             // carry whatever the shared machine's neighbours did meanwhile (bursts of 10-30%
@@ -308,6 +309,7 @@ pub fn profile(
             spread: s.spread,
             contacts: &s.contacts,
             cells: &s.cells,
+            down: None,
         };
         let mut stats = experience::query::QueryStats::default();
         let r = q.query_with_stats(&actual, &mut stats);

@@ -3,7 +3,10 @@
 
 use anyhow::{Context, Result};
 use clap::Args;
-use experience::query::{ActualGrasp, Decision, ExperienceQuery, QuerySettings};
+use experience::query::{
+    down_in_hand, ActualGrasp, Decision, DistanceScale, ExperienceQuery, QuerySettings,
+    PER_CONTACT_T1, PER_CONTACT_T2,
+};
 use experience::ExperienceDb;
 use serde::Serialize;
 use sim_world::{GraspOutcome, PoseError, SimWorld};
@@ -50,22 +53,45 @@ pub struct QueryFlags {
     /// Nearest stable grasps searched.
     #[arg(long, default_value_t = QuerySettings::default().k)]
     pub k: usize,
-    /// Close enough to experience below this distance.
-    #[arg(long, default_value_t = QuerySettings::default().t1)]
-    pub t1: f32,
-    /// No similar experience above this distance.
-    #[arg(long, default_value_t = QuerySettings::default().t2)]
-    pub t2: f32,
+    /// Close enough to experience below this distance [default: 10, per contact 1.7].
+    #[arg(long)]
+    pub t1: Option<f32>,
+    /// No similar experience above this distance [default: 30, per contact 5.0].
+    #[arg(long)]
+    pub t2: Option<f32>,
+    /// What t1 and t2 are measured in: `paper` (Eq. 1's sums) or `per-contact` (mm per
+    /// contact of the frame, their defaults calibrated on the primitives).
+    #[arg(long, value_enum, default_value_t = Scale::Paper)]
+    pub distance_scale: Scale,
+    /// Compare only with stable grasps whose approach made an angle with gravity within this
+    /// many degrees of the actual grasp's (0 from above, 90 from the side; 180: with all).
+    #[arg(long, default_value_t = QuerySettings::default().max_approach_tilt_deg)]
+    pub max_approach_tilt_deg: f32,
+}
+
+/// `--distance-scale`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Scale {
+    Paper,
+    PerContact,
 }
 
 impl QueryFlags {
     pub fn settings(&self) -> Result<QuerySettings> {
+        let paper = QuerySettings::default();
+        let (scale, t1, t2) = match self.distance_scale {
+            Scale::Paper => (DistanceScale::Paper, paper.t1, paper.t2),
+            Scale::PerContact => (DistanceScale::PerContact, PER_CONTACT_T1, PER_CONTACT_T2),
+        };
+        let (t1, t2) = (self.t1.unwrap_or(t1), self.t2.unwrap_or(t2));
         let settings = QuerySettings {
             alpha: self.alpha,
             k: self.k,
-            t1: self.t1,
-            t2: self.t2,
-            ..QuerySettings::default()
+            t1,
+            t2,
+            scale,
+            max_approach_tilt_deg: self.max_approach_tilt_deg,
+            ..paper
         };
         if let Err((field, why)) = settings.validate() {
             anyhow::bail!("--{field} {why}");
@@ -107,6 +133,7 @@ pub fn query(args: &QueryArgs) -> Result<()> {
         spread: outcome.joints.spread,
         contacts: &contacts,
         cells: &cells,
+        down: down_in_hand(&hand::pose_to_array(&outcome.hand_pose)),
     });
     let took = started.elapsed();
     let o = r.adjustment.orientation.quaternion();

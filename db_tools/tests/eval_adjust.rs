@@ -17,8 +17,10 @@ fn evaluator(db: &Path, max_adjustments: u32) -> Evaluator {
     let flags = QueryFlags {
         alpha: q.alpha,
         k: q.k,
-        t1: q.t1,
-        t2: q.t2,
+        t1: None,
+        t2: None,
+        distance_scale: db_tools::query::Scale::Paper,
+        max_approach_tilt_deg: q.max_approach_tilt_deg,
     };
     let settings = LoopSettings {
         max_adjustments,

@@ -29,6 +29,10 @@ struct Args {
     /// Algorithm 1's t2: farther than this from all experience is no similar experience.
     #[arg(long, default_value_t = QuerySettings::default().t2)]
     t2: f32,
+    /// Compare only with stable grasps whose approach made an angle with gravity within this
+    /// many degrees of the actual grasp's (from its frame's hand pose; 180: with all).
+    #[arg(long, default_value_t = QuerySettings::default().max_approach_tilt_deg)]
+    max_approach_tilt_deg: f32,
     /// Threads one query searches on (default: 2, or 1 on a one-core machine). The
     /// pipeline's stages run one after another, so while the query runs the other
     /// processes wait for it and a second core is free; the answer does not depend on it.
@@ -45,6 +49,7 @@ fn run(args: &Args) -> Result<()> {
     let settings = QuerySettings {
         t1: args.t1,
         t2: args.t2,
+        max_approach_tilt_deg: args.max_approach_tilt_deg,
         threads,
         ..QuerySettings::default()
     };

@@ -136,23 +136,32 @@ pub fn experiment(
     }
     let pipeline_config = PipelineConfig::load(pipeline)?;
     if let Some(db) = database_path(&pipeline_config) {
-        // Missing, or written by an older build (the format changed since): build it anew.
-        // Damaged: refused here, before anything starts (experience_query would refuse it).
+        // Missing, written by an older build (the format changed since), or built from
+        // another db config (configs/db.toml changed since): build it anew. Damaged: refused
+        // here, before anything starts (experience_query would refuse it).
         let opened = experience::ExperienceDb::open(&db);
-        let outdated = matches!(opened, Err(experience::file::DbError::OlderVersion { .. }));
-        match opened {
-            Ok(_) | Err(experience::file::DbError::OlderVersion { .. }) => {}
+        let wanted = std::fs::read_to_string(db_config)
+            .with_context(|| format!("reading {}", db_config.display()))?;
+        let why = match &opened {
+            Ok(found) if found.data().build_config.as_str() != wanted => {
+                Some(format!("was built from another {}", db_config.display()))
+            }
+            Ok(_) => None,
+            Err(experience::file::DbError::OlderVersion { .. }) => {
+                Some("has an older format".to_string())
+            }
             Err(experience::file::DbError::Io { error, .. })
-                if error.kind() == std::io::ErrorKind::NotFound => {}
-            Err(e) => return Err(e.into()),
+                if error.kind() == std::io::ErrorKind::NotFound =>
+            {
+                None
+            }
+            Err(e) => anyhow::bail!("{e}"),
+        };
+        drop(opened);
+        if let Some(why) = &why {
+            eprintln!("tgrasp: {} {why}: rebuilding it", db.display());
         }
-        if outdated {
-            eprintln!(
-                "tgrasp: {} has an older format: rebuilding it",
-                db.display()
-            );
-        }
-        if outdated || !db.is_file() {
+        if why.is_some() || !db.is_file() {
             build_database(db_config, &db)?;
         }
     }

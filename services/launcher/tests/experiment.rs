@@ -28,12 +28,10 @@ fn the_experiment_writes_table_and_figure_and_resumes() {
     bytes[8..12].copy_from_slice(&1u32.to_le_bytes());
     bytes[60..64].fill(0);
     std::fs::write(&db, bytes).unwrap();
-    let db_config = dir.join("db.toml");
-    std::fs::write(&db_config, SMALL_DB_CONFIG).unwrap();
+    // `setup` wrote the db config beside the pipeline; the experiment rebuilds from it.
     let run = || {
         TGRASP
             .experiment(&experiment, &pipeline, &out)
-            .args(["--db-config", db_config.to_str().unwrap()])
             .output()
             .unwrap()
     };
@@ -476,4 +474,29 @@ fn empty_report() -> TrialReport {
         dropped_at: 0,
         attempts: [ipc::AttemptTrace::EMPTY; ipc::MAX_ATTEMPTS],
     }
+}
+
+#[test]
+fn a_database_built_from_another_db_config_is_rebuilt_before_the_run() {
+    let prefix = ipc::testing::unique_prefix("launcher_rebuild");
+    let (dir, pipeline) = setup(&prefix);
+    let experiment = dir.join("experiment.toml");
+    std::fs::write(&experiment, "objects = [\"cylinder:diameter=60,height=150\"]\ntrials_per_object = 1\nseed = 3\nmax_adjustments = 1\n[pose_error]\nx_mm = 10.0\ny_mm = 10.0\ntheta_deg = 5.0\n").unwrap();
+    // The db config changed since the database was built (here: a comment more).
+    let changed = format!("{SMALL_DB_CONFIG}\n# edited after the build\n");
+    std::fs::write(dir.join("db.toml"), &changed).unwrap();
+    let out = TGRASP
+        .experiment(&experiment, &pipeline, &dir.join("results"))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{stderr}");
+    assert!(
+        stderr.contains("was built from another") && stderr.contains("rebuilding it"),
+        "{stderr}"
+    );
+    let db = experience::ExperienceDb::open(&dir.join("db.rkyv")).unwrap();
+    assert_eq!(db.data().build_config.as_str(), changed);
+    let trials = std::fs::read_to_string(dir.join("results/trials.jsonl")).unwrap();
+    assert_eq!(trials.lines().count(), 2, "1 error x with/without");
 }

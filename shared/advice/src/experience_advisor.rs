@@ -3,7 +3,7 @@
 //! to its bounds before it is given.
 
 use crate::patches::{answer_exploration, LocalGeometrySettings};
-use experience::query::{ActualGrasp, Decision, ExperienceQuery, QuerySettings};
+use experience::query::{down_in_hand, ActualGrasp, Decision, ExperienceQuery, QuerySettings};
 use experience::ExperienceDb;
 use ipc::{
     Adjustment, AdjustmentLimits, ExplorationResult, Header, MessageError, StabilityVerdict,
@@ -133,6 +133,7 @@ impl ExperienceAdvisor {
             spread: frame.joints[0],
             contacts,
             cells,
+            down: down_in_hand(&frame.hand_pose),
         });
         let q = r.adjustment.orientation.quaternion();
         let p = r.adjustment.position_mm;

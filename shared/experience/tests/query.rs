@@ -6,7 +6,8 @@
 mod common;
 
 use experience::query::{
-    grasp_distance, weighted_average, ActualGrasp, Decision, ExperienceQuery, QuerySettings,
+    approach_angle_to_gravity_deg, down_in_hand, grasp_distance, weighted_average, ActualGrasp,
+    Decision, DistanceScale, ExperienceQuery, QuerySettings, PER_CONTACT_T1, PER_CONTACT_T2,
 };
 use experience::ExperienceDb;
 use nalgebra::{UnitQuaternion, Vector3};
@@ -30,6 +31,7 @@ fn distance(alpha: f32, a: &[[f32; 3]], sa: f32, b: &[f32], sb: f32) -> f32 {
             spread: sa,
             contacts: a,
             cells: &[],
+            down: None,
         },
         sb,
         b,
@@ -210,6 +212,13 @@ fn fast_equals_reference(f: &Fixture) {
             threads: 3,
             ..QuerySettings::default()
         },
+        // Thresholds per contact of the frame: the pruning bound moves with them.
+        QuerySettings {
+            scale: DistanceScale::PerContact,
+            t1: PER_CONTACT_T1,
+            t2: PER_CONTACT_T2,
+            ..QuerySettings::default()
+        },
     ] {
         let q = ExperienceQuery::new(f.db.data(), settings);
         for i in 0..60 {
@@ -221,6 +230,7 @@ fn fast_equals_reference(f: &Fixture) {
                 spread,
                 contacts: &contacts,
                 cells: &cells,
+                down: None,
             };
             let (r, fast) = (q.query_reference(&actual), q.query(&actual));
             assert_eq!(r.decision, fast.decision);
@@ -262,6 +272,7 @@ fn decisions_follow_the_thresholds() {
         spread,
         contacts: &stable,
         cells: &cells,
+        down: None,
     });
     assert_eq!(r.decision, Decision::CloseEnough);
     assert_eq!(r.nearest_stable_distance, 0.0);
@@ -280,6 +291,7 @@ fn decisions_follow_the_thresholds() {
         spread,
         contacts: &contacts,
         cells: &cells,
+        down: None,
     });
     assert_eq!(r.decision, Decision::Adjust, "{r:?}");
     assert!(r.best_entries[0].1 < 1e-3);
@@ -290,6 +302,7 @@ fn decisions_follow_the_thresholds() {
         spread: 0.0,
         contacts: &far,
         cells: &[0],
+        down: None,
     });
     assert_eq!(r.decision, Decision::NoSimilarExperience);
     assert!(r.nearest_distance > 30.0);
@@ -297,6 +310,7 @@ fn decisions_follow_the_thresholds() {
         spread: 0.0,
         contacts: &[],
         cells: &[],
+        down: None,
     });
     assert_eq!(r.decision, Decision::NoSimilarExperience);
 }
@@ -375,9 +389,174 @@ fn block_bounds_hold_when_entries_touch_different_pads() {
             spread: 0.0,
             contacts: &points,
             cells: &cells,
+            down: None,
         };
         let (r, fast) = (q.query_reference(&actual), q.query(&actual));
         assert_eq!(r.best_entries, fast.best_entries);
         assert_eq!(fast.best_entries[0], (want, 0.0));
     }
+}
+
+#[test]
+fn per_contact_thresholds_move_the_decision_and_nothing_else() {
+    // A frame a little off the database's grid: its nearest experience lies at some Eq. 1
+    // distance d over n contacts. With t2 just under d the paper's scale finds no similar
+    // experience; per contact, t2 just over d / n adjusts, exactly as the paper's scale with
+    // t2 just over d does: the same ranking, neighbourhood, best entries and adjustment.
+    let f = fixture();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+    let mut checked = 0;
+    for i in 0..40 {
+        let Some((spread, contacts, cells)) = feel_random(f, &mut rng, i) else {
+            continue;
+        };
+        let actual = ActualGrasp {
+            spread,
+            contacts: &contacts,
+            cells: &cells,
+            down: None,
+        };
+        let open = QuerySettings {
+            t1: 0.0,
+            t2: 1e6,
+            ..QuerySettings::default()
+        };
+        let base = ExperienceQuery::new(f.db.data(), open).query(&actual);
+        if base.decision != Decision::Adjust || base.nearest_distance < 1.0 {
+            continue;
+        }
+        // The nearest experience within reach: lower t2 under it until nothing is left
+        // (the chosen neighbourhood, by its best entries' sum, need not hold the nearest).
+        let mut d = base.nearest_distance;
+        loop {
+            let under = QuerySettings {
+                t1: 0.0,
+                t2: 0.99 * d,
+                ..QuerySettings::default()
+            };
+            let r = ExperienceQuery::new(f.db.data(), under).query(&actual);
+            if r.decision != Decision::Adjust {
+                break;
+            }
+            d = r.nearest_distance;
+        }
+        let n = contacts.len() as f32;
+        let paper = QuerySettings {
+            t1: 0.0,
+            t2: 0.99 * d,
+            ..QuerySettings::default()
+        };
+        let per_contact = QuerySettings {
+            t1: 0.0,
+            t2: 1.01 * d / n,
+            scale: DistanceScale::PerContact,
+            ..QuerySettings::default()
+        };
+        let by_paper = ExperienceQuery::new(f.db.data(), paper).query(&actual);
+        let by_contact = ExperienceQuery::new(f.db.data(), per_contact).query(&actual);
+        assert_eq!(
+            by_paper.decision,
+            Decision::NoSimilarExperience,
+            "query {i}"
+        );
+        assert_eq!(by_contact.decision, Decision::Adjust, "query {i}");
+        let same = QuerySettings {
+            t1: 0.0,
+            t2: 1.01 * d,
+            ..QuerySettings::default()
+        };
+        let by_sum = ExperienceQuery::new(f.db.data(), same).query(&actual);
+        assert_eq!(by_contact.neighbours, by_sum.neighbours);
+        assert_eq!(by_contact.chosen_stable, by_sum.chosen_stable);
+        assert_eq!(by_contact.best_entries, by_sum.best_entries);
+        assert_eq!(
+            by_contact.adjustment.position_mm,
+            by_sum.adjustment.position_mm
+        );
+        checked += 1;
+    }
+    assert!(checked >= 5, "{checked} frames checked");
+}
+
+#[test]
+fn experience_approached_from_another_side_of_gravity_is_not_compared() {
+    let f = fixture();
+    let d = f.db.data();
+    let stable: Vec<[f32; 3]> = d
+        .stable_contacts_of(0)
+        .chunks(3)
+        .map(|c| [c[0].to_native(), c[1].to_native(), c[2].to_native()])
+        .collect();
+    let cells = vec![0u8; stable.len()];
+    let spread = d.stable[0].joints[0].to_native();
+    let down_of = |i: usize| down_in_hand(&d.stable[i].hand_pose.map(|v| v.to_native())).unwrap();
+    let own = down_of(0);
+    assert!((own.norm() - 1.0).abs() < 1e-5);
+    // The fixture's grasps are side grasps: approached square to gravity.
+    assert!((approach_angle_to_gravity_deg(&own) - 90.0).abs() < 1.0);
+    // The hand tilted by `deg` (the approach towards gravity), or rolled about its approach.
+    let tilted = |deg: f32| {
+        let axis = nalgebra::Unit::new_normalize(own.cross(&Vector3::z()));
+        UnitQuaternion::from_axis_angle(&axis, deg.to_radians()) * own
+    };
+    let rolled =
+        |deg: f32| UnitQuaternion::from_axis_angle(&Vector3::z_axis(), deg.to_radians()) * own;
+    let ask = |down: Option<Vector3<f32>>, max_deg: f32| {
+        let q = ExperienceQuery::new(
+            d,
+            QuerySettings {
+                max_approach_tilt_deg: max_deg,
+                ..QuerySettings::default()
+            },
+        );
+        let actual = ActualGrasp {
+            spread,
+            contacts: &stable,
+            cells: &cells,
+            down,
+        };
+        let (fast, reference) = (q.query(&actual), q.query_reference(&actual));
+        assert_eq!(fast, reference, "down {down:?}, max {max_deg}");
+        fast
+    };
+    // Approached as the stable grasp was, tilted 30 deg, rolled thumb-down, or not known:
+    // its own contacts are close enough.
+    for down in [Some(own), Some(tilted(30.0)), Some(rolled(180.0)), None] {
+        let r = ask(down, 45.0);
+        assert_eq!(r.decision, Decision::CloseEnough, "{down:?}");
+        assert_eq!(r.nearest_stable_distance, 0.0);
+    }
+    // Approached from above (a top grasp's frame): no side grasp is compared.
+    let above = tilted(90.0);
+    assert!(
+        approach_angle_to_gravity_deg(&above).min(180.0 - approach_angle_to_gravity_deg(&above))
+            < 1.0
+    );
+    let alike = (0..d.stable.len())
+        .filter(|&i| {
+            (approach_angle_to_gravity_deg(&down_of(i)) - approach_angle_to_gravity_deg(&above))
+                .abs()
+                <= 45.0
+        })
+        .count();
+    let r = ask(Some(above), 45.0);
+    assert_eq!(r.neighbours.len(), alike, "{:?}", r.neighbours);
+    assert_eq!(alike, 0);
+    assert_eq!(r.decision, Decision::NoSimilarExperience);
+    assert_eq!(r.nearest_distance, f32::INFINITY);
+    assert_eq!(ask(None, 45.0).neighbours.len(), d.stable.len());
+    // ...unless the filter is opened wider than the tilt, or off.
+    for max in [100.0, 180.0] {
+        let r = ask(Some(above), max);
+        assert_eq!(r.decision, Decision::CloseEnough, "max {max}");
+    }
+    // A frame whose hand pose is no rotation says nothing about gravity.
+    assert_eq!(down_in_hand(&[0.0; 7]), None);
+    let bad = QuerySettings {
+        max_approach_tilt_deg: 200.0,
+        ..QuerySettings::default()
+    };
+    let (field, why) = bad.validate().unwrap_err();
+    assert_eq!(field, "max-approach-tilt-deg");
+    assert!(why.contains("200"), "{why}");
 }

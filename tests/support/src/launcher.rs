@@ -23,10 +23,14 @@ impl Tgrasp {
     }
 
     /// `tgrasp experiment` with these experiment and pipeline configs, into `out`.
+    /// `tgrasp experiment` on `setup`'s pipeline, with the db config its database was built
+    /// from (`db.toml` beside the pipeline): a database from another config is rebuilt.
     pub fn experiment(self, experiment: &Path, pipeline: &Path, out: &Path) -> Command {
+        let db_config = pipeline.with_file_name("db.toml");
         let mut c = self.command();
         c.args(["experiment", "--config", path_arg(experiment)])
             .args(["--pipeline", path_arg(pipeline)])
+            .args(["--db-config", path_arg(&db_config)])
             .args(["--out", path_arg(out)]);
         c
     }
@@ -72,6 +76,8 @@ restart = {{ policy = "on-failure", max = 3, backoff_ms = 50 }}
     );
     let path = dir.join("pipeline.toml");
     std::fs::write(&path, pipeline).expect("writing the pipeline config");
+    std::fs::write(dir.join("db.toml"), crate::pipeline::SMALL_DB_CONFIG)
+        .expect("writing the db config");
     (dir, path)
 }
 

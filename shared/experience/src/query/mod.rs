@@ -57,7 +57,43 @@ pub struct QuerySettings {
     /// Threads the fast path searches the neighbourhoods on (1: the caller's alone). The
     /// result does not depend on it.
     pub threads: usize,
+    /// What t1 and t2 are measured in (the paper's: Eq. 1's sums as they are).
+    pub scale: DistanceScale,
+    /// Stable grasps whose approach made an angle with gravity more than this many degrees
+    /// from the actual grasp's are not compared (0 is from above, 90 from the side); 180
+    /// compares with all. The contacts alone do not say where the table and gravity are,
+    /// and an adjustment learned approaching from another side moves the hand wrongly:
+    /// matched to a top grasp's experience, a side grasp turns about its approach axis and
+    /// slides along the object's height (on the five novel objects, 100 pose errors each,
+    /// the wineglass fell from 0.88 to 0.77 when top grasps joined the database; README,
+    /// "The experience query"). The roll about the approach is not compared: a side grasp
+    /// with the thumb up matches one with the thumb down (the canteen's). Needs the actual
+    /// grasp's `down`.
+    pub max_approach_tilt_deg: f32,
 }
+
+/// How the thresholds meet Eq. 1. Eq. 1 sums over contacts, so a frame with many contacts
+/// is far from everything by its count alone; per contact, t1 and t2 are millimetres per
+/// contact of the frame, that is Eq. 1 is compared with `t * contacts`. The frame's count
+/// is the same for every entry of one query, so the ranking, the neighbourhood chosen and
+/// the adjustment are Eq. 1's exactly (the fast path stays exact); only the decisions move.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum DistanceScale {
+    /// Eq. 1 against t1 and t2 as they are.
+    #[default]
+    Paper,
+    /// Eq. 1 per contact of the frame against t1 and t2.
+    PerContact,
+}
+
+/// t1 and t2 per contact, calibrated on the primitives alone: on the unstable touch frames
+/// of `tgrasp-db eval-adjust --objects primitives --trials 200 --judge classifier` (seed 1,
+/// dynamic world), t2 = 5.0 leaves beyond it the share the paper's t2 = 30 does (29% of the
+/// frames with contacts); no frame there lies below the paper's t1 = 10 (the nearest stable
+/// grasp is at least 4.8 per contact), so t1 keeps the paper's ratio, a third of t2.
+pub const PER_CONTACT_T1: f32 = 1.7;
+pub const PER_CONTACT_T2: f32 = 5.0;
 
 impl QuerySettings {
     /// The settings a query can work with, or the first that is not, as `(field, why)`:
@@ -91,6 +127,12 @@ impl QuerySettings {
         if self.k == 0 || self.best_entries == 0 {
             return Err(("k", "k and best_entries must be at least 1".into()));
         }
+        if !(0.0..=180.0).contains(&self.max_approach_tilt_deg) {
+            return Err((
+                "max-approach-tilt-deg",
+                format!("{}: must be 0 to 180 degrees", self.max_approach_tilt_deg),
+            ));
+        }
         if !(1..=64).contains(&self.threads) {
             return Err(("threads", format!("{}: must be 1 to 64", self.threads)));
         }
@@ -113,6 +155,10 @@ impl Default for QuerySettings {
             t1: 10.0,
             t2: 30.0,
             threads: 1,
+            scale: DistanceScale::Paper,
+            // Side grasps apart from top grasps (90 degrees), tilted side grasps with side
+            // grasps (up to 30).
+            max_approach_tilt_deg: 45.0,
         }
     }
 }
@@ -130,12 +176,38 @@ pub enum Decision {
 }
 
 /// The grasp as the hand felt it: spread (the selected DOF), tactile contact positions in
-/// the hand frame (mm), and the tactile cell of each contact (which tells its pad).
+/// the hand frame (mm), the tactile cell of each contact (which tells its pad), and where
+/// gravity points in the hand frame when the hand knows its pose in the world.
 #[derive(Clone, Copy, Debug)]
 pub struct ActualGrasp<'a> {
     pub spread: f32,
     pub contacts: &'a [[f32; 3]],
     pub cells: &'a [u8],
+    /// Gravity's direction in the hand frame (unit); `None`: compared with every stable
+    /// grasp whatever its direction.
+    pub down: Option<Vector3<f32>>,
+}
+
+/// Gravity's direction in the frame of a hand at `pose` (`[x, y, z, qw, qx, qy, qz]`, world
+/// or object frame, z up); `None` when the pose's quaternion is not a rotation (a frame
+/// that does not say where the hand is).
+pub fn down_in_hand(pose: &[f32; 7]) -> Option<Vector3<f32>> {
+    let q = nalgebra::Quaternion::new(pose[3], pose[4], pose[5], pose[6]);
+    let n = q.norm();
+    if !n.is_finite() || (n - 1.0).abs() > 1e-2 {
+        return None;
+    }
+    let rotation = UnitQuaternion::from_quaternion(q);
+    Some(rotation.inverse_transform_vector(&-Vector3::z()))
+}
+
+/// The angle between a hand's approach (its z axis) and gravity, degrees, from gravity's
+/// direction in the hand frame: 0 approaching from above, 90 from the side.
+pub fn approach_angle_to_gravity_deg(down: &Vector3<f32>) -> f32 {
+    (down.z / down.norm().max(f32::EPSILON))
+        .clamp(-1.0, 1.0)
+        .acos()
+        .to_degrees()
 }
 
 /// A hand adjustment <p, o, s> in the hand frame.
@@ -207,6 +279,17 @@ impl<'db> ExperienceQuery<'db> {
         ExperienceQuery { data, settings }
     }
 
+    /// The query for one frame of `contacts` contacts: its thresholds in Eq. 1's units.
+    pub(super) fn for_frame(&self, contacts: usize) -> Self {
+        let mut query = *self;
+        if self.settings.scale == DistanceScale::PerContact {
+            let n = contacts as f32;
+            query.settings.t1 *= n;
+            query.settings.t2 *= n;
+        }
+        query
+    }
+
     fn stable_spread(&self, i: usize) -> f32 {
         self.data.stable[i].joints[0].to_native()
     }
@@ -220,10 +303,22 @@ impl<'db> ExperienceQuery<'db> {
     /// (tested), faster.
     fn neighbours(&self, actual: &ActualGrasp, soa: &mut SoaContacts) -> Vec<(f32, usize)> {
         let alpha = self.settings.alpha;
+        let max_tilt = self.settings.max_approach_tilt_deg;
+        let actual_tilt = actual.down.as_ref().map(approach_angle_to_gravity_deg);
+        let felt_alike = |i: usize| match actual_tilt {
+            Some(tilt) if max_tilt < 180.0 => {
+                let pose = self.data.stable[i].hand_pose.map(|v| v.to_native());
+                down_in_hand(&pose)
+                    .is_none_or(|d| (approach_angle_to_gravity_deg(&d) - tilt).abs() <= max_tilt)
+            }
+            _ => true,
+        };
         let all = (0..self.data.stable.len())
             .map(|i| {
                 let contacts = self.data.stable_contacts_of(i);
-                let d = if contacts.is_empty() {
+                let d = if !felt_alike(i) {
+                    f32::INFINITY
+                } else if contacts.is_empty() {
                     grasp_distance(alpha, actual, self.stable_spread(i), contacts)
                 } else {
                     let base = alpha * (actual.spread - self.stable_spread(i)).abs();

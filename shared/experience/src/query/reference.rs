@@ -7,6 +7,11 @@ use super::{sorted_n, ActualGrasp, ExperienceQuery, QueryResult};
 impl ExperienceQuery<'_> {
     /// Every distance, sorted: the plain reference kept for tests.
     pub fn query_reference(&self, actual: &ActualGrasp) -> QueryResult {
+        self.for_frame(actual.contacts.len())
+            .query_reference_scaled(actual)
+    }
+
+    fn query_reference_scaled(&self, actual: &ActualGrasp) -> QueryResult {
         self.run(actual, |neighbours, _| {
             neighbours
                 .iter()

@@ -122,6 +122,12 @@ impl ExperienceQuery<'_> {
 
     /// `query`, counting how much the bounds pruned (for benchmarks).
     pub fn query_with_stats(&self, actual: &ActualGrasp, stats: &mut QueryStats) -> QueryResult {
+        self.for_frame(actual.contacts.len())
+            .query_scaled(actual, stats)
+    }
+
+    /// `query_with_stats` with the thresholds already in Eq. 1's units.
+    fn query_scaled(&self, actual: &ActualGrasp, stats: &mut QueryStats) -> QueryResult {
         let alpha = self.settings.alpha;
         let t2 = with_slack(self.settings.t2);
         self.run(actual, |neighbours, soa| {

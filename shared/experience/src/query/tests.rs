@@ -114,6 +114,7 @@ fn every_bound_is_at_most_the_distance_and_neighbours_match_the_reference() {
             spread,
             contacts: &contacts,
             cells: &cells,
+            down: None,
         };
         // The structure-of-arrays neighbour distances are the reference's, bit for bit.
         let (reference, fast) = q.neighbours_both_ways(&actual);
