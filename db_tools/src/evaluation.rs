@@ -24,18 +24,38 @@ pub struct EvaluationObject {
 /// the listed objects), their meshes written under `meshes_dir` where missing or different.
 pub fn evaluation_specs(set_path: &Path, meshes_dir: &Path) -> Result<Vec<EvaluationObject>> {
     let set = EvaluationSet::load(set_path)?;
-    std::fs::create_dir_all(meshes_dir)
-        .with_context(|| format!("making {}", meshes_dir.display()))?;
+    let families = set
+        .families
+        .iter()
+        .map(|(name, &count)| {
+            let family = shapes::Family::from_name(name).context("checked by the set's load")?;
+            Ok((family, count))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let what = format!("the evaluation set's shape ({})", set_path.display());
+    let mut out = drawn_shapes(&families, set.seed, meshes_dir, &what)?;
+    for spec in set.objects {
+        let family = spec.split(':').next().unwrap_or("object").to_string();
+        out.push(EvaluationObject { spec, family });
+    }
+    Ok(out)
+}
+
+/// Shapes of the library drawn with `seed`, `count` of each family in order, written under
+/// `dir` as OBJ files (where missing or different) and named as `mesh:` objects with their
+/// mass; `what` goes in each file's header.
+pub fn drawn_shapes(
+    families: &[(shapes::Family, usize)],
+    seed: u64,
+    dir: &Path,
+    what: &str,
+) -> Result<Vec<EvaluationObject>> {
+    std::fs::create_dir_all(dir).with_context(|| format!("making {}", dir.display()))?;
     let mut out = Vec::new();
-    for (name, &count) in &set.families {
-        let family = shapes::Family::from_name(name).context("checked by the set's load")?;
-        for shape in shapes::draw(family, count, set.seed) {
-            let path: PathBuf = meshes_dir.join(format!("{}.obj", shape.name));
-            let header = format!(
-                "{}: the evaluation set's shape ({}), mm",
-                shape.name,
-                set_path.display()
-            );
+    for &(family, count) in families {
+        for shape in shapes::draw(family, count, seed) {
+            let path: PathBuf = dir.join(format!("{}.obj", shape.name));
+            let header = format!("{}: {what}, mm", shape.name);
             let text = shape.mesh.to_obj(&[&header]);
             if std::fs::read_to_string(&path).ok().as_deref() != Some(text.as_str()) {
                 std::fs::write(&path, &text)
@@ -47,13 +67,9 @@ pub fn evaluation_specs(set_path: &Path, meshes_dir: &Path) -> Result<Vec<Evalua
                     path.display(),
                     shape.mass_kg * 1000.0
                 ),
-                family: name.clone(),
+                family: family.name().to_string(),
             });
         }
-    }
-    for spec in set.objects {
-        let family = spec.split(':').next().unwrap_or("object").to_string();
-        out.push(EvaluationObject { spec, family });
     }
     Ok(out)
 }

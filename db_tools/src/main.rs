@@ -41,12 +41,14 @@ enum Command {
     /// "stable" against the dynamic score, and their agreement.
     Agreement(agreement::AgreementArgs),
     /// The stability classifier's training data: grasps on the primitives (database grid and
-    /// random errors off it, with and without the table) and, held out, the five novel
-    /// objects, each run in the dynamic world: the frame and the lift-and-shake score.
+    /// random errors off it, with and without the table) and optionally the shape library's
+    /// training shapes (--library) and, held out, the five novel objects and optionally the
+    /// novel evaluation set (--evaluation), each run in the dynamic world: the frame and the
+    /// lift-and-shake score.
     StabilityData(stability::DataArgs),
     /// Train the stability classifier (cross-validated feature sets and SVM parameters, the
     /// threshold for the precision of "stable"), write the model file, and report its figures
-    /// beside the analytic estimate's.
+    /// beside the analytic estimate's, per family on the held-out evaluation set.
     TrainStability(stability::TrainArgs),
     /// Grasp an object, explore the local geometry around the grasp with the exploration
     /// pattern, and fit the paper's quadratic patches to what the pads felt.

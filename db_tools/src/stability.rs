@@ -2,9 +2,11 @@
 //! training data from the dynamic world, and the model trained on it (crate
 //! `stability_train`).
 
+use crate::evaluation::{drawn_shapes, evaluation_specs, EVALUATION_MESHES, EVALUATION_SET};
 use anyhow::{Context, Result};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
+use stability_train::data::{ObjectDraws, PlanObject, SampleSet};
 use stability_train::{DataPlan, StabilityData, TrainOptions};
 use std::path::{Path, PathBuf};
 
@@ -25,6 +27,20 @@ pub struct DataArgs {
     /// further one with the next seed, primitives only.
     #[arg(long, default_value_t = DataPlan::default().rounds)]
     pub rounds: usize,
+    /// Grasps on the shape library's training shapes (trained on beside the primitives):
+    /// `--library-shapes` of every family, drawn with `--library-seed`.
+    #[arg(long, default_value_t = 0)]
+    pub library: usize,
+    /// Shapes of each library family for `--library`, written to data/library/.
+    #[arg(long, default_value_t = 8)]
+    pub library_shapes: usize,
+    /// The library's seed for the training shapes (never the evaluation set's).
+    #[arg(long, default_value_t = 11)]
+    pub library_seed: u64,
+    /// Grasps on the novel evaluation set of configs/evaluation.toml (held out, reported
+    /// per family by train-stability).
+    #[arg(long, default_value_t = 0)]
+    pub evaluation: usize,
     /// The database config whose primitives and grid are drawn from.
     #[arg(long, default_value = "configs/db.toml")]
     pub db_config: PathBuf,
@@ -44,11 +60,11 @@ pub struct TrainArgs {
     /// The precision of "stable" the threshold is chosen for, on the cross-validation.
     #[arg(long, default_value_t = 0.92)]
     pub target_precision: f64,
-    /// Feature sets to compare (geometric, bag_of_words, combined).
+    /// Feature sets to compare (geometric, bag_of_words, combined, relative).
     #[arg(
         long,
         value_delimiter = ',',
-        default_value = "geometric,bag_of_words,combined"
+        default_value = "geometric,bag_of_words,combined,relative"
     )]
     pub features: Vec<String>,
     /// The SVM's C values to cross-validate.
@@ -57,6 +73,10 @@ pub struct TrainArgs {
     /// Kernel widths to cross-validate, as multiples of the feature count.
     #[arg(long, value_delimiter = ',', default_value = "0.5,2,8")]
     pub widths: Vec<f64>,
+    /// Train on the primitives alone, leaving out the data's library shapes (for comparison;
+    /// the held-out sets stay as they are).
+    #[arg(long)]
+    pub primitives_only: bool,
     /// Also write the report as JSON here.
     #[arg(long)]
     pub report: Option<PathBuf>,
@@ -75,6 +95,18 @@ pub fn generate(args: &DataArgs) -> Result<StabilityData> {
     let plan = DataPlan {
         primitives: args.primitives,
         novel: args.novel,
+        library: library_draws(args)?,
+        evaluation: ObjectDraws {
+            objects: if args.evaluation > 0 {
+                plan_objects(evaluation_specs(
+                    Path::new(EVALUATION_SET),
+                    Path::new(EVALUATION_MESHES),
+                )?)
+            } else {
+                Vec::new()
+            },
+            draws: args.evaluation,
+        },
         seed: args.seed,
         rounds: args.rounds,
         threads,
@@ -88,17 +120,72 @@ pub fn generate(args: &DataArgs) -> Result<StabilityData> {
     })?;
     bar.finish_and_clear();
     data.save(&args.out)?;
-    let stable = |novel: bool| {
-        let of: Vec<_> = data.samples.iter().filter(|s| s.novel == novel).collect();
+    let stable = |set: SampleSet| {
+        let of: Vec<_> = data.samples.iter().filter(|s| s.set == set).collect();
         (of.iter().filter(|s| s.stable()).count(), of.len())
     };
-    let ((ps, pn), (ns, nn)) = (stable(false), stable(true));
+    let ((ts, tn), (ns, nn), (es, en)) = (
+        stable(SampleSet::Training),
+        stable(SampleSet::Novel),
+        stable(SampleSet::Evaluation),
+    );
     eprintln!(
-        "tgrasp-db: wrote {}: {pn} primitive grasps ({ps} stable), {nn} novel ({ns} stable), {} blocked",
+        "tgrasp-db: wrote {}: {tn} training grasps ({ts} stable), {nn} novel ({ns} stable), \
+         {en} of the evaluation set ({es} stable), {} blocked",
         args.out.display(),
         data.blocked
     );
     Ok(data)
+}
+
+/// The library's training shapes, written under data/library/, when `--library` asks.
+fn library_draws(args: &DataArgs) -> Result<ObjectDraws> {
+    if args.library == 0 {
+        return Ok(ObjectDraws::default());
+    }
+    let evaluation_seed = config::EvaluationSet::load(Path::new(EVALUATION_SET))?.seed;
+    anyhow::ensure!(
+        args.library_seed != evaluation_seed,
+        "--library-seed {}: the evaluation set's seed ({EVALUATION_SET}); training never \
+         draws with it",
+        args.library_seed
+    );
+    anyhow::ensure!(
+        args.library_shapes > 0,
+        "--library-shapes 0: --library {} needs shapes to grasp",
+        args.library
+    );
+    let families: Vec<_> = shapes::Family::ALL
+        .into_iter()
+        .map(|f| (f, args.library_shapes))
+        .collect();
+    let what = format!(
+        "a training shape of stability-data (--library-seed {})",
+        args.library_seed
+    );
+    let objects = drawn_shapes(
+        &families,
+        args.library_seed,
+        Path::new(LIBRARY_MESHES),
+        &what,
+    )?;
+    Ok(ObjectDraws {
+        objects: plan_objects(objects),
+        draws: args.library,
+    })
+}
+
+/// Where the library's training shapes are written.
+const LIBRARY_MESHES: &str = "data/library";
+
+fn plan_objects(objects: Vec<crate::evaluation::EvaluationObject>) -> Vec<PlanObject> {
+    objects
+        .into_iter()
+        .map(|o| PlanObject {
+            spec: o.spec,
+            family: o.family,
+        })
+        .collect()
 }
 
 pub fn stability_data(args: &DataArgs) -> Result<()> {
@@ -121,13 +208,22 @@ fn data_at(path: &Path) -> Result<StabilityData> {
         novel: plan.novel,
         seed: plan.seed,
         rounds: plan.rounds,
+        library: 0,
+        library_shapes: 8,
+        library_seed: 11,
+        evaluation: 0,
         db_config: PathBuf::from("configs/db.toml"),
         threads: None,
     })
 }
 
 pub fn train_stability(args: &TrainArgs) -> Result<()> {
-    let data = data_at(&args.data)?;
+    let mut data = data_at(&args.data)?;
+    if args.primitives_only {
+        // The library's shapes are the only meshes trained on.
+        data.samples
+            .retain(|s| !(s.training() && s.object.starts_with("mesh:")));
+    }
     let feature_sets = args
         .features
         .iter()
@@ -136,7 +232,9 @@ pub fn train_stability(args: &TrainArgs) -> Result<()> {
                 .into_iter()
                 .find(|s| s.name() == name)
                 .with_context(|| {
-                    format!("--features: {name:?} is not geometric, bag_of_words or combined")
+                    format!(
+                        "--features: {name:?} is not geometric, bag_of_words, combined or relative"
+                    )
                 })
         })
         .collect::<Result<Vec<_>>>()?;
@@ -172,12 +270,35 @@ pub fn train_stability(args: &TrainArgs) -> Result<()> {
         println!("{json}");
     } else {
         println!("| set | grasps | accuracy | balanced accuracy | precision of stable | recall of stable |\n|---|---|---|---|---|---|");
-        for (name, f) in [
-            ("classifier, cross-validated (primitives)", &report.cv),
-            ("classifier, novel objects", &report.novel),
-            ("analytic, primitives", &report.analytic.primitives),
-            ("analytic, novel objects", &report.analytic.novel),
-        ] {
+        let mut rows = vec![
+            (
+                "classifier, cross-validated (training)".to_string(),
+                &report.cv,
+            ),
+            ("classifier, novel objects".to_string(), &report.novel),
+            ("classifier, evaluation set".to_string(), &report.evaluation),
+        ];
+        rows.extend(
+            report
+                .evaluation_per_family
+                .iter()
+                .map(|(family, f)| (format!("classifier, evaluation set: {family}"), f)),
+        );
+        rows.extend([
+            (
+                "analytic, training".to_string(),
+                &report.analytic.primitives,
+            ),
+            (
+                "analytic, novel objects".to_string(),
+                &report.analytic.novel,
+            ),
+            (
+                "analytic, evaluation set".to_string(),
+                &report.analytic.evaluation,
+            ),
+        ]);
+        for (name, f) in rows {
             println!(
                 "| {name} | {} | {:.3} | {:.3} | {:.3} | {:.3} |",
                 f.samples, f.accuracy, f.balanced_accuracy, f.precision, f.recall

@@ -157,6 +157,20 @@ fn wide_fixture() -> &'static Fixture {
     F.get_or_init(|| open_built(common::WIDE_CONFIG, "wide.rkyv"))
 }
 
+/// Exactly what stable grasp `i` felt: (spread, contacts, cells).
+fn felt_as_stable_grasp(
+    d: &experience::ArchivedExperienceData,
+    i: usize,
+) -> (f32, Vec<[f32; 3]>, Vec<u8>) {
+    let contacts: Vec<[f32; 3]> = d
+        .stable_contacts_of(i)
+        .chunks(3)
+        .map(|c| [c[0].to_native(), c[1].to_native(), c[2].to_native()])
+        .collect();
+    let cells = vec![0u8; contacts.len()];
+    (d.stable[i].joints[0].to_native(), contacts, cells)
+}
+
 /// A closed grasp on a model of the database with a pose error: (spread, contacts, cells).
 fn feel(
     db: &ExperienceDb,
@@ -261,13 +275,7 @@ fn decisions_follow_the_thresholds() {
     let q = ExperienceQuery::new(f.db.data(), QuerySettings::default());
     // Exactly a stable grasp's contacts: distance 0 < t1, close enough.
     let d = f.db.data();
-    let stable: Vec<[f32; 3]> = d
-        .stable_contacts_of(0)
-        .chunks(3)
-        .map(|c| [c[0].to_native(), c[1].to_native(), c[2].to_native()])
-        .collect();
-    let cells = vec![0u8; stable.len()];
-    let spread = d.stable[0].joints[0].to_native();
+    let (spread, stable, cells) = felt_as_stable_grasp(d, 0);
     let r = q.query(&ActualGrasp {
         spread,
         contacts: &stable,
@@ -482,13 +490,7 @@ fn per_contact_thresholds_move_the_decision_and_nothing_else() {
 fn experience_approached_from_another_side_of_gravity_is_not_compared() {
     let f = fixture();
     let d = f.db.data();
-    let stable: Vec<[f32; 3]> = d
-        .stable_contacts_of(0)
-        .chunks(3)
-        .map(|c| [c[0].to_native(), c[1].to_native(), c[2].to_native()])
-        .collect();
-    let cells = vec![0u8; stable.len()];
-    let spread = d.stable[0].joints[0].to_native();
+    let (spread, stable, cells) = felt_as_stable_grasp(d, 0);
     let down_of = |i: usize| down_in_hand(&d.stable[i].hand_pose.map(|v| v.to_native())).unwrap();
     let own = down_of(0);
     assert!((own.norm() - 1.0).abs() < 1e-5);

@@ -1,13 +1,18 @@
 //! Fixed-length descriptions of one tactile frame for the classifier: the joint values and
 //! the contacts, from the frame alone (nothing of the object is known here).
 //!
-//! Two descriptions, compared by `tgrasp-db train-stability` (README, "Stability from
+//! Three descriptions, compared by `tgrasp-db train-stability` (README, "Stability from
 //! touch"):
 //! - **geometric** ([`geometric`], [`GEOMETRIC_LEN`] values): per pad (the three fingertips
 //!   and the palm) the share of its cells in contact, their mean reading, the contacts'
 //!   centroid and spread, and the pad's normal from the joints; per pair of pads whether both
 //!   touch, how far their normals oppose, how far apart they are and how squarely they face
 //!   each other; the contacts' overall count, spread and centroid.
+//! - **relative** ([`relative`], the same [`GEOMETRIC_LEN`] values): the geometric
+//!   description with its lengths divided by the hand's aperture (the widest span between
+//!   the fingertip pads, from the joints) and each pad's reading as its share of the whole
+//!   frame's (the fingers' force balance), so that a small box and a large one grasped alike
+//!   are described alike.
 //! - **bag of words** ([`bag_of_words`]): every contact described locally (its position, its
 //!   pad's normal, its reading, its pad), each description assigned to the nearest word of a
 //!   codebook learned by k-means on the training contacts, and the frame described by the
@@ -49,13 +54,16 @@ pub enum FeatureSet {
     BagOfWords,
     /// Both, one after the other.
     Combined,
+    /// The geometric description in the hand's aperture and the force balance.
+    Relative,
 }
 
 impl FeatureSet {
-    pub const ALL: [FeatureSet; 3] = [
+    pub const ALL: [FeatureSet; 4] = [
         FeatureSet::Geometric,
         FeatureSet::BagOfWords,
         FeatureSet::Combined,
+        FeatureSet::Relative,
     ];
 
     pub fn name(self) -> &'static str {
@@ -63,18 +71,19 @@ impl FeatureSet {
             FeatureSet::Geometric => "geometric",
             FeatureSet::BagOfWords => "bag_of_words",
             FeatureSet::Combined => "combined",
+            FeatureSet::Relative => "relative",
         }
     }
 
     /// Whether it needs a codebook.
     pub fn uses_codebook(self) -> bool {
-        !matches!(self, FeatureSet::Geometric)
+        matches!(self, FeatureSet::BagOfWords | FeatureSet::Combined)
     }
 
     /// The length of the description with a codebook of `words` words.
     pub fn len(self, words: usize) -> usize {
         match self {
-            FeatureSet::Geometric => GEOMETRIC_LEN,
+            FeatureSet::Geometric | FeatureSet::Relative => GEOMETRIC_LEN,
             FeatureSet::BagOfWords => RECORDED_JOINTS + words + 1,
             FeatureSet::Combined => GEOMETRIC_LEN + words,
         }
@@ -127,8 +136,66 @@ impl PadSums {
     }
 }
 
+/// How the geometric descriptions measure: lengths divided by fixed scales or by the
+/// hand's aperture, readings as they are or as shares of the frame's.
+#[derive(Clone, Copy)]
+struct Measure {
+    /// Positions and distances are divided by this, mm.
+    position_mm: f32,
+    /// Spreads are divided by this, mm.
+    spread_mm: f32,
+    /// Each pad's reading as its share of the frame's total (else its mean reading).
+    reading_shares: bool,
+}
+
+/// The smallest aperture divided by (mm): a hand closed on nothing still spans about this.
+const MIN_APERTURE_MM: f32 = 20.0;
+
+/// The hand's aperture: the widest span between the three fingertip pads' centres, mm.
+pub fn aperture_mm(joints: &HandJoints) -> f32 {
+    let poses = hand::kinematics::link_poses(joints);
+    let cells = tactile_cells();
+    let centre = |pad: usize| {
+        let of = &cells[pad * CELLS_PER_PAD..(pad + 1) * CELLS_PER_PAD];
+        let sum: Vector3<f32> = of
+            .iter()
+            .map(|c| (poses[c.link.index()] * c.centre).coords)
+            .sum();
+        sum / of.len() as f32
+    };
+    let tips = [centre(0), centre(1), centre(2)];
+    let mut widest: f32 = 0.0;
+    for i in 0..3 {
+        for j in i + 1..3 {
+            widest = widest.max((tips[i] - tips[j]).norm());
+        }
+    }
+    widest.max(MIN_APERTURE_MM)
+}
+
 /// The geometric description of a frame (see the module's documentation).
 pub fn geometric(frame: &TactileFrame, out: &mut Vec<f32>) {
+    let measure = Measure {
+        position_mm: POSITION_MM,
+        spread_mm: SPREAD_MM,
+        reading_shares: false,
+    };
+    describe_pads(frame, measure, out);
+}
+
+/// The relative description of a frame: the geometric one in the hand's aperture, with the
+/// force balance (see the module's documentation).
+pub fn relative(frame: &TactileFrame, out: &mut Vec<f32>) {
+    let aperture = aperture_mm(&HandJoints::from_recorded(frame.joints));
+    let measure = Measure {
+        position_mm: aperture,
+        spread_mm: aperture / (POSITION_MM / SPREAD_MM),
+        reading_shares: true,
+    };
+    describe_pads(frame, measure, out);
+}
+
+fn describe_pads(frame: &TactileFrame, measure: Measure, out: &mut Vec<f32>) {
     let joints = HandJoints::from_recorded(frame.joints);
     let normals = pad_normals(&joints);
     let (points, cells) = frame.active_contacts();
@@ -146,18 +213,20 @@ pub fn geometric(frame: &TactileFrame, out: &mut Vec<f32>) {
     }
     out.extend_from_slice(&frame.joints);
     for (s, n) in pads.iter().zip(&normals) {
-        let c = s.centroid() / POSITION_MM;
+        let c = s.centroid() / measure.position_mm;
         out.extend_from_slice(&[
             s.count as f32 / CELLS_PER_PAD as f32,
-            if s.count > 0 {
-                s.readings / s.count as f32
-            } else {
+            if s.count == 0 {
                 0.0
+            } else if measure.reading_shares {
+                s.readings / all.readings.max(f32::EPSILON)
+            } else {
+                s.readings / s.count as f32
             },
             c.x,
             c.y,
             c.z,
-            s.spread() / SPREAD_MM,
+            s.spread() / measure.spread_mm,
             n.x,
             n.y,
             n.z,
@@ -182,16 +251,16 @@ pub fn geometric(frame: &TactileFrame, out: &mut Vec<f32>) {
             out.extend_from_slice(&[
                 1.0,
                 -normals[i].dot(&normals[j]),
-                distance / POSITION_MM,
+                distance / measure.position_mm,
                 squeeze,
             ]);
         }
     }
-    let c = all.centroid() / POSITION_MM;
+    let c = all.centroid() / measure.position_mm;
     out.extend_from_slice(&[
         all.count as f32 / frame.readings.len() as f32,
         pads.iter().filter(|s| s.count > 0).count() as f32 / PADS as f32,
-        all.spread() / (2.0 * SPREAD_MM),
+        all.spread() / (2.0 * measure.spread_mm),
         c.x,
         c.y,
         c.z,
@@ -261,6 +330,7 @@ pub fn describe(
     out.clear();
     match set {
         FeatureSet::Geometric => geometric(frame, out),
+        FeatureSet::Relative => relative(frame, out),
         FeatureSet::BagOfWords => bag_of_words(frame, codebook, out),
         FeatureSet::Combined => {
             geometric(frame, out);

@@ -5,7 +5,11 @@
 //! database's grid and half by a random error off the grid over a wider range (so that the
 //! set holds failures as well as successes), each with or without the table under the hand;
 //! and, apart, the five novel objects under random errors of the same wider range: never
-//! used in training, they are the held-out test. Every grasp goes through the simulated hand
+//! used in training, they are the held-out test. Optionally, grasps on shapes of the shape
+//! library (drawn with a seed of their own, trained on beside the primitives) and on the
+//! novel evaluation set (held out like the five novel objects, reported per family): the
+//! caller names those objects (`tgrasp-db stability-data --library N --evaluation N`
+//! writes their meshes). Every grasp goes through the simulated hand
 //! the pipeline uses (`sim_hand::SimHand`, the trial loop's first approach), so the
 //! frames are the pipeline's frames.
 
@@ -23,10 +27,10 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use trial::Hand;
 use world::{load_object, CatalogObject};
 
-/// The data set file: "TGSTABDT", version 1.
+/// The data set file: "TGSTABDT", version 2 (each grasp names its set and family).
 pub const DATA_FILE: FileKind = FileKind {
     magic: *b"TGSTABDT",
-    version: 1,
+    version: 2,
     what: "stability data set",
 };
 
@@ -39,13 +43,27 @@ pub const OFF_GRID: [f32; 4] = [45.0, 45.0, 30.0, 15.0];
 /// push the light objects into the hand, so pose errors in the plane alone rarely fail).
 pub const GRASP_OFFSET: [f32; 3] = [30.0, 60.0, 35.0];
 
+/// Which part of the data a grasp is in.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SampleSet {
+    /// Trained and cross-validated on: the primitives and the library's training shapes.
+    Training,
+    /// The five novel objects (held out).
+    Novel,
+    /// The novel evaluation set (held out).
+    Evaluation,
+}
+
 /// One grasp: where it came from, what the hand felt, how it held.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Sample {
-    /// The object's spec (`box:...`, `novel:mug`).
+    /// The object's spec (`box:...`, `novel:mug`, `mesh:...`).
     pub object: String,
-    /// One of the five novel objects (held out).
-    pub novel: bool,
+    pub set: SampleSet,
+    /// The object's family, for the per-family figures: the primitive's kind (`box`,
+    /// `cylinder`, ...), the library's family (`torus`, `mug`, ...), `novel`, `mesh`.
+    pub family: String,
     /// The table blocked the hand.
     pub table: bool,
     /// A point of the database's grid (else a random error off it).
@@ -66,6 +84,11 @@ impl Sample {
     /// The label: held firmly through lift and shake.
     pub fn stable(&self) -> bool {
         self.score >= 1.0
+    }
+
+    /// Trained on (else held out).
+    pub fn training(&self) -> bool {
+        self.set == SampleSet::Training
     }
 }
 
@@ -105,6 +128,20 @@ impl StabilityData {
 /// Where `tgrasp-db stability-data` writes the data set by default.
 pub const DEFAULT_DATA: &str = "data/stability-train.bin";
 
+/// An object the caller adds to the data: its spec and its family.
+#[derive(Clone, Debug)]
+pub struct PlanObject {
+    pub spec: String,
+    pub family: String,
+}
+
+/// Grasps on listed objects, dealt out in turn, each under a random error off the grid.
+#[derive(Clone, Debug, Default)]
+pub struct ObjectDraws {
+    pub objects: Vec<PlanObject>,
+    pub draws: usize,
+}
+
 /// How many grasps, drawn how.
 #[derive(Clone, Debug)]
 pub struct DataPlan {
@@ -112,8 +149,13 @@ pub struct DataPlan {
     pub primitives: usize,
     /// Grasps on the novel objects (held out).
     pub novel: usize,
+    /// Grasps on the library's training shapes (trained on, beside the primitives).
+    pub library: ObjectDraws,
+    /// Grasps on the novel evaluation set (held out).
+    pub evaluation: ObjectDraws,
     pub seed: u64,
-    /// Rounds of `primitives` draws: the first with `seed`, the novel objects' after it;
+    /// Rounds of `primitives` draws: the first with `seed`, the novel objects', the
+    /// library's and the evaluation set's after it;
     /// round k (from 0) with `seed + k`, primitives only. More rounds, more training grasps,
     /// and the first round's grasps stay what they were.
     pub rounds: usize,
@@ -128,6 +170,8 @@ impl Default for DataPlan {
         DataPlan {
             primitives: 1100,
             novel: 400,
+            library: ObjectDraws::default(),
+            evaluation: ObjectDraws::default(),
             seed: 1,
             rounds: 3,
             threads: 1,
@@ -138,14 +182,18 @@ impl Default for DataPlan {
 impl DataPlan {
     /// Grasps drawn in all (some will not start their approach).
     pub fn draws(&self) -> usize {
-        self.primitives * self.rounds.max(1) + self.novel
+        self.primitives * self.rounds.max(1)
+            + self.novel
+            + self.library.draws
+            + self.evaluation.draws
     }
 }
 
 /// What to grasp and how it is perturbed.
 struct Draw {
     item: CatalogObject,
-    novel: bool,
+    set: SampleSet,
+    family: String,
     table: bool,
     on_grid: bool,
     error: PoseError,
@@ -188,19 +236,47 @@ fn draws(db_config: &config::DbConfig, plan: &DataPlan) -> Result<Vec<Draw>, Tra
         if round > 0 {
             continue;
         }
-        for k in 0..plan.novel {
-            let name = world::NOVEL_OBJECTS[k % world::NOVEL_OBJECTS.len()];
-            let item = load_object(&format!("novel:{name}"), &dir)?;
-            let (error, spread_offset, grasp_offset) = off_grid(&mut rng);
-            out.push(Draw {
-                table: item.on_table,
-                item,
-                novel: true,
-                on_grid: false,
-                error,
-                spread_offset,
-                grasp_offset,
-            });
+        let novel: Vec<PlanObject> = world::NOVEL_OBJECTS
+            .iter()
+            .map(|name| PlanObject {
+                spec: format!("novel:{name}"),
+                family: "novel".to_string(),
+            })
+            .collect();
+        for (objects, count, set) in [
+            (&novel, plan.novel, SampleSet::Novel),
+            (
+                &plan.library.objects,
+                plan.library.draws,
+                SampleSet::Training,
+            ),
+            (
+                &plan.evaluation.objects,
+                plan.evaluation.draws,
+                SampleSet::Evaluation,
+            ),
+        ] {
+            if count > 0 && objects.is_empty() {
+                return Err(TrainError::NoGrasps);
+            }
+            let items = objects
+                .iter()
+                .map(|o| Ok((load_object(&o.spec, &dir)?, o.family.clone())))
+                .collect::<Result<Vec<_>, TrainError>>()?;
+            for k in 0..count {
+                let (item, family) = &items[k % items.len()];
+                let (error, spread_offset, grasp_offset) = off_grid(&mut rng);
+                out.push(Draw {
+                    table: item.on_table,
+                    item: item.clone(),
+                    set,
+                    family: family.clone(),
+                    on_grid: false,
+                    error,
+                    spread_offset,
+                    grasp_offset,
+                });
+            }
         }
     }
     Ok(out)
@@ -236,9 +312,16 @@ fn primitive_draws(
         } else {
             off_grid(rng)
         };
+        let item = load_object(&model.spec(), dir)?;
         out.push(Draw {
-            item: load_object(&model.spec(), dir)?,
-            novel: false,
+            family: item
+                .spec
+                .split(':')
+                .next()
+                .unwrap_or("primitive")
+                .to_string(),
+            item,
+            set: SampleSet::Training,
             table: rng.random_bool(0.5),
             on_grid,
             error,
@@ -276,7 +359,8 @@ fn run(d: &Draw, estimate: &StabilityEstimate) -> Result<Option<Sample>, TrainEr
     };
     Ok(Some(Sample {
         object: d.item.spec.clone(),
-        novel: d.novel,
+        set: d.set,
+        family: d.family.clone(),
         table: d.table,
         on_grid: d.on_grid,
         pose_error: [d.error.x_mm, d.error.y_mm, d.error.theta_deg],
@@ -340,13 +424,13 @@ pub fn generate(
 
 #[cfg(test)]
 mod tests {
-    use super::{draws, DataPlan, Draw};
+    use super::{draws, DataPlan, Draw, ObjectDraws, PlanObject, SampleSet};
 
     fn key(d: &Draw) -> (String, bool, bool, [f32; 3], f32, [f32; 2]) {
         let e = d.error;
         (
             d.item.spec.clone(),
-            d.novel,
+            d.set == SampleSet::Novel,
             d.table,
             [e.x_mm, e.y_mm, e.theta_deg],
             d.spread_offset,
@@ -361,6 +445,8 @@ mod tests {
         let plan = |primitives, novel, seed, rounds| DataPlan {
             primitives,
             novel,
+            library: ObjectDraws::default(),
+            evaluation: ObjectDraws::default(),
             seed,
             rounds,
             threads: 1,
@@ -388,5 +474,68 @@ mod tests {
             "the second round has no novel object"
         );
         assert_eq!(two.iter().filter(|k| k.1).count(), 5);
+    }
+
+    #[test]
+    fn library_and_evaluation_draws_follow_the_novel_ones_in_their_sets_and_families() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/db.toml");
+        let db = config::DbConfig::load(&path).unwrap();
+        let objects = |specs: &[(&str, &str)]| {
+            specs
+                .iter()
+                .map(|(spec, family)| PlanObject {
+                    spec: spec.to_string(),
+                    family: family.to_string(),
+                })
+                .collect()
+        };
+        let mut plan = DataPlan {
+            primitives: 4,
+            novel: 3,
+            library: ObjectDraws {
+                objects: objects(&[
+                    ("box:width=60,depth=90,height=150", "slab"),
+                    ("cylinder:diameter=70,height=120", "can"),
+                ]),
+                draws: 5,
+            },
+            evaluation: ObjectDraws {
+                objects: objects(&[("novel:mug", "cup")]),
+                draws: 2,
+            },
+            seed: 3,
+            rounds: 2,
+            threads: 1,
+        };
+        let all = draws(&db, &plan).unwrap();
+        assert_eq!(all.len(), 4 + 3 + 5 + 2 + 4);
+        let sets: Vec<SampleSet> = all.iter().map(|d| d.set).collect();
+        let families: Vec<&str> = all.iter().map(|d| d.family.as_str()).collect();
+        assert_eq!(sets[4..7], [SampleSet::Novel; 3]);
+        assert_eq!(sets[7..12], [SampleSet::Training; 5]);
+        assert_eq!(families[7..12], ["slab", "can", "slab", "can", "slab"]);
+        assert_eq!(sets[12..14], [SampleSet::Evaluation; 2]);
+        assert_eq!(families[12..14], ["cup", "cup"]);
+        assert!(sets[14..].iter().all(|s| *s == SampleSet::Training));
+        assert!(all[..4].iter().chain(&all[14..]).all(|d| [
+            "box",
+            "cylinder",
+            "ellipsoid",
+            "sphere"
+        ]
+        .contains(&d.family.as_str())));
+        // The added objects do not move the primitives' and novel objects' draws.
+        let before: Vec<_> = all.iter().map(key).collect();
+        plan.library.draws = 0;
+        plan.evaluation.draws = 0;
+        let without: Vec<_> = draws(&db, &plan).unwrap().iter().map(key).collect();
+        assert_eq!(before[..7], without[..7]);
+        assert_eq!(before[14..], without[7..]);
+        // Objects named with no draws asked are not needed; draws with no objects are refused.
+        plan.evaluation = ObjectDraws {
+            objects: Vec::new(),
+            draws: 1,
+        };
+        assert!(draws(&db, &plan).is_err());
     }
 }

@@ -1,16 +1,18 @@
 //! Training: for every feature set and every point of a small grid of the SVM's C and kernel
-//! width, a cross-validation on the primitives grouped by object (each object model's grasps
+//! width, a cross-validation on the training grasps grouped by object (each object model's grasps
 //! all in one fold, so the figures are on shapes the fold never saw, as the novel objects
 //! will be); the candidate with the best cross-validated balanced accuracy at its threshold
 //! wins. The threshold on the SVM's decision is the lowest at which the out-of-fold
 //! precision of "stable" reaches the target (the most stable grasps kept at that precision).
-//! The final model is fit on every primitive grasp and measured once on the novel objects.
+//! The final model is fit on every training grasp (the primitives and the library's
+//! training shapes) and measured once on the held-out sets: the novel objects and, when the
+//! data holds it, the novel evaluation set, per family.
 //!
 //! The SVM is smartcore's (`SVC`, RBF kernel); its support vectors, weights and bias are
 //! exported to `stability::model::RbfSvm`, and the export is checked against smartcore's own
 //! decision function on the training rows.
 
-use crate::data::{Sample, StabilityData};
+use crate::data::{Sample, SampleSet, StabilityData};
 use crate::fit::{all_descriptors, codebook, fit_on, judged};
 pub use crate::options::TrainOptions;
 use crate::threshold::{threshold_for_precision, unstable_level_for_precision};
@@ -92,17 +94,26 @@ pub struct Candidate {
 #[derive(Clone, Debug, Serialize)]
 pub struct AnalyticFigures {
     pub min_epsilon: f64,
-    /// On the primitives (the classifier's cross-validation set).
+    /// On the training grasps (the classifier's cross-validation set).
     pub primitives: Figures,
     /// On the novel objects.
     pub novel: Figures,
+    /// On the novel evaluation set.
+    pub evaluation: Figures,
 }
+
+/// Figures per object family, families in name order.
+pub type PerFamily = Vec<(String, Figures)>;
 
 /// What `train-stability --json` prints.
 #[derive(Clone, Debug, Serialize)]
 pub struct TrainReport {
+    /// Training grasps (primitives and library shapes).
+    pub training_grasps: usize,
     pub primitive_grasps: usize,
+    pub library_grasps: usize,
     pub novel_grasps: usize,
+    pub evaluation_grasps: usize,
     pub target_precision: f64,
     pub folds: usize,
     pub candidates: Vec<Candidate>,
@@ -113,8 +124,10 @@ pub struct TrainReport {
     pub confidently_unstable_at: f32,
     pub target_unstable_precision: f64,
     pub support_vectors: usize,
-    /// The chosen candidate's cross-validated figures on the primitives.
+    /// The chosen candidate's cross-validated figures on the training grasps.
     pub cv: Figures,
+    /// The same per family (primitive kinds, library families).
+    pub cv_per_family: PerFamily,
     /// The final model on the held-out novel objects' grasps.
     pub novel: Figures,
     /// "Confidently unstable" on the novel objects: how many, and the share truly unstable.
@@ -122,6 +135,9 @@ pub struct TrainReport {
     pub novel_confidently_unstable_precision: f64,
     /// The same per novel object.
     pub novel_per_object: Vec<(String, Figures)>,
+    /// The final model on the held-out evaluation set's grasps (all zero without them).
+    pub evaluation: Figures,
+    pub evaluation_per_family: PerFamily,
     pub analytic: AnalyticFigures,
 }
 
@@ -141,8 +157,8 @@ fn folds_by_object(samples: &[&Sample], folds: usize, seed: u64) -> Vec<usize> {
 }
 
 /// The grasps of every fold but `fold`: what that fold's model is fit on.
-fn training_part<'a>(primitives: &[&'a Sample], fold_of: &[usize], fold: usize) -> Vec<&'a Sample> {
-    primitives
+fn training_part<'a>(training: &[&'a Sample], fold_of: &[usize], fold: usize) -> Vec<&'a Sample> {
+    training
         .iter()
         .zip(fold_of)
         .filter(|(_, k)| **k != fold)
@@ -151,21 +167,21 @@ fn training_part<'a>(primitives: &[&'a Sample], fold_of: &[usize], fold: usize) 
 }
 
 /// Every point of the grid (feature set, C, kernel width), cross-validated over the folds:
-/// out-of-fold decisions for every primitive grasp, the thresholds they give, the figures
+/// out-of-fold decisions for every training grasp, the thresholds they give, the figures
 /// at them. In the grid's order.
 fn cross_validate(
-    primitives: &[&Sample],
+    training: &[&Sample],
     truth: &[bool],
     fold_of: &[usize],
     folds: usize,
     options: &TrainOptions,
     progress: &dyn Fn(&str),
-) -> Result<Vec<(FeatureSet, Candidate)>, TrainError> {
+) -> Result<Vec<(FeatureSet, Candidate, Vec<f32>)>, TrainError> {
     // The codebook of each fold's training part, learned once per fold.
     let fold_codebooks: Vec<_> = (0..folds)
         .map(|f| {
             codebook(
-                &all_descriptors(&training_part(primitives, fold_of, f)),
+                &all_descriptors(&training_part(training, fold_of, f)),
                 options.words,
                 options.seed,
             )
@@ -177,15 +193,15 @@ fn cross_validate(
             for &w in &options.width_per_feature {
                 let t0 = std::time::Instant::now();
                 progress(&format!("{} C={c} width={w}/feature", set.name()));
-                let mut decisions = vec![0.0f32; primitives.len()];
+                let mut decisions = vec![0.0f32; training.len()];
                 let mut support = 0usize;
                 for (f, fold_codebook) in fold_codebooks.iter().enumerate() {
-                    let train = training_part(primitives, fold_of, f);
+                    let train = training_part(training, fold_of, f);
                     let test: Vec<usize> =
-                        (0..primitives.len()).filter(|i| fold_of[*i] == f).collect();
+                        (0..training.len()).filter(|i| fold_of[*i] == f).collect();
                     let fitted = fit_on(set, &train, c, w, options, Some(fold_codebook))?;
                     support += fitted.svm.coef.len();
-                    let test_samples: Vec<&Sample> = test.iter().map(|&i| primitives[i]).collect();
+                    let test_samples: Vec<&Sample> = test.iter().map(|&i| training[i]).collect();
                     for (i, d) in test.iter().zip(fitted.decisions(set, &test_samples)) {
                         decisions[*i] = d;
                     }
@@ -215,27 +231,55 @@ fn cross_validate(
                     "  cv balanced accuracy {:.3}, precision {:.3}, recall {:.3} at threshold {:.3} ({:.0} s)",
                     k.cv.balanced_accuracy, k.cv.precision, k.cv.recall, k.threshold, k.seconds
                 ));
-                candidates.push((set, k));
+                candidates.push((set, k, decisions));
             }
         }
     }
     Ok(candidates)
 }
 
-/// Trains the classifier on `data`'s primitive grasps and measures it on its novel ones;
+/// Figures per family of `samples`, judged stable at `threshold` on `decisions`.
+fn per_family(samples: &[&Sample], decisions: &[f32], threshold: f32) -> PerFamily {
+    let mut families: Vec<&str> = samples.iter().map(|s| s.family.as_str()).collect();
+    families.sort_unstable();
+    families.dedup();
+    families
+        .into_iter()
+        .map(|family| {
+            let (t, j): (Vec<bool>, Vec<bool>) = samples
+                .iter()
+                .zip(decisions)
+                .filter(|(s, _)| s.family == family)
+                .map(|(s, d)| (s.stable(), *d >= threshold))
+                .unzip();
+            (family.to_string(), Figures::of(&t, &j))
+        })
+        .collect()
+}
+
+/// Trains the classifier on `data`'s training grasps and measures it on its held-out ones;
 /// `progress(message)` at every candidate.
 pub fn train(
     data: &StabilityData,
     options: &TrainOptions,
     progress: &dyn Fn(&str),
 ) -> Result<(StabilityModel, TrainReport), TrainError> {
-    let primitives: Vec<&Sample> = data.samples.iter().filter(|s| !s.novel).collect();
-    let novel: Vec<&Sample> = data.samples.iter().filter(|s| s.novel).collect();
-    let truth: Vec<bool> = primitives.iter().map(|s| s.stable()).collect();
+    let of_set =
+        |set: SampleSet| -> Vec<&Sample> { data.samples.iter().filter(|s| s.set == set).collect() };
+    let (training, novel, evaluation) = (
+        of_set(SampleSet::Training),
+        of_set(SampleSet::Novel),
+        of_set(SampleSet::Evaluation),
+    );
+    let primitive_grasps = training
+        .iter()
+        .filter(|s| !s.object.starts_with("mesh:"))
+        .count();
+    let truth: Vec<bool> = training.iter().map(|s| s.stable()).collect();
     let folds = options.folds.max(2);
-    let fold_of = folds_by_object(&primitives, folds, options.seed);
-    let candidates = cross_validate(&primitives, &truth, &fold_of, folds, options, progress)?;
-    let (set, best) = candidates
+    let fold_of = folds_by_object(&training, folds, options.seed);
+    let candidates = cross_validate(&training, &truth, &fold_of, folds, options, progress)?;
+    let (set, best, best_decisions) = candidates
         .iter()
         .max_by(|a, b| {
             a.1.cv
@@ -248,8 +292,9 @@ pub fn train(
         "final: {} C={} width={}/feature",
         best.features, best.c, best.kernel_width
     ));
-    let fitted = fit_on(set, &primitives, best.c, best.kernel_width, options, None)?;
+    let fitted = fit_on(set, &training, best.c, best.kernel_width, options, None)?;
     let novel_decisions = fitted.decisions(set, &novel);
+    let evaluation_decisions = fitted.decisions(set, &evaluation);
     let novel_truth: Vec<bool> = novel.iter().map(|s| s.stable()).collect();
     let mut novel_per_object = Vec::new();
     for name in world::NOVEL_OBJECTS {
@@ -273,12 +318,17 @@ pub fn train(
             .collect();
         Figures::of(&t, &j)
     };
-    // Half judged stable, half not: the reference pins the threshold as well.
+    // Half judged stable, half not: the reference pins the threshold as well. From the novel
+    // objects, or the evaluation set when the data has no novel object.
     let half = options.reference_frames / 2;
+    let (held, held_decisions) = if novel.is_empty() {
+        (&evaluation, &evaluation_decisions)
+    } else {
+        (&novel, &novel_decisions)
+    };
     let pick = |stable: bool| {
-        novel
-            .iter()
-            .zip(&novel_decisions)
+        held.iter()
+            .zip(held_decisions)
             .filter(move |(_, d)| (**d >= best.threshold) == stable)
             .take(half)
             .map(|(s, d)| ReferenceFrame {
@@ -296,7 +346,7 @@ pub fn train(
         confidently_unstable_at: best.confidently_unstable_at,
         provenance: Provenance {
             data_crc: data.crc(),
-            samples: primitives.len(),
+            samples: training.len(),
             c: best.c,
             kernel_width: best.kernel_width * fitted.svm.dim as f64,
             target_precision: options.target_precision,
@@ -312,9 +362,13 @@ pub fn train(
         .filter(|(_, d)| **d <= best.confidently_unstable_at)
         .map(|(t, _)| *t)
         .collect();
+    let evaluation_truth: Vec<bool> = evaluation.iter().map(|s| s.stable()).collect();
     let report = TrainReport {
-        primitive_grasps: primitives.len(),
+        training_grasps: training.len(),
+        primitive_grasps,
+        library_grasps: training.len() - primitive_grasps,
         novel_grasps: novel.len(),
+        evaluation_grasps: evaluation.len(),
         target_precision: options.target_precision,
         folds,
         features: best.features,
@@ -325,17 +379,24 @@ pub fn train(
         target_unstable_precision: options.target_unstable_precision,
         support_vectors: model.svm.coef.len(),
         cv: best.cv,
+        cv_per_family: per_family(&training, &best_decisions, best.threshold),
         novel: Figures::of(&novel_truth, &judged(&novel_decisions, best.threshold)),
         novel_confidently_unstable: sure.len(),
         novel_confidently_unstable_precision: sure.iter().filter(|t| !**t).count() as f64
             / sure.len().max(1) as f64,
         novel_per_object,
+        evaluation: Figures::of(
+            &evaluation_truth,
+            &judged(&evaluation_decisions, best.threshold),
+        ),
+        evaluation_per_family: per_family(&evaluation, &evaluation_decisions, best.threshold),
         analytic: AnalyticFigures {
             min_epsilon,
-            primitives: analytic(&primitives),
+            primitives: analytic(&training),
             novel: analytic(&novel),
+            evaluation: analytic(&evaluation),
         },
-        candidates: candidates.into_iter().map(|(_, c)| c).collect(),
+        candidates: candidates.into_iter().map(|(_, c, _)| c).collect(),
     };
     Ok((model, report))
 }
