@@ -112,7 +112,13 @@ pub fn run(db_path: &Path, out: &Path) -> Result<()> {
     for factor in [1u32, 4] {
         let content = scaled(&data, factor);
         let rkyv_path = scratch.join(format!("x{factor}.rkyv"));
-        experience::write_database(&content, &rkyv_path)?;
+        match experience::write_database(&content, &rkyv_path) {
+            Err(e @ experience::DbError::TooLarge { .. }) => {
+                eprintln!("{factor}x: skipped: {e}");
+                continue;
+            }
+            other => other?,
+        };
         let postcard_path = scratch.join(format!("x{factor}.postcard"));
         let encoded = postcard::to_allocvec(&content)?;
         std::fs::write(&postcard_path, &encoded)?;

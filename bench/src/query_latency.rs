@@ -133,6 +133,8 @@ struct QueryReport {
     settings: QuerySettings,
     queries: usize,
     reference_every: usize,
+    /// Sizes that could not be written, with the reason.
+    skipped: Vec<String>,
     sizes: Vec<SizeResult>,
 }
 
@@ -149,6 +151,7 @@ pub fn run(db_path: &Path, out: &Path, queries: usize, reference_every: usize) -
     let scratch = std::env::temp_dir().join(format!("tgrasp-bench-query-{}", std::process::id()));
     std::fs::create_dir_all(&scratch)?;
     let mut sizes = Vec::new();
+    let mut skipped = Vec::new();
     for (scale, content) in [
         (0.25, subset(&full, 4)),
         (0.5, subset(&full, 2)),
@@ -156,7 +159,14 @@ pub fn run(db_path: &Path, out: &Path, queries: usize, reference_every: usize) -
         (4.0, crate::db_open::scaled(&full, 4)),
     ] {
         let path = scratch.join(format!("x{scale}.rkyv"));
-        experience::write_database(&content, &path)?;
+        match experience::write_database(&content, &path) {
+            Err(e @ experience::DbError::TooLarge { .. }) => {
+                eprintln!("{scale}x: skipped: {e}");
+                skipped.push(format!("{scale}x: {e}"));
+                continue;
+            }
+            other => other?,
+        };
         drop(content);
         let db = ExperienceDb::open(&path)?;
         let q = ExperienceQuery::new(db.data(), settings);
@@ -232,6 +242,7 @@ pub fn run(db_path: &Path, out: &Path, queries: usize, reference_every: usize) -
         settings,
         queries: samples.len(),
         reference_every,
+        skipped,
         sizes,
     };
     let mut md = format!(
@@ -255,6 +266,9 @@ pub fn run(db_path: &Path, out: &Path, queries: usize, reference_every: usize) -
             s.fast_median_of_runs.p50_us,
             s.fast_median_of_runs.p99_us
         );
+    }
+    for why in &report.skipped {
+        md += &format!("\nNot measured: {why}\n");
     }
     let line = |name: &str, pick: fn(&SizeResult) -> f64| {
         (

@@ -95,6 +95,10 @@ pub enum DbError {
         stored: u32,
         computed: u32,
     },
+    /// The archive's relative pointers are 32-bit (rkyv's default): an archive past 2 GiB
+    /// cannot be written.
+    #[error("{path}: the database would take {bytes} bytes of arrays, past the 2 GiB an archive with 32-bit relative pointers reaches; build fewer models or a coarser grid")]
+    TooLarge { path: PathBuf, bytes: u64 },
 }
 
 /// FNV-1a, for the schema and build-config hashes (stable across builds and platforms).
@@ -251,6 +255,14 @@ pub fn write_database(data: &ExperienceData, path: &Path) -> Result<Header, DbEr
         path: path.to_path_buf(),
         error,
     };
+    // rkyv panics on an offset past its pointer width rather than returning an error.
+    let bytes = data.array_bytes();
+    if bytes > i32::MAX as u64 {
+        return Err(DbError::TooLarge {
+            path: path.to_path_buf(),
+            bytes,
+        });
+    }
     let payload =
         rkyv::to_bytes::<rkyv::rancor::BoxedError>(data).map_err(|e| DbError::Corrupt {
             path: path.to_path_buf(),

@@ -138,6 +138,70 @@ impl ExperienceData {
     pub fn local_entries(&self) -> usize {
         self.local_joints.len() / JOINTS
     }
+
+    /// The bytes of its arrays (the archive is these and a few hundred bytes more). Every
+    /// field is named, so a new one does not go uncounted.
+    pub fn array_bytes(&self) -> u64 {
+        fn of<T>(v: &[T]) -> u64 {
+            std::mem::size_of_val(v) as u64
+        }
+        let ExperienceData {
+            build_config,
+            models,
+            stable,
+            stable_readings,
+            stable_contact_offsets,
+            stable_contacts,
+            stable_normals,
+            local_perturbations,
+            local_adjustments,
+            local_joints,
+            local_readings,
+            local_contact_offsets,
+            local_contacts,
+            local_normals,
+            local_pad_bounds,
+            local_pad_counts,
+            block_pad_bounds,
+            block_pad_counts,
+            block_spreads,
+            group_pad_bounds,
+            group_pad_counts,
+            group_spreads,
+            neighbourhood_pad_bounds,
+            neighbourhood_pad_counts,
+            neighbourhood_spreads,
+        } = self;
+        [
+            build_config.len() as u64,
+            of(models),
+            of(stable),
+            of(stable_readings),
+            of(stable_contact_offsets),
+            of(stable_contacts),
+            of(stable_normals),
+            of(local_perturbations),
+            of(local_adjustments),
+            of(local_joints),
+            of(local_readings),
+            of(local_contact_offsets),
+            of(local_contacts),
+            of(local_normals),
+            of(local_pad_bounds),
+            of(local_pad_counts),
+            of(block_pad_bounds),
+            of(block_pad_counts),
+            of(block_spreads),
+            of(group_pad_bounds),
+            of(group_pad_counts),
+            of(group_spreads),
+            of(neighbourhood_pad_bounds),
+            of(neighbourhood_pad_counts),
+            of(neighbourhood_spreads),
+        ]
+        .iter()
+        .sum()
+    }
 }
 
 /// The box around each pad's contacts, and the count per pad, for contacts tagged with their

@@ -316,3 +316,28 @@ proptest! {
         }
     }
 }
+
+#[test]
+fn a_database_past_the_archives_reach_is_refused_before_writing() {
+    let mut data = common::build_data(common::TINY_CONFIG, 1);
+    // The arrays' bytes are the archive's but for a few hundred bytes of headers.
+    let path = scratch("sized");
+    let written = experience::write_database(&data, &path).unwrap();
+    let file = std::fs::metadata(&path).unwrap().len();
+    std::fs::remove_file(&path).unwrap();
+    let arrays = data.array_bytes();
+    assert!(
+        arrays <= file && file - arrays < 4096,
+        "arrays {arrays} B, file {file} B"
+    );
+    assert_eq!(written.local_entries, data.local_entries() as u64);
+    // Past 2 GiB (zeroed pages, never touched): refused, naming the file, and nothing written.
+    data.local_readings = vec![0u8; 2_200_000_000];
+    let path = scratch("too-large");
+    let e = experience::write_database(&data, &path).unwrap_err();
+    assert!(matches!(e, DbError::TooLarge { .. }), "{e}");
+    let text = e.to_string();
+    assert!(text.starts_with(&path.display().to_string()), "{text}");
+    assert!(text.contains("2 GiB"), "{text}");
+    assert!(!path.exists());
+}
