@@ -32,10 +32,10 @@ pub struct DataArgs {
     #[arg(long, default_value_t = 0)]
     pub library: usize,
     /// Shapes of each library family for `--library`, written to data/library/.
-    #[arg(long, default_value_t = 8)]
+    #[arg(long, default_value_t = LIBRARY_SHAPES)]
     pub library_shapes: usize,
     /// The library's seed for the training shapes (never the evaluation set's).
-    #[arg(long, default_value_t = 11)]
+    #[arg(long, default_value_t = LIBRARY_SEED)]
     pub library_seed: u64,
     /// Grasps on the novel evaluation set of configs/evaluation.toml (held out, reported
     /// per family by train-stability).
@@ -177,6 +177,9 @@ fn library_draws(args: &DataArgs) -> Result<ObjectDraws> {
 
 /// Where the library's training shapes are written.
 const LIBRARY_MESHES: &str = "data/library";
+/// Shapes of each family, and the seed they are drawn with, by default.
+const LIBRARY_SHAPES: usize = 8;
+const LIBRARY_SEED: u64 = 11;
 
 fn plan_objects(objects: Vec<crate::evaluation::EvaluationObject>) -> Vec<PlanObject> {
     objects
@@ -209,8 +212,8 @@ fn data_at(path: &Path) -> Result<StabilityData> {
         seed: plan.seed,
         rounds: plan.rounds,
         library: 0,
-        library_shapes: 8,
-        library_seed: 11,
+        library_shapes: LIBRARY_SHAPES,
+        library_seed: LIBRARY_SEED,
         evaluation: 0,
         db_config: PathBuf::from("configs/db.toml"),
         threads: None,

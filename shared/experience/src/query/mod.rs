@@ -192,13 +192,12 @@ pub struct ActualGrasp<'a> {
 /// or object frame, z up); `None` when the pose's quaternion is not a rotation (a frame
 /// that does not say where the hand is).
 pub fn down_in_hand(pose: &[f32; 7]) -> Option<Vector3<f32>> {
-    let q = nalgebra::Quaternion::new(pose[3], pose[4], pose[5], pose[6]);
-    let n = q.norm();
-    if !n.is_finite() || (n - 1.0).abs() > 1e-2 {
+    let norm = pose[3..].iter().map(|v| v * v).sum::<f32>().sqrt();
+    if !norm.is_finite() || (norm - 1.0).abs() > 1e-2 {
         return None;
     }
-    let rotation = UnitQuaternion::from_quaternion(q);
-    Some(rotation.inverse_transform_vector(&-Vector3::z()))
+    let hand = hand::pose_from_array(pose);
+    Some(hand.rotation.inverse_transform_vector(&-Vector3::z()))
 }
 
 /// The angle between a hand's approach (its z axis) and gravity, degrees, from gravity's
