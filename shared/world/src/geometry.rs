@@ -67,7 +67,10 @@ impl ObjectShape {
     /// Distance from `shape` at `pose` to the object at `object_pose` (0 when they overlap):
     /// exact up to `EXACT_WITHIN_MM`, a lower bound beyond.
     pub fn distance(&self, object_pose: &Pose, shape: &dyn Shape, pose: &Pose) -> f32 {
-        let shape_aabb = shape.compute_aabb(pose);
+        // Parts are skipped by their boxes' gap to the shape's; with one part nothing can be
+        // skipped, so no boxes (the shape's costs a pass over its vertices, a tenth of the
+        // database build's time).
+        let shape_aabb = (self.parts.len() > 1).then(|| shape.compute_aabb(pose));
         let mut best = f32::MAX;
         let between = |a: &dyn Shape, pose_a: &Pose| {
             parry3d::query::distance(pose, shape, pose_a, a)
@@ -76,8 +79,10 @@ impl ObjectShape {
         };
         for ((local, part), hull) in self.parts.iter().zip(&self.hulls) {
             let part_pose = *object_pose * *local;
-            if aabb_gap(&part.compute_aabb(&part_pose), &shape_aabb) >= best {
-                continue;
+            if let Some(shape_aabb) = &shape_aabb {
+                if aabb_gap(&part.compute_aabb(&part_pose), shape_aabb) >= best {
+                    continue;
+                }
             }
             let d = match hull {
                 Some(hull) => {
