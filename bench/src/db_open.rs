@@ -50,6 +50,10 @@ pub fn scaled(data: &ExperienceData, factor: u32) -> ExperienceData {
         out.stable_readings.extend_from_slice(&data.stable_readings);
         out.stable_contacts.extend_from_slice(&data.stable_contacts);
         out.stable_normals.extend_from_slice(&data.stable_normals);
+        out.stable_pad_bounds
+            .extend_from_slice(&data.stable_pad_bounds);
+        out.stable_pad_counts
+            .extend_from_slice(&data.stable_pad_counts);
         out.stable_contact_offsets.extend(
             data.stable_contact_offsets[1..]
                 .iter()
@@ -73,15 +77,6 @@ pub fn scaled(data: &ExperienceData, factor: u32) -> ExperienceData {
                 .map(|o| o + k * contacts),
         );
     }
-    out.block_pad_bounds.clear();
-    out.block_pad_counts.clear();
-    out.block_spreads.clear();
-    out.group_pad_bounds.clear();
-    out.group_pad_counts.clear();
-    out.group_spreads.clear();
-    out.neighbourhood_pad_bounds.clear();
-    out.neighbourhood_pad_counts.clear();
-    out.neighbourhood_spreads.clear();
     experience_build::add_blocks(&mut out);
     out
 }
@@ -112,13 +107,7 @@ pub fn run(db_path: &Path, out: &Path) -> Result<()> {
     for factor in [1u32, 4] {
         let content = scaled(&data, factor);
         let rkyv_path = scratch.join(format!("x{factor}.rkyv"));
-        match experience::write_database(&content, &rkyv_path) {
-            Err(e @ experience::DbError::TooLarge { .. }) => {
-                eprintln!("{factor}x: skipped: {e}");
-                continue;
-            }
-            other => other?,
-        };
+        experience::write_database(&content, &rkyv_path)?;
         let postcard_path = scratch.join(format!("x{factor}.postcard"));
         let encoded = postcard::to_allocvec(&content)?;
         std::fs::write(&postcard_path, &encoded)?;

@@ -1,11 +1,12 @@
 //! `bench`: tactile-grasp's benchmarks. Each part measures its alternatives side by side in
 //! one run (ratios, since machines are shared and noisy) and writes `<part>.json` (machine,
 //! commit, date, parameters, percentiles from an HDR histogram), `<part>.md` and, where it
-//! has one, `<part>.svg` under the output folder. `all` runs every part (about 7 minutes on
-//! a 2-core machine); bench/README.md shows the latest tables.
+//! has one, `<part>.svg` under the output folder. `all` runs every part (about 30 minutes on
+//! a 2-core machine, 20 of them the query's); bench/README.md shows the latest tables.
 //!
 //!     cargo run --release -p bench -- all [--out bench/results]
 //!     cargo run --release -p bench -- hop | sweep | classify | e2e | pipeline | db-open | query | physics | plan
+//!     cargo run --release -p bench -- check      # which committed results are stale
 
 mod classify;
 mod db_open;
@@ -18,6 +19,7 @@ mod plot;
 mod query_latency;
 mod report;
 mod soak;
+mod staleness;
 
 use clap::{Parser, Subcommand};
 use std::path::{Path, PathBuf};
@@ -117,11 +119,13 @@ enum Part {
     Query {
         #[command(flatten)]
         common: Common,
-        /// Queries per size (simulated grasps with random pose errors).
-        #[arg(long, default_value_t = 200)]
+        /// Queries per size: real frames (simulated grasps with random pose errors), half
+        /// on the novel evaluation set, half on the database's models.
+        #[arg(long, default_value_t = 500)]
         queries: usize,
-        /// The reference (slow on purpose) runs on every n-th query.
-        #[arg(long, default_value_t = 4)]
+        /// The plain reference (slow on purpose) is timed on every n-th query; every query
+        /// is checked against the exhaustive search.
+        #[arg(long, default_value_t = 50)]
         reference_every: usize,
     },
     /// One trial's physics on one core: the dynamic world (rapier) against the quasi-static
@@ -155,6 +159,9 @@ enum Part {
         /// Grasps on the five novel objects rather than on the database's models.
         #[arg(long)]
         novel: bool,
+        /// Grasps as `query` has them: half on the evaluation set, half on the models.
+        #[arg(long, conflicts_with = "novel")]
+        evaluation: bool,
     },
     /// A long run through the launched pipeline: each process's resident memory and open
     /// descriptors, and the shared-memory files, near the start and at the end.
@@ -164,6 +171,13 @@ enum Part {
         /// Trials to run (the experiment's objects, with and without adjustment).
         #[arg(long, default_value_t = 2000)]
         trials: usize,
+    },
+    /// Lists every committed result older than the last commit that touched the code it
+    /// measures (exit status 1 when any is): rerun those parts.
+    Check {
+        /// The committed results.
+        #[arg(long, default_value = "bench/results")]
+        results: PathBuf,
     },
     /// The echo side of `hop` and `sweep` (started by them).
     #[command(hide = true)]
@@ -195,7 +209,7 @@ fn all(common: &Common) -> anyhow::Result<()> {
         4,
     )?;
     db_open::run(&common.db, out)?;
-    query_latency::run(&common.db, out, 200, 4)?;
+    query_latency::run(&common.db, out, 500, 50)?;
     physics::run(out, 10)?;
     plan::run(out)?;
     eprintln!("all parts in {:.0} s", t0.elapsed().as_secs_f64());
@@ -267,7 +281,9 @@ fn main() -> anyhow::Result<()> {
             check,
             threads,
             novel,
-        } => query_latency::profile(&db, queries, check, threads, novel),
+            evaluation,
+        } => query_latency::profile(&db, queries, check, threads, novel, evaluation),
+        Part::Check { results } => staleness::run(&results),
         Part::Echo {
             kind,
             idle,

@@ -4,6 +4,7 @@ use crate::report::{self, Percentiles};
 use anyhow::{Context, Result};
 use experience::query::{ActualGrasp, ExperienceQuery, QuerySettings};
 use experience::{ExperienceData, ExperienceDb};
+use nalgebra::Vector3;
 use rand::SeedableRng;
 use serde::Serialize;
 use sim_world::{PoseError, SimWorld};
@@ -37,6 +38,10 @@ fn subset(data: &ExperienceData, step: usize) -> ExperienceData {
             .extend_from_slice(&data.stable_contacts[3 * a..3 * b]);
         out.stable_normals
             .extend_from_slice(&data.stable_normals[3 * a..3 * b]);
+        out.stable_pad_bounds
+            .extend_from_slice(&data.stable_pad_bounds[i * 24..(i + 1) * 24]);
+        out.stable_pad_counts
+            .extend_from_slice(&data.stable_pad_counts[i * 4..(i + 1) * 4]);
         out.stable_contact_offsets
             .push((out.stable_contacts.len() / 3) as u32);
         let (start, count) = (s.local_start as usize, s.local_count as usize);
@@ -76,12 +81,44 @@ struct Sample {
     spread: f32,
     contacts: Vec<[f32; 3]>,
     cells: Vec<u8>,
+    /// Gravity in the hand frame, from the planned hand pose (as the pipeline's frames say).
+    down: Vector3<f32>,
+}
+
+impl Sample {
+    fn actual(&self) -> ActualGrasp<'_> {
+        ActualGrasp {
+            spread: self.spread,
+            contacts: &self.contacts,
+            cells: &self.cells,
+            down: Some(self.down),
+        }
+    }
 }
 
 /// Actual grasps: each database model in turn, closed with a random pose error.
 fn samples(data: &experience::ArchivedExperienceData, n: usize) -> Result<Vec<Sample>> {
     let specs: Vec<String> = (0..data.stable.len()).map(|i| data.model_spec(i)).collect();
     samples_on(&specs, n)
+}
+
+/// Real frames for the query benchmark: half on the project's novel evaluation set
+/// (configs/evaluation.toml: library shapes and the project's meshes, which no database
+/// build sees), half on the database's own models, each closed with a random pose error.
+fn evaluation_and_model_samples(
+    data: &experience::ArchivedExperienceData,
+    n: usize,
+) -> Result<Vec<Sample>> {
+    let evaluation: Vec<String> = db_tools::evaluation::evaluation_specs(
+        Path::new(db_tools::evaluation::EVALUATION_SET),
+        Path::new(db_tools::evaluation::EVALUATION_MESHES),
+    )?
+    .into_iter()
+    .map(|o| o.spec)
+    .collect();
+    let mut out = samples_on(&evaluation, n / 2)?;
+    out.extend(samples(data, n - n / 2)?);
+    Ok(out)
 }
 
 /// Actual grasps: each object of `specs` in turn, closed with a random pose error.
@@ -104,6 +141,12 @@ fn samples_on(specs: &[String], n: usize) -> Result<Vec<Sample>> {
                     .map(|c| c.position.coords.into())
                     .collect(),
                 cells: o.tactile.contacts.iter().map(|c| c.cell as u8).collect(),
+                // Objects stand upright in their frame: the hand's tilt to gravity is its
+                // tilt in the object frame (the pose error turns about the vertical only).
+                down: grasp
+                    .hand_in_object
+                    .rotation
+                    .inverse_transform_vector(&-Vector3::z()),
             });
         }
     }
@@ -120,9 +163,12 @@ struct SizeResult {
     fast: Percentiles,
     /// Per query the median of its runs: with the machine's noise.
     fast_median_of_runs: Percentiles,
+    /// Per query the fastest run on two threads (`QuerySettings::threads`).
+    fast_two_threads: Percentiles,
     /// Reference p50 over the fast path's median-run p50 (the reference runs once per query).
     speedup_p50: f64,
-    /// Queries where the fast path's neighbours or adjustment differed (must be 0).
+    /// Queries whose fast-path result differed in anything from the exhaustive search's
+    /// (every query) or the plain reference's (every n-th): must be 0.
     mismatches: usize,
 }
 
@@ -133,8 +179,6 @@ struct QueryReport {
     settings: QuerySettings,
     queries: usize,
     reference_every: usize,
-    /// Sizes that could not be written, with the reason.
-    skipped: Vec<String>,
     sizes: Vec<SizeResult>,
 }
 
@@ -145,13 +189,16 @@ pub fn run(db_path: &Path, out: &Path, queries: usize, reference_every: usize) -
     let db =
         ExperienceDb::open(db_path).with_context(|| format!("opening {}", db_path.display()))?;
     let full: ExperienceData = rkyv::deserialize::<ExperienceData, rkyv::rancor::Error>(db.data())?;
-    let samples = samples(db.data(), queries)?;
+    let samples = evaluation_and_model_samples(db.data(), queries)?;
     drop(db);
     let settings = QuerySettings::default();
+    let threaded = QuerySettings {
+        threads: 2,
+        ..settings
+    };
     let scratch = std::env::temp_dir().join(format!("tgrasp-bench-query-{}", std::process::id()));
     std::fs::create_dir_all(&scratch)?;
     let mut sizes = Vec::new();
-    let mut skipped = Vec::new();
     for (scale, content) in [
         (0.25, subset(&full, 4)),
         (0.5, subset(&full, 2)),
@@ -159,70 +206,68 @@ pub fn run(db_path: &Path, out: &Path, queries: usize, reference_every: usize) -
         (4.0, crate::db_open::scaled(&full, 4)),
     ] {
         let path = scratch.join(format!("x{scale}.rkyv"));
-        match experience::write_database(&content, &path) {
-            Err(e @ experience::DbError::TooLarge { .. }) => {
-                eprintln!("{scale}x: skipped: {e}");
-                skipped.push(format!("{scale}x: {e}"));
-                continue;
-            }
-            other => other?,
-        };
+        experience::write_database(&content, &path)?;
         drop(content);
         let db = ExperienceDb::open(&path)?;
         let q = ExperienceQuery::new(db.data(), settings);
+        let q2 = ExperienceQuery::new(db.data(), threaded);
         // Every page mapped in, as in the running experience_query process (it prefaults
         // the database at start).
         db.prefault();
-        let (mut reference, mut fast, mut fast_median, mut mismatches) =
-            (Vec::new(), Vec::new(), Vec::new(), 0);
-        for (i, s) in samples.iter().enumerate() {
-            let actual = ActualGrasp {
-                spread: s.spread,
-                contacts: &s.contacts,
-                cells: &s.cells,
-                down: None,
-            };
-            // Each query five times. The fastest run is the query's own cost; the others
-            // carry whatever the shared machine's neighbours did meanwhile (bursts of 10-30%
-            // here). Both are reported.
+        // Each query five times. The fastest run is the query's own cost; the others carry
+        // whatever the shared machine's neighbours did meanwhile (bursts of 10-30% here).
+        // Both are reported. Then on two threads, beside.
+        let fastest_and_median = |q: &ExperienceQuery, actual: &ActualGrasp| {
             let mut times: Vec<std::time::Duration> = (0..RUNS_PER_QUERY)
                 .map(|_| {
                     let t = Instant::now();
-                    std::hint::black_box(q.query(&actual));
+                    std::hint::black_box(q.query(actual));
                     t.elapsed()
                 })
                 .collect();
             times.sort();
-            fast.push(times[0]);
-            fast_median.push(times[RUNS_PER_QUERY / 2]);
-            if i % reference_every.max(1) != 0 {
-                continue;
+            (times[0], times[RUNS_PER_QUERY / 2])
+        };
+        let (mut fast, mut fast_median, mut fast_threaded) = (Vec::new(), Vec::new(), Vec::new());
+        for s in &samples {
+            let (fastest, median) = fastest_and_median(&q, &s.actual());
+            fast.push(fastest);
+            fast_median.push(median);
+            fast_threaded.push(fastest_and_median(&q2, &s.actual()).0);
+        }
+        // Every query against the exhaustive search (every distance, no bound), on both
+        // cores now that the timing is done: the whole result must be the same.
+        let mismatches = std::sync::atomic::AtomicUsize::new(0);
+        std::thread::scope(|scope| {
+            for half in samples.chunks(samples.len().div_ceil(2).max(1)) {
+                let (q, mismatches) = (&q, &mismatches);
+                scope.spawn(move || {
+                    for s in half {
+                        let (f, e) = (q.query(&s.actual()), q.query_exhaustive(&s.actual()));
+                        if f != e {
+                            mismatches.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                            eprintln!("mismatch: exhaustive {e:?}\n fast {f:?}");
+                        }
+                    }
+                });
             }
-            let f = q.query(&actual);
+        });
+        let mismatches = mismatches.into_inner();
+        // And the plain loops of Eq. 1 on every n-th, timed.
+        let mut reference = Vec::new();
+        let mut reference_mismatches = 0;
+        for s in samples.iter().step_by(reference_every.max(1)) {
             let t = Instant::now();
-            let r = q.query_reference(&actual);
+            let r = q.query_reference(&s.actual());
             reference.push(t.elapsed());
-            if r.chosen_stable != f.chosen_stable
-                || r.best_entries != f.best_entries
-                || (r.adjustment.position_mm - f.adjustment.position_mm).norm() > 1e-4
-            {
-                mismatches += 1;
-                eprintln!(
-                    "mismatch: reference {:?} {:?} {:?} / fast {:?} {:?} {:?}",
-                    r.decision,
-                    r.chosen_stable,
-                    r.best_entries,
-                    f.decision,
-                    f.chosen_stable,
-                    f.best_entries
-                );
-            }
+            reference_mismatches += (r != q.query(&s.actual())) as usize;
         }
         let (r, f) = (report::percentiles(&reference), report::percentiles(&fast));
         let fm = report::percentiles(&fast_median);
+        let ft = report::percentiles(&fast_threaded);
         eprintln!(
-            "{scale}x: reference p50 {:.0} us, fast p50 {:.0} p99 {:.0} max {:.0} us (median of runs: p50 {:.0} p99 {:.0}), {mismatches} mismatches",
-            r.p50_us, f.p50_us, f.p99_us, f.max_us, fm.p50_us, fm.p99_us
+            "{scale}x: reference p50 {:.0} us, fast p50 {:.0} p99 {:.0} max {:.0} us (median of runs: p50 {:.0} p99 {:.0}; 2 threads p50 {:.0} p99 {:.0}), {mismatches} + {reference_mismatches} mismatches",
+            r.p50_us, f.p50_us, f.p99_us, f.max_us, fm.p50_us, fm.p99_us, ft.p50_us, ft.p99_us
         );
         sizes.push(SizeResult {
             scale,
@@ -231,9 +276,10 @@ pub fn run(db_path: &Path, out: &Path, queries: usize, reference_every: usize) -
             reference: r,
             fast: f,
             fast_median_of_runs: fm,
+            fast_two_threads: ft,
             // The reference runs once per query: compare it with the fast path's median run.
             speedup_p50: r.p50_us / fm.p50_us,
-            mismatches,
+            mismatches: mismatches + reference_mismatches,
         });
     }
     std::fs::remove_dir_all(&scratch)?;
@@ -242,17 +288,16 @@ pub fn run(db_path: &Path, out: &Path, queries: usize, reference_every: usize) -
         settings,
         queries: samples.len(),
         reference_every,
-        skipped,
         sizes,
     };
     let mut md = format!(
-        "### Query latency (Algorithm 1, one core)\n\n{}; {} simulated grasps with random pose errors (each timed {} times: the fastest run, and in the last column the median run; the reference on every {}th); k = {}, {} best entries\n\n\
-         | size | stable grasps | entries | reference p50 / p99 | fast p50 / p99 / max | speed-up (p50, median run) | mismatches | fast p50 / p99, median run |\n|---|---|---|---|---|---|---|---|\n",
+        "### Query latency (Algorithm 1, one core)\n\n{}; {} real frames (half on the novel evaluation set, half on the database's models; random pose errors; the hand pose's gravity as the pipeline gives it), each timed {} times: the fastest run, and the median run; every one checked against the exhaustive search, the plain reference timed on every {}th; k = {}, {} best entries\n\n\
+         | size | stable grasps | entries | reference p50 / p99 | fast p50 / p99 / max | speed-up (p50, median run) | mismatches | fast p50 / p99, median run | 2 threads p50 / p99 |\n|---|---|---|---|---|---|---|---|---|\n",
         report.stamp.provenance(), report.queries, RUNS_PER_QUERY, reference_every, settings.k, settings.best_entries
     );
     for s in &report.sizes {
         md += &format!(
-            "| {}x | {} | {} | {:.0} / {:.0} us | {:.0} / {:.0} / {:.0} us | {:.1}x | {} | {:.0} / {:.0} us |\n",
+            "| {}x | {} | {} | {:.0} / {:.0} us | {:.0} / {:.0} / {:.0} us | {:.1}x | {} | {:.0} / {:.0} us | {:.0} / {:.0} us |\n",
             s.scale,
             s.stable_grasps,
             s.local_entries,
@@ -264,11 +309,10 @@ pub fn run(db_path: &Path, out: &Path, queries: usize, reference_every: usize) -
             s.speedup_p50,
             s.mismatches,
             s.fast_median_of_runs.p50_us,
-            s.fast_median_of_runs.p99_us
+            s.fast_median_of_runs.p99_us,
+            s.fast_two_threads.p50_us,
+            s.fast_two_threads.p99_us
         );
-    }
-    for why in &report.skipped {
-        md += &format!("\nNot measured: {why}\n");
     }
     let line = |name: &str, pick: fn(&SizeResult) -> f64| {
         (
@@ -303,11 +347,14 @@ pub fn profile(
     check: bool,
     threads: usize,
     novel: bool,
+    evaluation: bool,
 ) -> Result<()> {
     let db = ExperienceDb::open(db_path)?;
     let samples = if novel {
         let specs = world::NOVEL_OBJECTS.map(|o| format!("novel:{o}"));
         samples_on(&specs, queries)?
+    } else if evaluation {
+        evaluation_and_model_samples(db.data(), queries)?
     } else {
         samples(db.data(), queries)?
     };
@@ -319,19 +366,12 @@ pub fn profile(
     let mut rows = Vec::new();
     // The first pass maps the pages in; the second is measured.
     for s in samples.iter().chain(&samples) {
-        let actual = ActualGrasp {
-            spread: s.spread,
-            contacts: &s.contacts,
-            cells: &s.cells,
-            down: None,
-        };
+        let actual = s.actual();
         let mut stats = experience::query::QueryStats::default();
         let r = q.query_with_stats(&actual, &mut stats);
         if check {
-            let reference = q.query_reference(&actual);
-            if reference.chosen_stable != r.chosen_stable
-                || reference.best_entries != r.best_entries
-            {
+            let reference = q.query_exhaustive(&actual);
+            if reference != r {
                 anyhow::bail!(
                     "fast path differs: reference {:?} {:?}, fast {:?} {:?}",
                     reference.chosen_stable,

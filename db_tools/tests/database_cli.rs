@@ -74,8 +74,11 @@ fn bad_files_exit_1_with_a_one_line_error() {
     // A version field changed without the header's CRC: damage, not a newer file.
     let version = damaged("version", |b| b[8] = 7);
     let checksum = damaged("sum", |b| b[57] ^= 1);
+    // In the middle of the payload: inside the arrays' numbers, which only the checksum
+    // can tell from good ones (near the end lie the archive's pointers, whose damage the
+    // structure check names first).
     let flipped = damaged("flip", |b| {
-        let i = b.len() - 200;
+        let i = 64 + (b.len() - 64) / 2;
         b[i] ^= 0x01;
     });
     let empty = damaged("empty", |b| b.clear());

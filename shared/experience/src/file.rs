@@ -29,7 +29,9 @@ use std::path::{Path, PathBuf};
 pub const MAGIC: [u8; 8] = *b"TGRASPDB";
 /// Version 3: the hand's proximal offset and fingertip rows 5-7 follow GraspIt!'s files
 /// (cells moved, so every stored contact did). Version 4: the header's own CRC-32.
-pub const FORMAT_VERSION: u32 = 4;
+/// Version 5: 64-bit relative pointers (rkyv's `pointer_width_64`), so that a database past
+/// 2 GiB of arrays can be written (version 4's 32-bit offsets stopped at 4x the default).
+pub const FORMAT_VERSION: u32 = 5;
 /// The first version whose header carries its own CRC-32 in bytes 60-63.
 const HEADER_CRC_SINCE: u32 = 4;
 pub const HEADER_LEN: usize = 64;
@@ -95,10 +97,6 @@ pub enum DbError {
         stored: u32,
         computed: u32,
     },
-    /// The archive's relative pointers are 32-bit (rkyv's default): an archive past 2 GiB
-    /// cannot be written.
-    #[error("{path}: the database would take {bytes} bytes of arrays, past the 2 GiB an archive with 32-bit relative pointers reaches; build fewer models or a coarser grid")]
-    TooLarge { path: PathBuf, bytes: u64 },
 }
 
 /// FNV-1a, for the schema and build-config hashes (stable across builds and platforms).
@@ -255,14 +253,6 @@ pub fn write_database(data: &ExperienceData, path: &Path) -> Result<Header, DbEr
         path: path.to_path_buf(),
         error,
     };
-    // rkyv panics on an offset past its pointer width rather than returning an error.
-    let bytes = data.array_bytes();
-    if bytes > i32::MAX as u64 {
-        return Err(DbError::TooLarge {
-            path: path.to_path_buf(),
-            bytes,
-        });
-    }
     let payload =
         rkyv::to_bytes::<rkyv::rancor::BoxedError>(data).map_err(|e| DbError::Corrupt {
             path: path.to_path_buf(),

@@ -166,6 +166,16 @@ pub fn check_shape(d: &ArchivedExperienceData) -> Result<(), ShapeError> {
         entries * PAD_BOUNDS_LEN,
     )?;
     expect("local_pad_counts", d.local_pad_counts.len(), entries * PADS)?;
+    expect(
+        "stable_pad_bounds",
+        d.stable_pad_bounds.len(),
+        stable * PAD_BOUNDS_LEN,
+    )?;
+    expect(
+        "stable_pad_counts",
+        d.stable_pad_counts.len(),
+        stable * PADS,
+    )?;
     let blocks = entries.div_ceil(BLOCK_ENTRIES);
     expect(
         "block_pad_bounds",
@@ -174,6 +184,7 @@ pub fn check_shape(d: &ArchivedExperienceData) -> Result<(), ShapeError> {
     )?;
     expect("block_pad_counts", d.block_pad_counts.len(), blocks * PADS)?;
     expect("block_spreads", d.block_spreads.len(), blocks * 2)?;
+    expect("block_max_contacts", d.block_max_contacts.len(), blocks)?;
     let groups = blocks.div_ceil(GROUP_BLOCKS);
     expect(
         "group_pad_bounds",
@@ -182,6 +193,7 @@ pub fn check_shape(d: &ArchivedExperienceData) -> Result<(), ShapeError> {
     )?;
     expect("group_pad_counts", d.group_pad_counts.len(), groups * PADS)?;
     expect("group_spreads", d.group_spreads.len(), groups * 2)?;
+    expect("group_max_contacts", d.group_max_contacts.len(), groups)?;
     expect(
         "neighbourhood_pad_bounds",
         d.neighbourhood_pad_bounds.len(),
@@ -196,6 +208,11 @@ pub fn check_shape(d: &ArchivedExperienceData) -> Result<(), ShapeError> {
         "neighbourhood_spreads",
         d.neighbourhood_spreads.len(),
         stable * 2,
+    )?;
+    expect(
+        "neighbourhood_max_contacts",
+        d.neighbourhood_max_contacts.len(),
+        stable,
     )?;
     expect(
         "local_normals",
@@ -266,34 +283,51 @@ impl ArchivedExperienceData {
         self.entry_contacts(j).len() / 3
     }
 
-    /// Block `b`'s union pad boxes, fewest contacts per pad, and spread range.
-    pub fn block_bounds(&self, b: usize) -> ([f32; PAD_BOUNDS_LEN], [u8; PADS], [f32; 2]) {
+    /// Block `b`'s union pad boxes, fewest contacts per pad, spread range and most contacts.
+    pub fn block_bounds(&self, b: usize) -> RecordBounds {
         bounds_record(
             &self.block_pad_bounds,
             &self.block_pad_counts,
             &self.block_spreads,
+            &self.block_max_contacts,
             b,
         )
     }
 
     /// Group `g`'s bounds, as `block_bounds` over its GROUP_BLOCKS blocks.
-    pub fn group_bounds(&self, g: usize) -> ([f32; PAD_BOUNDS_LEN], [u8; PADS], [f32; 2]) {
+    pub fn group_bounds(&self, g: usize) -> RecordBounds {
         bounds_record(
             &self.group_pad_bounds,
             &self.group_pad_counts,
             &self.group_spreads,
+            &self.group_max_contacts,
             g,
         )
     }
 
     /// Stable grasp `i`'s neighbourhood bounds, as `block_bounds` over all its local entries.
-    pub fn neighbourhood_bounds(&self, i: usize) -> ([f32; PAD_BOUNDS_LEN], [u8; PADS], [f32; 2]) {
+    pub fn neighbourhood_bounds(&self, i: usize) -> RecordBounds {
         bounds_record(
             &self.neighbourhood_pad_bounds,
             &self.neighbourhood_pad_counts,
             &self.neighbourhood_spreads,
+            &self.neighbourhood_max_contacts,
             i,
         )
+    }
+
+    /// Stable grasp `i`'s pad boxes, contacts per pad, spread (as a range of one) and
+    /// contacts.
+    pub fn stable_bounds(&self, i: usize) -> RecordBounds {
+        let boxes = &self.stable_pad_bounds[i * PAD_BOUNDS_LEN..(i + 1) * PAD_BOUNDS_LEN];
+        let counts = &self.stable_pad_counts[i * PADS..(i + 1) * PADS];
+        let spread = self.stable[i].joints[0].to_native();
+        RecordBounds {
+            boxes: std::array::from_fn(|k| boxes[k].to_native()),
+            min_counts: std::array::from_fn(|k| counts[k]),
+            spreads: [spread, spread],
+            max_contacts: (self.stable_contacts_of(i).len() / 3).min(u8::MAX as usize) as u8,
+        }
     }
 
     /// The boxes around entry `j`'s contacts on each pad, and the count per pad.
@@ -355,21 +389,37 @@ impl ArchivedExperienceData {
     }
 }
 
-/// Record `i` of one level of bounds (PAD_BOUNDS_LEN box values, PADS counts and 2 spreads
-/// per record): one range check per array, then plain copies (this runs for every block
-/// a query looks at).
+/// What a record (a neighbourhood, a group, a block, a stable grasp) says of the contacts of
+/// all its entries, for the query's lower bounds.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RecordBounds {
+    /// Per pad the box around its entries' contacts (empty: min +inf, max -inf).
+    pub boxes: [f32; PAD_BOUNDS_LEN],
+    /// Per pad the fewest contacts an entry with contacts has there.
+    pub min_counts: [u8; PADS],
+    /// The smallest and largest spread.
+    pub spreads: [f32; 2],
+    /// The most contacts an entry has (saturating at 255).
+    pub max_contacts: u8,
+}
+
+/// Record `i` of one level of bounds (PAD_BOUNDS_LEN box values, PADS counts, 2 spreads
+/// and 1 count per record): one range check per array, then plain copies (this runs for
+/// every block a query looks at).
 fn bounds_record(
     boxes: &[F32],
     counts: &[u8],
     spreads: &[F32],
+    max_contacts: &[u8],
     i: usize,
-) -> ([f32; PAD_BOUNDS_LEN], [u8; PADS], [f32; 2]) {
+) -> RecordBounds {
     let b = &boxes[i * PAD_BOUNDS_LEN..(i + 1) * PAD_BOUNDS_LEN];
     let c = &counts[i * PADS..(i + 1) * PADS];
     let s = &spreads[2 * i..2 * i + 2];
-    (
-        std::array::from_fn(|k| b[k].to_native()),
-        std::array::from_fn(|k| c[k]),
-        [s[0].to_native(), s[1].to_native()],
-    )
+    RecordBounds {
+        boxes: std::array::from_fn(|k| b[k].to_native()),
+        min_counts: std::array::from_fn(|k| c[k]),
+        spreads: [s[0].to_native(), s[1].to_native()],
+        max_contacts: max_contacts[i],
+    }
 }

@@ -82,6 +82,12 @@ pub struct ExperienceData {
     /// x, y, z per contact, hand frame.
     pub stable_contacts: Vec<f32>,
     pub stable_normals: Vec<i8>,
+    /// PAD_BOUNDS_LEN per stable grasp: the box around each pad's contacts (as
+    /// `local_pad_bounds`), so that the nearest stable grasp is found without computing
+    /// every distance.
+    pub stable_pad_bounds: Vec<f32>,
+    /// PADS per stable grasp: its contacts on each pad.
+    pub stable_pad_counts: Vec<u8>,
     /// PERTURBATION_LEN per local entry: the grid point that made it.
     pub local_perturbations: Vec<f32>,
     /// ADJUSTMENT_LEN per local entry: Adj, the hand motion (hand frame) that undoes it.
@@ -108,18 +114,22 @@ pub struct ExperienceData {
     /// ... the fewest contacts any of its entries with contacts has on each pad (PADS; 0
     /// also when no entry has any: the boxes tell that) ...
     pub block_pad_counts: Vec<u8>,
-    /// ... and the smallest and largest spread of its entries (2). A block whose lower bound
-    /// cannot beat the query's current bar is skipped whole.
+    /// ... the smallest and largest spread of its entries (2) ...
     pub block_spreads: Vec<f32>,
-    /// The same three bounds per group of GROUP_BLOCKS consecutive blocks.
+    /// ... and the most contacts any of its entries has (1). A block whose lower bound
+    /// cannot beat the query's current bar is skipped whole.
+    pub block_max_contacts: Vec<u8>,
+    /// The same four bounds per group of GROUP_BLOCKS consecutive blocks.
     pub group_pad_bounds: Vec<f32>,
     pub group_pad_counts: Vec<u8>,
     pub group_spreads: Vec<f32>,
+    pub group_max_contacts: Vec<u8>,
     /// And per stable grasp, over its whole local experience: a neighbourhood whose bound
     /// exceeds t2 is not searched at all.
     pub neighbourhood_pad_bounds: Vec<f32>,
     pub neighbourhood_pad_counts: Vec<u8>,
     pub neighbourhood_spreads: Vec<f32>,
+    pub neighbourhood_max_contacts: Vec<u8>,
 }
 
 // Layouts are part of the file format: a change here must bump FORMAT_VERSION.
@@ -128,19 +138,19 @@ const _: () = assert!(std::mem::size_of::<ArchivedStableGraspRecord>() == 76);
 
 /// Describes the archived layout; its hash goes into the header so that a reader built from a
 /// different schema refuses the file.
-pub const SCHEMA_DESCRIPTION: &str = "ModelRecord{kind:u32,dims_mm:[f32;3]}=16;\
+pub const SCHEMA_DESCRIPTION: &str = "relptr:i64;ModelRecord{kind:u32,dims_mm:[f32;3]}=16;\
 StableGraspRecord{model:u32,grasp:u32,hand_pose:[f32;7],joints:[f32;7],epsilon:f32,local_start:u32,local_count:u32}=76;\
 ExperienceData{build_config:String,models,stable,stable_readings:u8x96,stable_contact_offsets:u32,stable_contacts:f32x3,\
-stable_normals:i8x3,local_perturbations:f32x4,local_adjustments:f32x8,local_joints:f32x7,local_readings:u8x96,\
-local_contact_offsets:u32,local_contacts:f32x3,local_normals:i8x3,local_pad_bounds:f32x24,local_pad_counts:u8x4,block9_pad_bounds:f32x24,block_pad_counts:u8x4,block_spreads:f32x2,group16_pad_bounds:f32x24,group_pad_counts:u8x4,group_spreads:f32x2,neighbourhood_pad_bounds:f32x24,neighbourhood_pad_counts:u8x4,neighbourhood_spreads:f32x2}";
+stable_normals:i8x3,stable_pad_bounds:f32x24,stable_pad_counts:u8x4,local_perturbations:f32x4,local_adjustments:f32x8,local_joints:f32x7,local_readings:u8x96,\
+local_contact_offsets:u32,local_contacts:f32x3,local_normals:i8x3,local_pad_bounds:f32x24,local_pad_counts:u8x4,block9_pad_bounds:f32x24,block_pad_counts:u8x4,block_spreads:f32x2,block_max_contacts:u8,group16_pad_bounds:f32x24,group_pad_counts:u8x4,group_spreads:f32x2,group_max_contacts:u8,neighbourhood_pad_bounds:f32x24,neighbourhood_pad_counts:u8x4,neighbourhood_spreads:f32x2,neighbourhood_max_contacts:u8}";
 
 impl ExperienceData {
     pub fn local_entries(&self) -> usize {
         self.local_joints.len() / JOINTS
     }
 
-    /// The bytes of its arrays (the archive is these and a few hundred bytes more). Every
-    /// field is named, so a new one does not go uncounted.
+    /// The bytes of its arrays (the archive is these and a few hundred bytes more: what
+    /// writing it costs in memory). Every field is named, so a new one does not go uncounted.
     pub fn array_bytes(&self) -> u64 {
         fn of<T>(v: &[T]) -> u64 {
             std::mem::size_of_val(v) as u64
@@ -153,6 +163,8 @@ impl ExperienceData {
             stable_contact_offsets,
             stable_contacts,
             stable_normals,
+            stable_pad_bounds,
+            stable_pad_counts,
             local_perturbations,
             local_adjustments,
             local_joints,
@@ -165,12 +177,15 @@ impl ExperienceData {
             block_pad_bounds,
             block_pad_counts,
             block_spreads,
+            block_max_contacts,
             group_pad_bounds,
             group_pad_counts,
             group_spreads,
+            group_max_contacts,
             neighbourhood_pad_bounds,
             neighbourhood_pad_counts,
             neighbourhood_spreads,
+            neighbourhood_max_contacts,
         } = self;
         [
             build_config.len() as u64,
@@ -180,6 +195,8 @@ impl ExperienceData {
             of(stable_contact_offsets),
             of(stable_contacts),
             of(stable_normals),
+            of(stable_pad_bounds),
+            of(stable_pad_counts),
             of(local_perturbations),
             of(local_adjustments),
             of(local_joints),
@@ -192,12 +209,15 @@ impl ExperienceData {
             of(block_pad_bounds),
             of(block_pad_counts),
             of(block_spreads),
+            of(block_max_contacts),
             of(group_pad_bounds),
             of(group_pad_counts),
             of(group_spreads),
+            of(group_max_contacts),
             of(neighbourhood_pad_bounds),
             of(neighbourhood_pad_counts),
             of(neighbourhood_spreads),
+            of(neighbourhood_max_contacts),
         ]
         .iter()
         .sum()

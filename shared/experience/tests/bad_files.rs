@@ -258,6 +258,20 @@ fn inconsistent_arrays_say_which_array_and_how() {
         ),
         other => panic!("{:?}", other.map(|_| ())),
     }
+    // The query's index one block short (its most-contacts bound): refused at open, named.
+    let mut d = good.clone();
+    d.block_max_contacts.pop();
+    match open_data("short-index", &d) {
+        Err(DbError::Inconsistent { problem, .. }) => assert_eq!(
+            problem,
+            ShapeError::Length {
+                array: "block_max_contacts",
+                len: good.block_max_contacts.len() - 1,
+                expected: good.block_max_contacts.len(),
+            }
+        ),
+        other => panic!("{:?}", other.map(|_| ())),
+    }
     // Contact offsets out of order: verify refuses them, naming the array and where.
     let mut d = good.clone();
     d.local_contact_offsets[1] = d.local_contact_offsets[2] + 1;
@@ -318,9 +332,8 @@ proptest! {
 }
 
 #[test]
-fn a_database_past_the_archives_reach_is_refused_before_writing() {
-    let mut data = common::build_data(common::TINY_CONFIG, 1);
-    // The arrays' bytes are the archive's but for a few hundred bytes of headers.
+fn the_archive_is_its_arrays_and_a_few_hundred_bytes() {
+    let data = common::build_data(common::TINY_CONFIG, 1);
     let path = scratch("sized");
     let written = experience::write_database(&data, &path).unwrap();
     let file = std::fs::metadata(&path).unwrap().len();
@@ -331,13 +344,4 @@ fn a_database_past_the_archives_reach_is_refused_before_writing() {
         "arrays {arrays} B, file {file} B"
     );
     assert_eq!(written.local_entries, data.local_entries() as u64);
-    // Past 2 GiB (zeroed pages, never touched): refused, naming the file, and nothing written.
-    data.local_readings = vec![0u8; 2_200_000_000];
-    let path = scratch("too-large");
-    let e = experience::write_database(&data, &path).unwrap_err();
-    assert!(matches!(e, DbError::TooLarge { .. }), "{e}");
-    let text = e.to_string();
-    assert!(text.starts_with(&path.display().to_string()), "{text}");
-    assert!(text.contains("2 GiB"), "{text}");
-    assert!(!path.exists());
 }

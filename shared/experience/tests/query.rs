@@ -247,8 +247,12 @@ fn fast_equals_reference(f: &Fixture) {
                 down: None,
             };
             let (r, fast) = (q.query_reference(&actual), q.query(&actual));
+            // The exhaustive search with the fast arithmetic is the reference, bit for bit.
+            assert_eq!(q.query_exhaustive(&actual), r, "query {i}");
             assert_eq!(r.decision, fast.decision);
-            assert_eq!(r.neighbours, fast.neighbours);
+            assert_eq!(r.nearest_stable, fast.nearest_stable);
+            assert_eq!(r.nearest_stable_distance, fast.nearest_stable_distance);
+            assert_eq!(r.searched_stable, fast.searched_stable);
             assert_eq!(r.chosen_stable, fast.chosen_stable);
             assert_eq!(r.best_entries, fast.best_entries, "query {i}");
             assert!((r.adjustment.position_mm - fast.adjustment.position_mm).norm() < 1e-4);
@@ -266,6 +270,71 @@ fn fast_equals_reference(f: &Fixture) {
     assert!(
         compared >= 60 && adjusted >= 10,
         "{compared} queries, {adjusted} adjustments"
+    );
+}
+
+/// Frames no closure on a primitive gives: none of the bounds may assume what real frames
+/// look like. No contacts; one finger only; 70 contacts, packed 0.3 mm apart (the count term's
+/// separation small) and with exact duplicates (separation 0).
+#[test]
+fn fast_path_equals_reference_on_adversarial_frames() {
+    let f = wide_fixture();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(17);
+    let q = ExperienceQuery::new(f.db.data(), QuerySettings::default());
+    let same = |spread: f32, contacts: &[[f32; 3]], cells: &[u8]| {
+        let actual = ActualGrasp {
+            spread,
+            contacts,
+            cells,
+            down: None,
+        };
+        let (r, fast) = (q.query_reference(&actual), q.query(&actual));
+        assert_eq!(fast, r, "{} contacts", contacts.len());
+        assert_eq!(q.query_exhaustive(&actual), r);
+        r
+    };
+    let none = same(0.0, &[], &[]);
+    assert_eq!(none.decision, Decision::NoSimilarExperience);
+    assert_eq!(none.nearest_distance, f32::INFINITY);
+    let (mut one_finger, mut packed, mut duplicated) = (0, 0, 0);
+    for i in 0..30 {
+        let Some((spread, contacts, cells)) = feel_random(f, &mut rng, i) else {
+            continue;
+        };
+        // F1's pad only (cells 0..24).
+        let (tip, tip_cells): (Vec<[f32; 3]>, Vec<u8>) = contacts
+            .iter()
+            .zip(&cells)
+            .filter(|(_, &c)| c < 24)
+            .map(|(p, &c)| (*p, c))
+            .unzip();
+        if !tip.is_empty() {
+            same(spread, &tip, &tip_cells);
+            one_finger += 1;
+        }
+        if contacts.is_empty() {
+            continue;
+        }
+        // 70 contacts around the felt ones, 0.3 mm apart.
+        let many: Vec<[f32; 3]> = (0..70)
+            .map(|k| {
+                let c = contacts[k % contacts.len()];
+                let step = 0.3 * (k / contacts.len()) as f32;
+                [c[0] + step, c[1], c[2] - step]
+            })
+            .collect();
+        let many_cells: Vec<u8> = (0..70).map(|k| cells[k % cells.len()]).collect();
+        same(spread, &many, &many_cells);
+        packed += 1;
+        // The felt contacts twice over: two contacts at one point.
+        let twice: Vec<[f32; 3]> = contacts.iter().chain(&contacts).copied().collect();
+        let twice_cells: Vec<u8> = cells.iter().chain(&cells).copied().collect();
+        same(spread + 0.01, &twice, &twice_cells);
+        duplicated += 1;
+    }
+    assert!(
+        one_finger >= 10 && packed >= 20 && duplicated >= 20,
+        "{one_finger} one-finger, {packed} packed, {duplicated} duplicated frames"
     );
 }
 
@@ -350,6 +419,9 @@ fn synthetic(entries: &[(f32, Vec<CellContact>)]) -> ExperienceDb {
     d.stable_contact_offsets = vec![0, 1];
     d.stable_contacts = vec![0.0, 0.0, 0.0];
     d.stable_normals = vec![0, 0, 127];
+    let (boxes, counts) = pad_bounds(&[[0.0; 3]], &[0]);
+    d.stable_pad_bounds = boxes.to_vec();
+    d.stable_pad_counts = counts.to_vec();
     d.local_contact_offsets.push(0);
     for (spread, contacts) in entries {
         let points: Vec<[f32; 3]> = contacts.iter().map(|c| c.0).collect();
@@ -474,7 +546,7 @@ fn per_contact_thresholds_move_the_decision_and_nothing_else() {
             ..QuerySettings::default()
         };
         let by_sum = ExperienceQuery::new(f.db.data(), same).query(&actual);
-        assert_eq!(by_contact.neighbours, by_sum.neighbours);
+        assert_eq!(by_contact.nearest_stable, by_sum.nearest_stable);
         assert_eq!(by_contact.chosen_stable, by_sum.chosen_stable);
         assert_eq!(by_contact.best_entries, by_sum.best_entries);
         assert_eq!(
@@ -542,11 +614,11 @@ fn experience_approached_from_another_side_of_gravity_is_not_compared() {
         })
         .count();
     let r = ask(Some(above), 45.0);
-    assert_eq!(r.neighbours.len(), alike, "{:?}", r.neighbours);
+    assert_eq!(r.searched_stable, alike, "{r:?}");
     assert_eq!(alike, 0);
     assert_eq!(r.decision, Decision::NoSimilarExperience);
     assert_eq!(r.nearest_distance, f32::INFINITY);
-    assert_eq!(ask(None, 45.0).neighbours.len(), d.stable.len());
+    assert_eq!(ask(None, 45.0).searched_stable, d.stable.len());
     // ...unless the filter is opened wider than the tilt, or off.
     for max in [100.0, 180.0] {
         let r = ask(Some(above), max);

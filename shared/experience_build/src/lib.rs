@@ -404,6 +404,9 @@ pub fn build(
             .extend(s.record.contacts.iter().flatten());
         data.stable_normals
             .extend(s.record.normals.iter().flatten());
+        let (boxes, counts) = experience::schema::pad_bounds(&s.record.contacts, &s.record.cells);
+        data.stable_pad_bounds.extend_from_slice(&boxes);
+        data.stable_pad_counts.extend_from_slice(&counts);
         data.stable_contact_offsets
             .push((data.stable_contacts.len() / 3) as u32);
     }
@@ -431,6 +434,7 @@ struct BoundsUnion {
     boxes: [f32; experience::schema::PAD_BOUNDS_LEN],
     min_counts: [u8; experience::schema::PADS],
     spreads: [f32; 2],
+    max_contacts: u8,
     any: bool,
 }
 
@@ -446,14 +450,24 @@ impl BoundsUnion {
             boxes,
             min_counts: [u8::MAX; PADS],
             spreads: [f32::INFINITY, f32::NEG_INFINITY],
+            max_contacts: 0,
             any: false,
         }
     }
 
-    /// Adds one member: its boxes, per-pad counts, spread range, and whether it has contacts.
-    fn add(&mut self, boxes: &[f32], counts: &[u8], spreads: [f32; 2], has_contacts: bool) {
+    /// Adds one member: its boxes, per-pad counts, spread range, most contacts, and whether
+    /// it has contacts.
+    fn add(
+        &mut self,
+        boxes: &[f32],
+        counts: &[u8],
+        spreads: [f32; 2],
+        max_contacts: u8,
+        has_contacts: bool,
+    ) {
         self.spreads[0] = self.spreads[0].min(spreads[0]);
         self.spreads[1] = self.spreads[1].max(spreads[1]);
+        self.max_contacts = self.max_contacts.max(max_contacts);
         if !has_contacts {
             return;
         }
@@ -469,49 +483,85 @@ impl BoundsUnion {
         }
     }
 
-    fn push_into(mut self, boxes: &mut Vec<f32>, counts: &mut Vec<u8>, spreads: &mut Vec<f32>) {
+    /// Appends the union to one level's arrays: boxes, counts, spreads, most contacts.
+    fn push_into(
+        mut self,
+        (boxes, counts, spreads, max_contacts): (
+            &mut Vec<f32>,
+            &mut Vec<u8>,
+            &mut Vec<f32>,
+            &mut Vec<u8>,
+        ),
+    ) {
         if !self.any {
             self.min_counts = [0; experience::schema::PADS];
         }
         boxes.extend_from_slice(&self.boxes);
         counts.extend_from_slice(&self.min_counts);
         spreads.extend_from_slice(&self.spreads);
+        max_contacts.push(self.max_contacts);
     }
 }
 
-/// The per-block and per-group bounds of the query (see `ExperienceData::block_pad_bounds`).
+/// The per-block, per-group and per-neighbourhood bounds of the query (see
+/// `ExperienceData::block_pad_bounds`), made again from the entries (any earlier ones are
+/// replaced).
 pub fn add_blocks(data: &mut ExperienceData) {
     use experience::schema::{BLOCK_ENTRIES, GROUP_BLOCKS, JOINTS, PADS, PAD_BOUNDS_LEN};
+    for boxes in [
+        &mut data.block_pad_bounds,
+        &mut data.block_spreads,
+        &mut data.group_pad_bounds,
+        &mut data.group_spreads,
+        &mut data.neighbourhood_pad_bounds,
+        &mut data.neighbourhood_spreads,
+    ] {
+        boxes.clear();
+    }
+    for counts in [
+        &mut data.block_pad_counts,
+        &mut data.block_max_contacts,
+        &mut data.group_pad_counts,
+        &mut data.group_max_contacts,
+        &mut data.neighbourhood_pad_counts,
+        &mut data.neighbourhood_max_contacts,
+    ] {
+        counts.clear();
+    }
     let entries = data.local_entries();
     let union_of_entries = |data: &ExperienceData, range: std::ops::Range<usize>| {
         let mut union = BoundsUnion::new();
         for j in range {
             let spread = data.local_joints[j * JOINTS];
             let counts = &data.local_pad_counts[j * PADS..(j + 1) * PADS];
+            let contacts = data.local_contact_offsets[j + 1] - data.local_contact_offsets[j];
             union.add(
                 &data.local_pad_bounds[j * PAD_BOUNDS_LEN..(j + 1) * PAD_BOUNDS_LEN],
                 counts,
                 [spread, spread],
+                contacts.min(u8::MAX as u32) as u8,
                 counts.iter().any(|&c| c > 0),
             );
         }
         union
     };
     for start in (0..entries).step_by(BLOCK_ENTRIES) {
-        union_of_entries(data, start..(start + BLOCK_ENTRIES).min(entries)).push_into(
+        union_of_entries(data, start..(start + BLOCK_ENTRIES).min(entries)).push_into((
             &mut data.block_pad_bounds,
             &mut data.block_pad_counts,
             &mut data.block_spreads,
-        );
+            &mut data.block_max_contacts,
+        ));
     }
     for i in 0..data.stable.len() {
         let start = data.stable[i].local_start as usize;
         let end = start + data.stable[i].local_count as usize;
-        union_of_entries(data, start..end).push_into(
+        union_of_entries(data, start..end).push_into((
             &mut data.neighbourhood_pad_bounds,
             &mut data.neighbourhood_pad_counts,
             &mut data.neighbourhood_spreads,
-        );
+            &mut data.neighbourhood_max_contacts,
+        ));
     }
     let blocks = entries.div_ceil(BLOCK_ENTRIES);
     for start in (0..blocks).step_by(GROUP_BLOCKS) {
@@ -522,13 +572,15 @@ pub fn add_blocks(data: &mut ExperienceData) {
                 boxes,
                 &data.block_pad_counts[b * PADS..(b + 1) * PADS],
                 [data.block_spreads[2 * b], data.block_spreads[2 * b + 1]],
+                data.block_max_contacts[b],
                 (0..PADS).any(|q| boxes[6 * q] <= boxes[6 * q + 3]),
             );
         }
-        group.push_into(
+        group.push_into((
             &mut data.group_pad_bounds,
             &mut data.group_pad_counts,
             &mut data.group_spreads,
-        );
+            &mut data.group_max_contacts,
+        ));
     }
 }

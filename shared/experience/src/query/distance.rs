@@ -61,11 +61,23 @@ fn chamfer(a: &[[f32; 3]], b: &[F32]) -> f32 {
     0.5 * term_a + 0.5 * term_b
 }
 
+/// Contacts side by side in the vectorised loops (four f32: one SSE register).
+pub(super) const LANES: usize = 4;
+
+/// Four of the actual grasp's contacts, for the bounds' loop over contacts; `real` is false
+/// in the padding of the last group (which repeats a real contact).
+#[derive(Clone, Copy, Debug)]
+pub(super) struct ContactLanes {
+    pub(super) x: [f32; LANES],
+    pub(super) y: [f32; LANES],
+    pub(super) z: [f32; LANES],
+    pub(super) real: [bool; LANES],
+}
+
 /// The squared distance from `p` to the nearest of the points (xs, ys, zs): four points
 /// side by side, each lane with its own minimum (exact in any order, so the reference's
 /// result bit for bit), so that the loop vectorises.
 fn nearest_squared(xs: &[f32], ys: &[f32], zs: &[f32], p: (f32, f32, f32)) -> f32 {
-    const LANES: usize = 4;
     let min = min_no_nan;
     let d2 = |x: f32, y: f32, z: f32| {
         let (dx, dy, dz) = (p.0 - x, p.1 - y, p.2 - z);
@@ -107,6 +119,11 @@ pub(super) struct SoaContacts {
     pub(super) z: Vec<f32>,
     pub(super) pad_boxes: [f32; PAD_BOUNDS_LEN],
     pub(super) pad_counts: [u8; PADS],
+    /// Half the smallest distance between two of the contacts (0 with fewer than two): no
+    /// point lies within it of two of them (the count term of the bounds).
+    pub(super) half_separation: f32,
+    /// The contacts four at a time (the bounds' loop).
+    pub(super) lanes: Vec<ContactLanes>,
     /// The other side's contacts as x, y, z arrays (scratch).
     stored: [Vec<f32>; 3],
 }
@@ -114,7 +131,35 @@ pub(super) struct SoaContacts {
 impl SoaContacts {
     pub(super) fn new(actual: &ActualGrasp) -> Self {
         let (pad_boxes, pad_counts) = pad_bounds(actual.contacts, actual.cells);
+        let mut closest2 = f32::INFINITY;
+        for (i, a) in actual.contacts.iter().enumerate() {
+            for b in &actual.contacts[i + 1..] {
+                let (dx, dy, dz) = (a[0] - b[0], a[1] - b[1], a[2] - b[2]);
+                closest2 = closest2.min(dx * dx + dy * dy + dz * dz);
+            }
+        }
+        // Shaved by a relative 1e-4 so that rounding in the sums can never lift the count
+        // term above the distance it bounds.
+        let half_separation = match closest2.is_finite() {
+            true => 0.5 * closest2.sqrt() * (1.0 - 1e-4),
+            false => 0.0,
+        };
+        let lanes = actual
+            .contacts
+            .chunks(LANES)
+            .map(|chunk| {
+                let at = |k: usize| chunk[k.min(chunk.len() - 1)];
+                ContactLanes {
+                    x: std::array::from_fn(|k| at(k)[0]),
+                    y: std::array::from_fn(|k| at(k)[1]),
+                    z: std::array::from_fn(|k| at(k)[2]),
+                    real: std::array::from_fn(|k| k < chunk.len()),
+                }
+            })
+            .collect();
         SoaContacts {
+            half_separation,
+            lanes,
             spread: actual.spread,
             x: actual.contacts.iter().map(|c| c[0]).collect(),
             y: actual.contacts.iter().map(|c| c[1]).collect(),

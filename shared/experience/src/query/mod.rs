@@ -235,8 +235,11 @@ pub struct QueryResult {
     pub nearest_stable_distance: f32,
     /// The nearest distance to any experience searched (stable grasps and local entries).
     pub nearest_distance: f32,
-    /// The k nearest stable grasps, (index, distance), nearest first.
-    pub neighbours: Vec<(usize, f32)>,
+    /// The nearest stable grasp (ties: the smaller index).
+    pub nearest_stable: Option<usize>,
+    /// Stable grasps whose local experience was searched: those approached alike (the
+    /// approach rule), and of them the k nearest when k is fewer.
+    pub searched_stable: usize,
     /// The stable grasp in whose neighbourhood the grasp is best located.
     pub chosen_stable: Option<usize>,
     /// Sum of the best entries' distances in that neighbourhood.
@@ -297,37 +300,64 @@ impl<'db> ExperienceQuery<'db> {
         self.data.local_joints[j * crate::schema::JOINTS].to_native()
     }
 
-    /// The k nearest stable grasps, shared by both paths (one distance per stable grasp, no pruning). The
-    /// structure-of-arrays distance gives the reference arithmetic's result bit for bit
-    /// (tested), faster.
-    fn neighbours(&self, actual: &ActualGrasp, soa: &mut SoaContacts) -> Vec<(f32, usize)> {
-        let alpha = self.settings.alpha;
+    /// Whether stable grasp `i` was approached alike (the approach rule) with the actual
+    /// grasp, whose approach makes `actual_tilt` degrees with gravity when it is known.
+    fn approached_alike(&self, i: usize, actual_tilt: Option<f32>) -> bool {
         let max_tilt = self.settings.max_approach_tilt_deg;
-        let actual_tilt = actual.down.as_ref().map(approach_angle_to_gravity_deg);
-        let felt_alike = |i: usize| match actual_tilt {
+        match actual_tilt {
             Some(tilt) if max_tilt < 180.0 => {
                 let pose = self.data.stable[i].hand_pose.map(|v| v.to_native());
                 down_in_hand(&pose)
                     .is_none_or(|d| (approach_angle_to_gravity_deg(&d) - tilt).abs() <= max_tilt)
             }
             _ => true,
-        };
-        let all = (0..self.data.stable.len())
-            .map(|i| {
-                let contacts = self.data.stable_contacts_of(i);
-                let d = if !felt_alike(i) {
-                    f32::INFINITY
-                } else if contacts.is_empty() {
-                    grasp_distance(alpha, actual, self.stable_spread(i), contacts)
-                } else {
-                    let base = alpha * (actual.spread - self.stable_spread(i)).abs();
-                    soa.distance_within(base, contacts, f32::INFINITY, 0.0)
-                        .unwrap_or(f32::INFINITY)
-                };
-                (d, i)
+        }
+    }
+
+    /// Eq. 1 to stable grasp `i`, by the structure-of-arrays arithmetic (the reference's
+    /// result bit for bit, tested), abandoned once past `bar` (None).
+    fn stable_distance_within(&self, i: usize, soa: &mut SoaContacts, bar: f32) -> Option<f32> {
+        let contacts = self.data.stable_contacts_of(i);
+        if contacts.is_empty() {
+            return None; // the actual grasp has contacts: infinitely far
+        }
+        let base = self.settings.alpha * (soa.spread - self.stable_spread(i)).abs();
+        soa.distance_within(base, contacts, bar, 0.0)
+    }
+
+    /// `candidates`' distances, every one computed, nearest first (ties: smaller index).
+    fn ranked(&self, candidates: &[usize], soa: &mut SoaContacts) -> Vec<(f32, usize)> {
+        let all = candidates
+            .iter()
+            .map(|&i| {
+                let d = self.stable_distance_within(i, soa, f32::INFINITY);
+                (d.unwrap_or(f32::INFINITY), i)
             })
             .collect();
-        sorted_n(all, self.settings.k)
+        sorted_n(all, usize::MAX)
+    }
+
+    /// The stable grasps to search (ascending index) and the nearest stable grasp: the
+    /// approach rule's, and of them the k nearest when k is fewer (then every distance is
+    /// needed and computed); otherwise `nearest` finds the nearest of them.
+    fn searched_stable(
+        &self,
+        actual: &ActualGrasp,
+        soa: &mut SoaContacts,
+        nearest: impl FnOnce(&[usize], &mut SoaContacts) -> Option<(f32, usize)>,
+    ) -> (Vec<usize>, Option<(f32, usize)>) {
+        let actual_tilt = actual.down.as_ref().map(approach_angle_to_gravity_deg);
+        let alike: Vec<usize> = (0..self.data.stable.len())
+            .filter(|&i| self.approached_alike(i, actual_tilt))
+            .collect();
+        if self.settings.k >= alike.len() {
+            let nearest = nearest(&alike, soa);
+            return (alike, nearest);
+        }
+        let ranked = self.ranked(&alike, soa);
+        let mut searched: Vec<usize> = ranked.iter().take(self.settings.k).map(|r| r.1).collect();
+        searched.sort_unstable();
+        (searched, ranked.first().copied())
     }
 
     fn local_range(&self, i: usize) -> std::ops::Range<usize> {
@@ -336,41 +366,46 @@ impl<'db> ExperienceQuery<'db> {
         start..start + s.local_count.to_native() as usize
     }
 
-    /// The query around the per-neighbourhood search `best_in`: given the k nearest stable
-    /// grasps, it returns for each (in that order) its best entries, or none when it cannot
-    /// be chosen. The choice does not depend on the order of the search.
+    /// The query around the per-neighbourhood search `best_in`: given the stable grasps to
+    /// search (ascending index) and the nearest one, it returns for each (in that order) its
+    /// best entries, or none when it cannot be chosen. `nearest` finds the nearest of the
+    /// candidates it is given. The choice does not depend on the order of the search.
     fn run(
         &self,
         actual: &ActualGrasp,
-        best_in: impl FnOnce(&[(f32, usize)], &mut SoaContacts) -> Vec<Ranked>,
+        nearest: impl FnOnce(&[usize], &mut SoaContacts) -> Option<(f32, usize)>,
+        best_in: impl FnOnce(&[usize], Option<usize>, &mut SoaContacts) -> Vec<Ranked>,
     ) -> QueryResult {
         let s = self.settings;
-        let no_experience = |nearest_stable: f32, neighbours: Vec<(usize, f32)>| QueryResult {
-            decision: Decision::NoSimilarExperience,
-            nearest_stable_distance: nearest_stable,
-            nearest_distance: nearest_stable,
-            neighbours,
-            chosen_stable: None,
-            reference_distance: f32::INFINITY,
-            best_entries: Vec::new(),
-            adjustment: Adjustment::identity(),
-        };
+        let no_experience =
+            |nearest_stable: Option<(f32, usize)>, searched_stable: usize| QueryResult {
+                decision: Decision::NoSimilarExperience,
+                nearest_stable_distance: nearest_stable.map_or(f32::INFINITY, |n| n.0),
+                nearest_distance: nearest_stable.map_or(f32::INFINITY, |n| n.0),
+                nearest_stable: nearest_stable.map(|n| n.1),
+                searched_stable,
+                chosen_stable: None,
+                reference_distance: f32::INFINITY,
+                best_entries: Vec::new(),
+                adjustment: Adjustment::identity(),
+            };
         if actual.contacts.is_empty() {
-            return no_experience(f32::INFINITY, Vec::new());
+            return no_experience(None, 0);
         }
         let mut soa = SoaContacts::new(actual);
-        let neighbours = self.neighbours(actual, &mut soa);
-        let listed: Vec<(usize, f32)> = neighbours.iter().map(|&(d, i)| (i, d)).collect();
-        let nearest_stable = neighbours.first().map_or(f32::INFINITY, |n| n.0);
+        let (searched, nearest_grasp) = self.searched_stable(actual, &mut soa, nearest);
+        let nearest_stable = nearest_grasp.map_or(f32::INFINITY, |n| n.0);
         // (reference distance, stable grasp, its best entries)
         let mut chosen: Option<(f32, usize, Ranked)> = None;
-        for (&(_, i), entries) in neighbours.iter().zip(best_in(&neighbours, &mut soa)) {
+        let found = best_in(&searched, nearest_grasp.map(|n| n.1), &mut soa);
+        for (&i, entries) in searched.iter().zip(found) {
             if entries.is_empty() {
                 continue;
             }
             let reference: f32 = entries.iter().map(|e| e.0).sum();
             // A neighbourhood with fewer usable entries (the rest have no contacts) ranks
-            // after every full one; among equals, the smaller sum wins, then the nearer.
+            // after every full one; among equals, the smaller sum wins, then the smaller
+            // index (the order searched).
             let missing = s.best_entries - entries.len();
             let better = chosen
                 .as_ref()
@@ -384,7 +419,7 @@ impl<'db> ExperienceQuery<'db> {
         let nearest_entry = chosen.as_ref().map_or(f32::INFINITY, |c| c.2[0].0);
         let nearest = nearest_stable.min(nearest_entry);
         let Some((reference, stable, entries)) = chosen else {
-            return no_experience(nearest_stable, listed);
+            return no_experience(nearest_grasp, searched.len());
         };
         let decision = if nearest_stable < s.t1 {
             Decision::CloseEnough
@@ -406,7 +441,8 @@ impl<'db> ExperienceQuery<'db> {
             decision,
             nearest_stable_distance: nearest_stable,
             nearest_distance: nearest,
-            neighbours: listed,
+            nearest_stable: nearest_grasp.map(|n| n.1),
+            searched_stable: searched.len(),
             chosen_stable: Some(stable),
             reference_distance: reference,
             best_entries: entries.iter().map(|&(d, j)| (j, d)).collect(),

@@ -22,6 +22,8 @@ pub struct QueryStats {
     pub abandoned: u64,
     pub entries: u64,
     pub exact: u64,
+    /// Stable grasps whose exact distance was started (for the nearest).
+    pub stable_distances: u64,
 }
 
 /// The `n` smallest (distance, index) pairs seen, in order; ties go to the smaller index.
@@ -106,12 +108,14 @@ impl QueryStats {
         self.abandoned += o.abandoned;
         self.entries += o.entries;
         self.exact += o.exact;
+        self.stable_distances += o.stable_distances;
     }
 }
 
 impl ExperienceQuery<'_> {
-    /// Pruned and early-abandoned: same neighbours and adjustment as the reference.
-    /// Neighbourhoods are searched most promising first (by their best group bound), and
+    /// Pruned and early-abandoned: the same result as the reference.
+    /// Neighbourhoods are searched most promising first (the nearest stable grasp's, then by
+    /// their whole bound), and
     /// once one has its full best entries, a neighbourhood whose best-entries sum provably
     /// exceeds that one's is abandoned: it cannot be chosen. With `settings.threads` above
     /// one, that many threads take the neighbourhoods in that order and share the best sum;
@@ -130,72 +134,144 @@ impl ExperienceQuery<'_> {
     fn query_scaled(&self, actual: &ActualGrasp, stats: &mut QueryStats) -> QueryResult {
         let alpha = self.settings.alpha;
         let t2 = with_slack(self.settings.t2);
-        self.run(actual, |neighbours, soa| {
-            // Every neighbourhood's groups with their lower bounds, best first.
-            let mut plans: Vec<(usize, Vec<(f32, usize)>)> = neighbours
+        let n = self.settings.best_entries as f32;
+        let mut stable_distances = 0;
+        let nearest = |candidates: &[usize], soa: &mut SoaContacts| {
+            self.nearest_stable_pruned(candidates, soa, &mut stable_distances)
+        };
+        let result = self.run(actual, nearest, |searched, nearest, soa| {
+            // The neighbourhoods within t2 by their whole bound: the nearest stable grasp's
+            // first (its experience is the likeliest to be chosen, and an early small sum
+            // abandons most others before their groups are bounded), then by bound.
+            let mut order: Vec<(f32, usize)> = searched
                 .iter()
                 .enumerate()
-                .map(|(rank, &(_, i))| {
-                    let range = self.local_range(i);
-                    let whole = self.data.neighbourhood_bounds(i);
-                    if range.is_empty() || soa.record_bound(&whole, alpha, t2) > t2 {
+                .filter_map(|(at, &i)| {
+                    let bound = match self.local_range(i).is_empty() {
+                        true => f32::INFINITY,
+                        false => soa.record_bound(&self.data.neighbourhood_bounds(i), alpha, t2),
+                    };
+                    if bound > t2 {
                         stats.neighbourhoods_pruned += 1;
-                        return (rank, Vec::new());
+                        return None;
                     }
-                    let (first, last) = (
-                        range.start / BLOCK_ENTRIES / GROUP_BLOCKS,
-                        (range.end - 1) / BLOCK_ENTRIES / GROUP_BLOCKS,
-                    );
-                    let mut groups: Vec<(f32, usize)> = (first..=last)
-                        .map(|g| (soa.record_bound(&self.data.group_bounds(g), alpha, t2), g))
-                        .filter(|&(bound, _)| bound <= t2)
-                        .collect();
-                    stats.groups += (last - first + 1) as u64;
-                    stats.groups_pruned += (last - first + 1 - groups.len()) as u64;
-                    groups.sort_by(|a, b| a.0.total_cmp(&b.0));
-                    (rank, groups)
+                    Some((bound, at))
                 })
-                .filter(|(_, groups)| !groups.is_empty())
                 .collect();
-            let lowest = |groups: &[(f32, usize)]| groups.first().map_or(f32::INFINITY, |g| g.0);
-            plans.sort_by(|a, b| lowest(&a.1).total_cmp(&lowest(&b.1)).then(a.0.cmp(&b.0)));
+            order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+            if let Some(at) = nearest.and_then(|i| order.iter().position(|o| searched[o.1] == i)) {
+                order[..=at].rotate_right(1);
+            }
             let best_reference = SharedSum::infinite();
             let next = AtomicUsize::new(0);
-            // Takes the next neighbourhood in order until none is left.
+            // Takes the next neighbourhood in order until none is left. One whose n best
+            // entries provably sum past the best sum so far is abandoned, first by its whole
+            // bound, then by its groups' (bounded only up to what abandons it).
             let work = |soa: &mut SoaContacts, stats: &mut QueryStats| {
                 let mut out = Vec::new();
-                while let Some((rank, groups)) = plans.get(next.fetch_add(1, Ordering::Relaxed)) {
-                    let range = self.local_range(neighbours[*rank].1);
+                while let Some(&(bound, at)) = order.get(next.fetch_add(1, Ordering::Relaxed)) {
+                    let bar = with_slack(best_reference.get());
+                    if n * bound > bar {
+                        stats.abandoned += 1;
+                        continue;
+                    }
+                    let range = self.local_range(searched[at]);
+                    let groups = self.bounded_groups(range.clone(), soa, (bar / n).min(t2), stats);
                     if let Some(best) =
-                        self.search_neighbourhood(range, groups, soa, &best_reference, None, stats)
+                        self.search_neighbourhood(range, &groups, soa, &best_reference, None, stats)
                     {
-                        out.push((*rank, best));
+                        out.push((at, best));
                     }
                 }
                 out
             };
             let threads = self.settings.threads.max(1);
-            let searched = match plans.first() {
-                Some((first, groups)) if threads > 1 => {
-                    // The most promising neighbourhood holds most of the work (the others
-                    // are mostly abandoned against it), so all threads share its groups
-                    // first; then they take the other neighbourhoods, one each.
-                    let range = self.local_range(neighbours[*first].1);
-                    let best = self.search_split(range, groups, soa, threads, stats);
+            let searched_ranked = match order.first() {
+                Some(&(_, first)) if threads > 1 => {
+                    // The first neighbourhood holds most of the work (the others are mostly
+                    // abandoned against it), so all threads share its groups first; then
+                    // they take the other neighbourhoods, one each.
+                    let range = self.local_range(searched[first]);
+                    let groups = self.bounded_groups(range.clone(), soa, t2, stats);
+                    let best = self.search_split(range, &groups, soa, threads, stats);
                     best_reference.offer(&best, self.settings.best_entries);
                     next.store(1, Ordering::Relaxed);
                     let mut all = on_threads(threads, soa, stats, &work);
-                    all.push((*first, best));
+                    all.push((first, best));
                     all
                 }
                 _ => work(soa, stats),
             };
-            let mut found: Vec<Ranked> = vec![Vec::new(); neighbours.len()];
-            for (rank, best) in searched {
-                found[rank] = best;
+            let mut found: Vec<Ranked> = vec![Vec::new(); searched.len()];
+            for (at, best) in searched_ranked {
+                found[at] = best;
             }
             found
-        })
+        });
+        stats.stable_distances += stable_distances;
+        result
+    }
+
+    /// The nearest of the `candidates` stable grasps (ties: the smaller index), its exact
+    /// distance computed only for those whose bound (from their pad boxes) can beat the
+    /// nearest so far.
+    pub(super) fn nearest_stable_pruned(
+        &self,
+        candidates: &[usize],
+        soa: &mut SoaContacts,
+        distances: &mut u64,
+    ) -> Option<(f32, usize)> {
+        let alpha = self.settings.alpha;
+        let mut order: Vec<(f32, usize)> = candidates
+            .iter()
+            .map(|&i| {
+                (
+                    soa.record_bound(&self.data.stable_bounds(i), alpha, f32::INFINITY),
+                    i,
+                )
+            })
+            .filter(|b| b.0.is_finite())
+            .collect();
+        order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        let mut nearest: Option<(f32, usize)> = None;
+        for (bound, i) in order {
+            let bar = nearest.map_or(f32::INFINITY, |n| with_slack(n.0));
+            if bound > bar {
+                break; // every one after has a larger bound
+            }
+            *distances += 1;
+            if let Some(d) = self.stable_distance_within(i, soa, bar) {
+                if nearest.is_none_or(|n| (d, i) < n) {
+                    nearest = Some((d, i));
+                }
+            }
+        }
+        nearest
+    }
+
+    /// The groups of a neighbourhood's local `range` with their lower bounds (each bounded
+    /// only until it passes `bar`), those within t2, best first.
+    fn bounded_groups(
+        &self,
+        range: std::ops::Range<usize>,
+        soa: &SoaContacts,
+        bar: f32,
+        stats: &mut QueryStats,
+    ) -> Vec<(f32, usize)> {
+        let alpha = self.settings.alpha;
+        let t2 = with_slack(self.settings.t2);
+        let (first, last) = (
+            range.start / BLOCK_ENTRIES / GROUP_BLOCKS,
+            (range.end - 1) / BLOCK_ENTRIES / GROUP_BLOCKS,
+        );
+        let mut groups: Vec<(f32, usize)> = (first..=last)
+            .map(|g| (soa.record_bound(&self.data.group_bounds(g), alpha, bar), g))
+            .filter(|&(bound, _)| bound <= t2)
+            .collect();
+        stats.groups += (last - first + 1) as u64;
+        stats.groups_pruned += (last - first + 1 - groups.len()) as u64;
+        groups.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        groups
     }
 
     /// One neighbourhood's best entries, its groups shared by `threads` threads: the same
@@ -313,7 +389,8 @@ impl ExperienceQuery<'_> {
                     }
                     stats.entries += 1;
                     let (boxes, counts) = self.data.entry_pad_bounds(j);
-                    let (bound, term_a_floor) = soa.chamfer_bound(&boxes, &counts, bar - base);
+                    let (bound, term_a_floor) =
+                        soa.chamfer_bound(&boxes, &counts, contacts.len() / 3, bar - base);
                     if base + bound > bar {
                         continue;
                     }

@@ -13,15 +13,16 @@ use sim_world::PoseError;
 use std::path::Path;
 
 impl ExperienceQuery<'_> {
-    /// The k nearest stable grasps by the reference arithmetic and by the fast one, for
-    /// tests.
-    fn neighbours_both_ways(&self, actual: &ActualGrasp) -> (Vec<f32>, Vec<f32>) {
+    /// Every stable grasp's distance by the reference arithmetic and by the fast one,
+    /// nearest first, and the nearest by the pruned search, for tests.
+    fn stable_distances_both_ways(
+        &self,
+        actual: &ActualGrasp,
+    ) -> (Vec<f32>, Vec<f32>, Option<(f32, usize)>) {
         let mut soa = SoaContacts::new(actual);
-        let fast = self
-            .neighbours(actual, &mut soa)
-            .iter()
-            .map(|n| n.0)
-            .collect();
+        let all: Vec<usize> = (0..self.data.stable.len()).collect();
+        let fast = self.ranked(&all, &mut soa).iter().map(|n| n.0).collect();
+        let pruned = self.nearest_stable_pruned(&all, &mut soa, &mut 0);
         let reference = (0..self.data.stable.len())
             .map(|i| {
                 grasp_distance(
@@ -32,7 +33,7 @@ impl ExperienceQuery<'_> {
                 )
             })
             .collect();
-        (sorted_n_values(reference, self.settings.k), fast)
+        (sorted_n_values(reference, self.settings.k), fast, pruned)
     }
 
     /// The lower bounds the fast path has for entry `j` (its group's, its block's, its
@@ -50,7 +51,14 @@ impl ExperienceQuery<'_> {
                 f32::INFINITY,
             ),
             soa.record_bound(&self.data.block_bounds(block), alpha, f32::INFINITY),
-            base + soa.chamfer_bound(&boxes, &counts, f32::INFINITY).0,
+            base + soa
+                .chamfer_bound(
+                    &boxes,
+                    &counts,
+                    self.data.entry_contact_count(j),
+                    f32::INFINITY,
+                )
+                .0,
             grasp_distance(
                 alpha,
                 actual,
@@ -100,7 +108,7 @@ fn feel_random(
 }
 
 #[test]
-fn every_bound_is_at_most_the_distance_and_neighbours_match_the_reference() {
+fn every_bound_is_at_most_the_distance_and_stable_distances_match_the_reference() {
     let db = wide_db();
     let q = ExperienceQuery::new(db.data(), QuerySettings::default());
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
@@ -116,9 +124,11 @@ fn every_bound_is_at_most_the_distance_and_neighbours_match_the_reference() {
             cells: &cells,
             down: None,
         };
-        // The structure-of-arrays neighbour distances are the reference's, bit for bit.
-        let (reference, fast) = q.neighbours_both_ways(&actual);
+        // The structure-of-arrays stable-grasp distances are the reference's, bit for bit,
+        // and the pruned search finds the nearest.
+        let (reference, fast, pruned) = q.stable_distances_both_ways(&actual);
         assert_eq!(reference, fast);
+        assert_eq!(pruned.map(|n| n.0), reference.first().copied());
         for _ in 0..200 {
             let j = rng.random_range(0..entries);
             let [group, block, entry, exact] = q.bounds_of(&actual, j);
