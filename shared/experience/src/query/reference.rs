@@ -6,62 +6,52 @@
 //! every one of its queries.
 
 use super::distance::grasp_distance;
-use super::{sorted_n, ActualGrasp, ExperienceQuery, QueryResult};
+use super::{sorted_n, ActualGrasp, ExperienceQuery, QueryResult, SoaContacts};
 
 impl ExperienceQuery<'_> {
     /// Every distance, sorted: the plain reference kept for tests.
     pub fn query_reference(&self, actual: &ActualGrasp) -> QueryResult {
         self.for_frame(actual.contacts.len())
-            .query_reference_scaled(actual)
+            .every_distance(actual, |q, j, _| {
+                grasp_distance(
+                    q.settings.alpha,
+                    actual,
+                    q.entry_spread(j),
+                    q.data.entry_contacts(j),
+                )
+            })
     }
 
     /// Every distance, by the structure-of-arrays arithmetic, sorted: no bound, no abandon.
     pub fn query_exhaustive(&self, actual: &ActualGrasp) -> QueryResult {
-        let q = self.for_frame(actual.contacts.len());
-        let nearest =
-            |candidates: &[usize], soa: &mut _| q.ranked(candidates, soa).first().copied();
-        q.run(actual, nearest, |searched, _, soa| {
-            searched
-                .iter()
-                .map(|&i| {
-                    let all = q
-                        .local_range(i)
-                        .filter_map(|j| {
-                            let contacts = q.data.entry_contacts(j);
-                            if contacts.is_empty() {
-                                return None; // infinitely far from a grasp with contacts
-                            }
-                            let base = q.settings.alpha * (soa.spread - q.entry_spread(j)).abs();
-                            let d = soa.distance_within(base, contacts, f32::INFINITY, 0.0)?;
-                            (d <= q.settings.t2).then_some((d, j))
-                        })
-                        .collect();
-                    sorted_n(all, q.settings.best_entries)
-                })
-                .collect()
-        })
+        self.for_frame(actual.contacts.len())
+            .every_distance(actual, |q, j, soa| {
+                let contacts = q.data.entry_contacts(j);
+                if contacts.is_empty() {
+                    return f32::INFINITY; // infinitely far from a grasp with contacts
+                }
+                let base = q.settings.alpha * (soa.spread - q.entry_spread(j)).abs();
+                soa.distance_within(base, contacts, f32::INFINITY, 0.0)
+                    .unwrap_or(f32::INFINITY)
+            })
     }
 
-    fn query_reference_scaled(&self, actual: &ActualGrasp) -> QueryResult {
+    /// Algorithm 1 with `distance(query, entry, actual)` for every entry of every searched
+    /// neighbourhood, those within t2 sorted (thresholds already in Eq. 1's units).
+    fn every_distance(
+        &self,
+        actual: &ActualGrasp,
+        distance: impl Fn(&Self, usize, &mut SoaContacts) -> f32,
+    ) -> QueryResult {
         let nearest =
             |candidates: &[usize], soa: &mut _| self.ranked(candidates, soa).first().copied();
-        self.run(actual, nearest, |searched, _, _| {
+        self.run(actual, nearest, |searched, _, soa| {
             searched
                 .iter()
                 .map(|&i| {
                     let all = self
                         .local_range(i)
-                        .map(|j| {
-                            (
-                                grasp_distance(
-                                    self.settings.alpha,
-                                    actual,
-                                    self.entry_spread(j),
-                                    self.data.entry_contacts(j),
-                                ),
-                                j,
-                            )
-                        })
+                        .map(|j| (distance(self, j, soa), j))
                         .filter(|&(d, _)| d <= self.settings.t2)
                         .collect();
                     sorted_n(all, self.settings.best_entries)
