@@ -25,6 +25,83 @@ struct SizeResult {
     /// Deserialising postcard bytes already in memory.
     postcard_decode_only: Percentiles,
     speedup_p50: f64,
+    /// Where the verified open's time goes, against what the memory can do.
+    bandwidth: Bandwidth,
+}
+
+/// Passes over the whole file (page-cached), GB/s (1e9 bytes), each the fastest of its
+/// runs: the verified open is one checksum pass over a fresh map, so its rate lies between
+/// the memory's read rate and the rate of faulting the pages in.
+#[derive(Serialize)]
+struct Bandwidth {
+    /// The file's size over the verified open's p50.
+    verified_open_gbs: f64,
+    /// Summing every word of a map whose pages are already in: the memory's read rate on
+    /// one core, the floor of any check that reads every byte.
+    read_mapped_gbs: f64,
+    /// crc32 (what the open computes) over a map whose pages are already in.
+    crc32_mapped_gbs: f64,
+    /// Summing every word of a fresh map: the read plus a page fault per 4 KiB page, as the
+    /// open pays them.
+    read_fresh_map_gbs: f64,
+    /// The same with the map populated by the kernel (MAP_POPULATE) before the pass.
+    read_populated_map_gbs: f64,
+}
+
+/// Sums every 8-byte word (four lanes, so the loop is bound by loads, not by one add chain).
+fn sum_words(bytes: &[u8]) -> u64 {
+    let mut lanes = [0u64; 4];
+    let mut chunks = bytes.chunks_exact(32);
+    for c in &mut chunks {
+        for (k, lane) in lanes.iter_mut().enumerate() {
+            let w = u64::from_le_bytes(c[8 * k..8 * k + 8].try_into().expect("8 bytes"));
+            *lane = lane.wrapping_add(w);
+        }
+    }
+    let tail: u64 = chunks.remainder().iter().map(|&b| b as u64).sum();
+    lanes.iter().fold(tail, |a, &l| a.wrapping_add(l))
+}
+
+#[allow(unsafe_code)]
+fn map(path: &Path, populate: bool) -> memmap2::Mmap {
+    let file = std::fs::File::open(path).expect("the benchmark's own file opens");
+    let mut options = memmap2::MmapOptions::new();
+    if populate {
+        options.populate();
+    }
+    // SAFETY: the benchmark's own scratch file, written before and not changed while mapped.
+    unsafe { options.map(&file) }.expect("the benchmark's own file maps")
+}
+
+fn bandwidth(path: &Path, verified_p50_us: f64) -> Bandwidth {
+    let len = std::fs::metadata(path)
+        .expect("the benchmark's own file")
+        .len() as f64;
+    let fastest_gbs = |runs: usize, f: &mut dyn FnMut()| {
+        let best = time(runs, f).into_iter().min().expect("runs > 0");
+        len / best.as_secs_f64() / 1e9
+    };
+    let mapped = map(path, true);
+    let read_mapped_gbs = fastest_gbs(10, &mut || {
+        std::hint::black_box(sum_words(&mapped));
+    });
+    let crc32_mapped_gbs = fastest_gbs(10, &mut || {
+        std::hint::black_box(crc32fast::hash(&mapped));
+    });
+    drop(mapped);
+    let read_fresh_map_gbs = fastest_gbs(10, &mut || {
+        std::hint::black_box(sum_words(&map(path, false)));
+    });
+    let read_populated_map_gbs = fastest_gbs(10, &mut || {
+        std::hint::black_box(sum_words(&map(path, true)));
+    });
+    Bandwidth {
+        verified_open_gbs: len / (verified_p50_us * 1e-6) / 1e9,
+        read_mapped_gbs,
+        crc32_mapped_gbs,
+        read_fresh_map_gbs,
+        read_populated_map_gbs,
+    }
 }
 
 #[derive(Serialize)]
@@ -147,6 +224,7 @@ pub fn run(db_path: &Path, out: &Path) -> Result<()> {
             postcard_read_and_decode: read,
             postcard_decode_only: report::percentiles(&decode_only),
             speedup_p50: read.p50_us / open.p50_us,
+            bandwidth: bandwidth(&rkyv_path, checked.p50_us),
         });
         eprintln!(
             "{factor}x: zero-copy open p50 {:.0} us, verified open p50 {:.1} ms, postcard read+decode p50 {:.0} us ({:.0}x)",
@@ -154,6 +232,15 @@ pub fn run(db_path: &Path, out: &Path) -> Result<()> {
             checked.p50_us / 1e3,
             read.p50_us,
             read.p50_us / open.p50_us
+        );
+        let b = &sizes.last().expect("just pushed").bandwidth;
+        eprintln!(
+            "{factor}x: GB/s verified open {:.2}, read {:.2}, crc32 {:.2}, fresh-map read {:.2}, populated-map read {:.2}",
+            b.verified_open_gbs,
+            b.read_mapped_gbs,
+            b.crc32_mapped_gbs,
+            b.read_fresh_map_gbs,
+            b.read_populated_map_gbs
         );
     }
     std::fs::remove_dir_all(&scratch)?;
@@ -182,6 +269,22 @@ pub fn run(db_path: &Path, out: &Path) -> Result<()> {
             s.postcard_read_and_decode.p50_us / 1e3,
             s.postcard_decode_only.p50_us / 1e3,
             s.speedup_p50
+        );
+    }
+    md += "\nWhere the verified open's time goes: passes over the whole file (page-cached), GB/s, \
+           fastest of 10, one core.\n\n\
+           | size | verified open | read, pages in | crc32, pages in | read, fresh map | read, populated map |\n\
+           |---|---|---|---|---|---|\n";
+    for s in &report.sizes {
+        let b = &s.bandwidth;
+        md += &format!(
+            "| {}x | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} |\n",
+            s.scale,
+            b.verified_open_gbs,
+            b.read_mapped_gbs,
+            b.crc32_mapped_gbs,
+            b.read_fresh_map_gbs,
+            b.read_populated_map_gbs
         );
     }
     report::write(out, "db_open", &report, &md)
