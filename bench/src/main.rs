@@ -190,6 +190,9 @@ enum Part {
         prefix: String,
         #[arg(long)]
         socket: Option<PathBuf>,
+        /// How the `wakeup` echo waits.
+        #[arg(long, value_enum)]
+        wake: Option<hop::WakeUp>,
     },
 }
 
@@ -285,10 +288,20 @@ fn main() -> anyhow::Result<()> {
         } => query_latency::profile(&db, queries, check, threads, novel, evaluation),
         Part::Check { results } => staleness::run(&results),
         Part::Echo {
+            kind: hop::EchoKind::Wakeup,
+            prefix,
+            wake,
+            ..
+        } => hop::wakeup_echo(
+            wake.ok_or_else(|| anyhow::anyhow!("echo --kind wakeup needs --wake"))?,
+            &prefix,
+        ),
+        Part::Echo {
             kind,
             idle,
             prefix,
             socket,
+            ..
         } => hop::echo(kind, idle, &prefix, socket.as_deref()),
     }
 }

@@ -47,6 +47,7 @@ pub fn echo(kind: EchoKind, idle: IdleStrategy, prefix: &str, socket: Option<&Pa
                 Ok(())
             })?;
         }
+        EchoKind::Wakeup => anyhow::bail!("the wake-up echo is `wakeup::echo` (needs --wake)"),
         EchoKind::SocketFrames | EchoKind::SocketBytes => {
             let socket = socket.context("a socket echo needs --socket")?;
             let listener = UnixListener::bind(socket)

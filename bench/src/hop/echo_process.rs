@@ -18,6 +18,8 @@ pub enum EchoKind {
     Bytes,
     /// Byte payloads over a Unix socket, acknowledged.
     SocketBytes,
+    /// TactileFrames back over raw iceoryx2 ports, waiting as `--wake` says.
+    Wakeup,
 }
 
 /// The echo process of a run, killed and cleaned up when dropped.
@@ -38,6 +40,7 @@ impl EchoProcess {
             EchoKind::SocketFrames => "socket-frames",
             EchoKind::Bytes => "bytes",
             EchoKind::SocketBytes => "socket-bytes",
+            EchoKind::Wakeup => "wakeup",
         };
         let idle_arg = idle.to_string();
         let socket_arg = socket.display().to_string();
@@ -47,6 +50,23 @@ impl EchoProcess {
         if !socket_arg.is_empty() {
             args.extend(["--socket", socket_arg.as_str()]);
         }
+        let process =
+            ipc::testing::ServiceProcess::start(&exe.display().to_string(), &args, prefix)?;
+        Ok(EchoProcess { process })
+    }
+
+    /// The echo of the wake-up rows: raw ports, waiting by `how`.
+    pub(super) fn start_wakeup(how: super::wakeup::WakeUp, prefix: &str) -> Result<Self> {
+        let exe = std::env::current_exe()?;
+        let args = [
+            "echo",
+            "--kind",
+            "wakeup",
+            "--wake",
+            how.arg(),
+            "--prefix",
+            prefix,
+        ];
         let process =
             ipc::testing::ServiceProcess::start(&exe.display().to_string(), &args, prefix)?;
         Ok(EchoProcess { process })

@@ -4,7 +4,9 @@
 //! - iceoryx2 (the pipeline's own `ipc::Sender`/`Receiver` and `ipc::serve` loop) under each
 //!   idle strategy, back to back and paced at the pipeline's rate;
 //! - a Unix domain socket carrying the frame serialised with postcard (blocking reads);
-//! - a crossbeam channel between two threads of one process (the floor).
+//! - a crossbeam channel between two threads of one process (the floor);
+//! - iceoryx2's wake-up options under `block` on raw ports (`wakeup`): the default event
+//!   waited on alone, without a time-out or on a WaitSet, and a semaphore event.
 //!
 //! One hop is half the round trip. CPU time is each side's main thread on the CPU
 //! (/proc/.../schedstat) per round trip.
@@ -15,7 +17,8 @@
 //!
 //! The files: `iceoryx` (the pipeline's transport, frames and byte payloads), `socket` (a
 //! Unix socket and its message format), `crossbeam` (two threads, the floor), `echo` (the
-//! other process), `echo_process` (starting and stopping it), `sweep` (the payload sweep).
+//! other process), `echo_process` (starting and stopping it), `sweep` (the payload sweep),
+//! `wakeup` (the wake-up options, both halves).
 //! This one measures and reports the hop.
 
 mod crossbeam;
@@ -24,10 +27,12 @@ mod echo_process;
 mod iceoryx;
 mod socket;
 mod sweep;
+mod wakeup;
 
 pub use echo::echo;
 pub use echo_process::EchoKind;
 pub use sweep::run_sweep;
+pub use wakeup::{echo as wakeup_echo, WakeUp};
 
 use self::crossbeam::crossbeam_frames;
 use crate::report::{self, Percentiles};
@@ -38,6 +43,7 @@ use serde::Serialize;
 use socket::{socket_frames, WireFrame};
 use std::path::Path;
 use std::time::{Duration, Instant};
+use wakeup::wakeup_frames;
 
 fn names(prefix: &str) -> [String; 4] {
     ["ping", "pong", "bytes", "ack"].map(|n| format!("{prefix}/bench/{n}"))
@@ -163,6 +169,11 @@ pub fn run_hop(out: &Path, back_to_back: usize, paced: usize) -> Result<()> {
         let m = iceoryx2_frames(idle, frame, back_to_back + warmup, Duration::ZERO)?;
         results.push(hop_result(name, "back to back", &m, warmup));
     }
+    for how in WakeUp::ALL {
+        eprintln!("hop: {}, back to back", how.label());
+        let m = wakeup_frames(how, frame, back_to_back + warmup, Duration::ZERO)?;
+        results.push(hop_result(how.label(), "back to back", &m, warmup));
+    }
     eprintln!("hop: unix socket + postcard, back to back");
     let m = socket_frames(frame, back_to_back + warmup, Duration::ZERO)?;
     results.push(hop_result(
@@ -185,6 +196,11 @@ pub fn run_hop(out: &Path, back_to_back: usize, paced: usize) -> Result<()> {
         eprintln!("hop: {name}, {paced_label}");
         let m = iceoryx2_frames(idle, frame, paced + paced_warmup, PACED_GAP)?;
         results.push(hop_result(name, &paced_label, &m, paced_warmup));
+    }
+    for how in WakeUp::ALL {
+        eprintln!("hop: {}, {paced_label}", how.label());
+        let m = wakeup_frames(how, frame, paced + paced_warmup, PACED_GAP)?;
+        results.push(hop_result(how.label(), &paced_label, &m, paced_warmup));
     }
     eprintln!("hop: unix socket + postcard, {paced_label}");
     let m = socket_frames(frame, paced + paced_warmup, PACED_GAP)?;
@@ -250,6 +266,22 @@ pub fn run_hop(out: &Path, back_to_back: usize, paced: usize) -> Result<()> {
             fmt_ratio(sock / busy),
             spin_paced / busy_paced,
             block / sock
+        );
+    }
+    let futex = WakeUp::Semaphore.label();
+    if let (Some(f), Some(sock), Some(block_paced), Some(f_paced), Some(sock_paced)) = (
+        find(futex, b2b),
+        find("unix socket + postcard", b2b),
+        find("iceoryx2 block", &paced_label),
+        find(futex, &paced_label),
+        find("unix socket + postcard", &paced_label),
+    ) {
+        md += &format!(
+            "\nThe fastest wake-up that idles (semaphore event, blocking wait): p50 {:.2}x the socket's \
+             back to back, {:.2}x at the pipeline's rate (the pipeline's block there: {:.2}x).\n",
+            f / sock,
+            f_paced / sock_paced,
+            block_paced / sock_paced
         );
     }
     let series: Vec<crate::plot::Series> = report

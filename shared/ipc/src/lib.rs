@@ -14,7 +14,7 @@ pub mod serve;
 pub mod testing;
 pub mod validation;
 
-pub use channel::{open_node, Receiver, Sender, Tap, TransportError};
+pub use channel::{open_node, Receiver, Sender, Tap, TransportError, QUEUE_DEPTH};
 pub use codes::{AttemptDecision, ClosurePhase, Decision, FailReason, MotionPhase, PlanOutcome};
 pub use error::MessageError;
 pub use limits::{AdjustmentLimits, MAX_OBJECTS, MAX_POSE_ERROR, MAX_POSITION_MM};
@@ -27,4 +27,5 @@ pub use node::{
 };
 pub use serve::{
     install_signal_handling, serve, serve_until, stop_requested, IdleStrategy, Inbox, ServeOptions,
+    STOP_CHECK,
 };
