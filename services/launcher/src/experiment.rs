@@ -188,7 +188,13 @@ pub struct Driver {
 }
 
 impl Driver {
-    pub fn new(config: ExperimentConfig, prefix: &str, out: &Path) -> Result<Self> {
+    /// The driver of `config`'s trials (those of `shard` alone, when given) into `out`.
+    pub fn new(
+        config: ExperimentConfig,
+        shard: Option<crate::shard::Shard>,
+        prefix: &str,
+        out: &Path,
+    ) -> Result<Self> {
         std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
         let log = out.join("trials.jsonl");
         let results = load_results(&log)?;
@@ -201,7 +207,7 @@ impl Driver {
             .collect();
         let todo: Vec<PlannedTrial> = planned
             .into_iter()
-            .filter(|p| !done.contains(p))
+            .filter(|p| shard.is_none_or(|s| s.takes(p)) && !done.contains(p))
             .rev()
             .collect();
         if !results.is_empty() {

@@ -118,6 +118,7 @@ pub fn experiment(
     out: &Path,
     record: Option<PathBuf>,
     trials_per_object: Option<usize>,
+    shard: Option<crate::shard::Shard>,
 ) -> Result<()> {
     let mut experiment = config::ExperimentConfig::load(config)?;
     let overridden = match trials_per_object {
@@ -171,11 +172,14 @@ pub fn experiment(
         train_stability_model(db_config, &pipeline_config.stability_model)?;
     }
     // A folder of earlier trials is resumed only by the same run (run_identity).
-    let identity = RunIdentity::new(
-        &experiment,
-        &pipeline_config,
-        database_path(&pipeline_config).as_deref(),
-    )?;
+    let identity = RunIdentity {
+        shard: shard.map(|s| s.to_string()),
+        ..RunIdentity::new(
+            &experiment,
+            &pipeline_config,
+            database_path(&pipeline_config).as_deref(),
+        )?
+    };
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let earlier = experiment::load_results(&out.join("trials.jsonl"))?;
     identity.claim_folder(out, !earlier.is_empty())?;
@@ -192,8 +196,8 @@ pub fn experiment(
         let d = match driver.as_mut() {
             Some(d) => d,
             None => {
-                let d = experiment::Driver::new(experiment.clone(), prefix, out)?;
-                bar.set_length((experiment::plan(&experiment).len()) as u64);
+                let d = experiment::Driver::new(experiment.clone(), shard, prefix, out)?;
+                bar.set_length(d.remaining() as u64);
                 driver.insert(d)
             }
         };
@@ -220,5 +224,10 @@ pub fn experiment(
         "tgrasp: wrote {}/table1.md, table1.json, fig7.svg, breakdown.md, breakdown.json and trials.jsonl",
         out.display()
     );
+    if let Some(shard) = shard {
+        eprintln!(
+            "tgrasp: shard {shard}: its tables cover its own trials; `tgrasp merge --out DIR` with every shard's folder writes the experiment's"
+        );
+    }
     Ok(())
 }

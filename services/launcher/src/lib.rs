@@ -1,7 +1,8 @@
 //! The launcher's library: the supervisor (`supervisor`: start in dependency order, restart
 //! per policy, stop all), the experiment run through the pipeline (`experiment`,
-//! `experiment_command`, `tables`, `run_identity`), recording, replay and status. The `tgrasp`
-//! binary (main.rs) is its command line.
+//! `experiment_command`, `tables`, `run_identity`, `shard`: one experiment split over
+//! machines and merged), recording, replay and status. The `tgrasp` binary (main.rs) is its
+//! command line.
 
 mod experiment;
 pub mod experiment_command;
@@ -9,6 +10,7 @@ mod lifetime;
 pub mod record;
 pub mod replay;
 mod run_identity;
+pub mod shard;
 pub mod status;
 mod stdout;
 pub mod supervisor;

@@ -57,6 +57,23 @@ enum Cmd {
         /// and handed to the processes from there.
         #[arg(long, value_name = "N")]
         trials_per_object: Option<usize>,
+        /// Run only shard I of N: trials I, I + N, I + 2N, ... of the plan (each machine of
+        /// a batch job takes one I; `tgrasp merge` joins their folders). Its tables cover
+        /// its own trials.
+        #[arg(long, value_name = "I/N")]
+        shard: Option<launcher::shard::Shard>,
+    },
+    /// Join the folders of one experiment's shards (`experiment --shard I/N`) into the
+    /// trials.jsonl, run.json, table1 and breakdown files an unsharded run writes. Refuses
+    /// folders of different runs (naming what differs), a shard given twice, and a merge
+    /// that leaves trials out.
+    Merge {
+        /// The shards' folders (each a `--out` of `tgrasp experiment --shard`).
+        #[arg(required = true)]
+        folders: Vec<PathBuf>,
+        /// Where the merged files go (an empty or new folder).
+        #[arg(long)]
+        out: PathBuf,
     },
     /// Record every message of a running pipeline into an MCAP file until SIGINT or SIGTERM.
     Record(record::RecordArgs),
@@ -98,6 +115,7 @@ fn main() -> std::process::ExitCode {
             out,
             record,
             trials_per_object,
+            shard,
         } => experiment_command::experiment(
             &config,
             &pipeline,
@@ -105,7 +123,16 @@ fn main() -> std::process::ExitCode {
             &out,
             record.as_deref().map(record::unused_path),
             trials_per_object,
+            shard,
         ),
+        Cmd::Merge { folders, out } => launcher::shard::merge(&folders, &out).map(|m| {
+            eprintln!(
+                "tgrasp: merged {} trials from {} folders into {}: trials.jsonl, run.json, table1.md, table1.json, fig7.svg, breakdown.md, breakdown.json",
+                m.trials,
+                m.folders,
+                out.display()
+            )
+        }),
         Cmd::Record(args) => record::record(&args),
         Cmd::Replay(args) => replay::replay(&args),
         Cmd::Status(args) => status::status(&args),

@@ -30,6 +30,10 @@ pub struct RunIdentity {
     pub model: Option<String>,
     /// The build: package version and commit.
     pub version: String,
+    /// `I/N` when the run is one shard of a split experiment (`--shard`): shards of one
+    /// run differ in this alone, and `tgrasp merge` joins them.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shard: Option<String>,
 }
 
 /// The file beside `trials.jsonl`.
@@ -76,6 +80,7 @@ impl RunIdentity {
                 env!("CARGO_PKG_VERSION"),
                 env!("TGRASP_COMMIT")
             ),
+            shard: None,
         })
     }
 
@@ -122,6 +127,7 @@ impl RunIdentity {
             opt(other.model.as_ref()),
         );
         differ("version", self.version.clone(), other.version.clone());
+        differ("shard", opt(self.shard.as_ref()), opt(other.shard.as_ref()));
         out
     }
 
@@ -189,6 +195,7 @@ mod tests {
             database: Some("build 1 crc 2".into()),
             model: None,
             version: "v".into(),
+            shard: None,
         }
     }
 
@@ -215,8 +222,9 @@ mod tests {
         other.database = Some("build 1 crc 3".into());
         other.model = Some("m".into());
         other.version = "w".into();
+        other.shard = Some("2/3".into());
         let differences = first.differences(&other);
-        assert_eq!(differences.len(), 7, "{differences:?}");
+        assert_eq!(differences.len(), 8, "{differences:?}");
         let e = other.claim_folder(&dir, true).unwrap_err().to_string();
         for part in [
             "experiment.max_adjustments: 5 then, 0 now",
@@ -226,6 +234,7 @@ mod tests {
             "database",
             "stability model",
             "version",
+            "shard: (none) then, 2/3 now",
         ] {
             assert!(e.contains(part), "{part} not in {e}");
         }
