@@ -55,17 +55,11 @@ impl EchoProcess {
         Ok(EchoProcess { process })
     }
 
-    /// The echo of the wake-up rows: raw ports, waiting by `how`.
-    pub(super) fn start_wakeup(how: super::wakeup::WakeUp, prefix: &str) -> Result<Self> {
+    /// The echo of the wake-up rows: raw ports, waiting by `wake` (a `WakeUp::arg`).
+    pub(super) fn start_wakeup(wake: &str, prefix: &str) -> Result<Self> {
         let exe = std::env::current_exe()?;
         let args = [
-            "echo",
-            "--kind",
-            "wakeup",
-            "--wake",
-            how.arg(),
-            "--prefix",
-            prefix,
+            "echo", "--kind", "wakeup", "--wake", wake, "--prefix", prefix,
         ];
         let process =
             ipc::testing::ServiceProcess::start(&exe.display().to_string(), &args, prefix)?;

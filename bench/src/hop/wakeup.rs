@@ -278,7 +278,7 @@ impl Side {
             }
             Side::Ping { mut frame, n, gap } => {
                 let frame = frame.as_mut();
-                let echo = EchoProcess::start_wakeup(how, prefix)?;
+                let echo = EchoProcess::start_wakeup(how.arg(), prefix)?;
                 let measured = measure(Some(echo.process.pid()), || {
                     let mut rtts = Vec::with_capacity(n);
                     for seq in 0..n as u32 {

@@ -207,7 +207,7 @@ impl Driver {
             .collect();
         let todo: Vec<PlannedTrial> = planned
             .into_iter()
-            .filter(|p| shard.is_none_or(|s| s.takes(p)) && !done.contains(p))
+            .filter(|p| shard.is_none_or(|s| s.takes(p.trial)) && !done.contains(p))
             .rev()
             .collect();
         if !results.is_empty() {

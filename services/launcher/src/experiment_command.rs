@@ -111,15 +111,30 @@ fn override_trials(
     Ok((written, header + &text))
 }
 
-pub fn experiment(
-    config: &Path,
-    pipeline: &Path,
-    db_config: &Path,
-    out: &Path,
-    record: Option<PathBuf>,
-    trials_per_object: Option<usize>,
-    shard: Option<crate::shard::Shard>,
-) -> Result<()> {
+/// What `tgrasp experiment` was asked to run (its command line).
+#[derive(Debug)]
+pub struct ExperimentRequest<'a> {
+    pub config: &'a Path,
+    pub pipeline: &'a Path,
+    pub db_config: &'a Path,
+    pub out: &'a Path,
+    pub record: Option<PathBuf>,
+    pub trials_per_object: Option<usize>,
+    pub shard: Option<crate::shard::Shard>,
+    pub host: Option<String>,
+}
+
+pub fn experiment(request: ExperimentRequest<'_>) -> Result<()> {
+    let ExperimentRequest {
+        config,
+        pipeline,
+        db_config,
+        out,
+        record,
+        trials_per_object,
+        shard,
+        host,
+    } = request;
     let mut experiment = config::ExperimentConfig::load(config)?;
     let overridden = match trials_per_object {
         Some(n) => Some(override_trials(config, &mut experiment, n, out)?),
@@ -136,7 +151,20 @@ pub fn experiment(
             .with_context(|| format!("config {}: objects[{i}] = {spec:?}", config.display()))?;
     }
     let pipeline_config = PipelineConfig::load(pipeline)?;
-    if let Some(db) = database_path(&pipeline_config) {
+    // On one host of several, only what runs here is prepared here: the database where
+    // experience_query runs, the model where stability does.
+    crate::supervisor::host_share(pipeline_config.clone(), host.as_deref())
+        .with_context(|| format!("config {}", pipeline.display()))?;
+    let runs_here = |process: &str| {
+        host.is_none()
+            || pipeline_config
+                .processes
+                .get(process)
+                .and_then(|p| p.host.as_deref())
+                == host.as_deref()
+    };
+    let local_database = database_path(&pipeline_config).filter(|_| runs_here("experience_query"));
+    if let Some(db) = local_database.clone() {
         // Missing, written by an older build (the format changed since), or built from
         // another db config (configs/db.toml changed since): build it anew. Damaged: refused
         // here, before anything starts (experience_query would refuse it).
@@ -167,6 +195,7 @@ pub fn experiment(
         }
     }
     if pipeline_config.stability == StabilityJudge::Classifier
+        && runs_here("stability")
         && !pipeline_config.stability_model.is_file()
     {
         train_stability_model(db_config, &pipeline_config.stability_model)?;
@@ -177,7 +206,8 @@ pub fn experiment(
         ..RunIdentity::new(
             &experiment,
             &pipeline_config,
-            database_path(&pipeline_config).as_deref(),
+            local_database.as_deref(),
+            runs_here("stability"),
         )?
     };
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
@@ -191,6 +221,7 @@ pub fn experiment(
     let options = RunOptions {
         experiment: config.to_path_buf(),
         record,
+        host,
     };
     run_with(pipeline, &options, &mut |prefix| {
         let d = match driver.as_mut() {

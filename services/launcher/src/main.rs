@@ -29,6 +29,10 @@ enum Cmd {
         /// Also record every message of the pipeline into this MCAP file.
         #[arg(long)]
         record: Option<PathBuf>,
+        /// On a pipeline spread over hosts (`[hosts]` in the pipeline config): start only the
+        /// processes of this host, and its bridge to the others.
+        #[arg(long, value_name = "NAME")]
+        host: Option<String>,
     },
     /// Run the paper's experiment through the pipeline: builds the database first if it is
     /// missing, then every object and pose error with and without adjustment; writes
@@ -62,6 +66,10 @@ enum Cmd {
         /// its own trials.
         #[arg(long, value_name = "I/N")]
         shard: Option<launcher::shard::Shard>,
+        /// On a pipeline spread over hosts (`[hosts]` in the pipeline config): start only the
+        /// processes of this host, and its bridge to the others.
+        #[arg(long, value_name = "NAME")]
+        host: Option<String>,
     },
     /// Join the folders of one experiment's shards (`experiment --shard I/N`) into the
     /// trials.jsonl, run.json, table1 and breakdown files an unsharded run writes. Refuses
@@ -102,11 +110,15 @@ fn main() -> std::process::ExitCode {
             config,
             experiment,
             record,
+            host,
         } => {
             let record = record.as_deref().map(record::unused_path);
-            run_with(&config, &RunOptions { experiment, record }, &mut |_| {
-                Ok(false)
-            })
+            let options = RunOptions {
+                experiment,
+                record,
+                host,
+            };
+            run_with(&config, &options, &mut |_| Ok(false))
         }
         Cmd::Experiment {
             config,
@@ -116,16 +128,18 @@ fn main() -> std::process::ExitCode {
             record,
             trials_per_object,
             shard,
-        } => experiment_command::experiment(
-            &config,
-            &pipeline,
-            &db_config,
-            &out,
-            record.as_deref().map(record::unused_path),
+            host,
+        } => experiment_command::experiment(experiment_command::ExperimentRequest {
+            config: &config,
+            pipeline: &pipeline,
+            db_config: &db_config,
+            out: &out,
+            record: record.as_deref().map(record::unused_path),
             trials_per_object,
             shard,
-        ),
-        Cmd::Merge { folders, out } => launcher::shard::merge(&folders, &out).map(|m| {
+            host,
+        }),
+        Cmd::Merge { folders, out } => launcher::merge::merge(&folders, &out).map(|m| {
             eprintln!(
                 "tgrasp: merged {} trials from {} folders into {}: trials.jsonl, run.json, table1.md, table1.json, fig7.svg, breakdown.md, breakdown.json",
                 m.trials,

@@ -264,6 +264,7 @@ fn start_processes(pipeline: &Path) -> Result<(String, Vec<crate::supervisor::Ru
     let options = crate::supervisor::RunOptions {
         experiment: PathBuf::from("configs/experiment.toml"),
         record: None,
+        host: None,
     };
     let timeout = Duration::from_secs_f64(config.ready_timeout_s);
     let grace = Duration::from_secs_f64(config.stop_grace_s);

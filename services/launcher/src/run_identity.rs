@@ -44,6 +44,7 @@ impl RunIdentity {
         experiment: &config::ExperimentConfig,
         pipeline: &PipelineConfig,
         database: Option<&Path>,
+        model_here: bool,
     ) -> Result<RunIdentity> {
         let database = match database {
             Some(db) => {
@@ -57,6 +58,9 @@ impl RunIdentity {
             None => None,
         };
         let model = match pipeline.stability {
+            // On one host of several, the model of a stability process that runs elsewhere
+            // is that host's to name.
+            config::StabilityJudge::Classifier if !model_here => None,
             config::StabilityJudge::Classifier => {
                 let path = &pipeline.stability_model;
                 let bytes =

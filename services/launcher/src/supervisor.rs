@@ -21,6 +21,24 @@ pub(crate) fn find_binary(binary: &str) -> Result<PathBuf> {
     Ok(pipeline_process::sibling_binary(binary)?)
 }
 
+/// The pipeline to start here: the whole of it, or with `--host` that host's share and its
+/// bridge (`config::hosts`).
+pub(crate) fn host_share(config: PipelineConfig, host: Option<&str>) -> Result<PipelineConfig> {
+    let Some(host) = host else {
+        return Ok(config);
+    };
+    match config.for_host(host) {
+        Some(share) => Ok(share),
+        None if config.hosts.is_empty() => {
+            bail!("--host {host}: the pipeline names no hosts (add [hosts.{host}] tables)")
+        }
+        None => bail!(
+            "--host {host}: no such host; the pipeline's hosts are {}",
+            config.hosts.keys().cloned().collect::<Vec<_>>().join(", ")
+        ),
+    }
+}
+
 /// Brings the pipeline's binaries up to date (under `cargo run` only).
 pub(crate) fn build_missing_binaries(config: &PipelineConfig) -> Result<()> {
     Ok(pipeline_process::build::build_pipeline_binaries(
@@ -215,7 +233,8 @@ pub fn run_with(
     options: &RunOptions,
     job: &mut dyn FnMut(&str) -> Result<bool>,
 ) -> Result<()> {
-    let config = PipelineConfig::load(config_path)?;
+    let config = host_share(PipelineConfig::load(config_path)?, options.host.as_deref())
+        .with_context(|| format!("config {}", config_path.display()))?;
     let order = config.start_order()?;
     // Every binary is checked before anything starts.
     build_missing_binaries(&config)?;

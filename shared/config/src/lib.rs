@@ -4,6 +4,7 @@
 pub mod db;
 pub mod evaluation;
 pub mod experiment;
+pub mod hosts;
 pub mod pipeline;
 
 pub use db::{DbConfig, DistinctGrasps, GridConfig, PrimitiveSet, Range, StableGraspConfig};
@@ -11,6 +12,7 @@ pub use evaluation::EvaluationSet;
 pub use experiment::{
     ExperimentArgs, ExperimentConfig, GraspSource, Physics, PlannerConfig, PoseErrorRange,
 };
+pub use hosts::{HostConfig, TlsConfig, BRIDGE_BINARY, BRIDGE_PROCESS};
 pub use pipeline::{
     DependencyCycle, Idle, PipelineConfig, ProcessConfig, Restart, StabilityJudge,
     DEFAULT_STABILITY_MODEL,

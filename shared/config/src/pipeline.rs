@@ -151,6 +151,9 @@ pub struct ProcessConfig {
     /// one file `tgrasp experiment --config` (or `tgrasp run --experiment`) names.
     #[serde(default)]
     pub reads_experiment: bool,
+    /// The host it runs on, one of `[hosts]` (a pipeline over several hosts, `hosts.rs`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub host: Option<String>,
 }
 
 /// How a process's service loop waits for messages: the same loop and code path, only the
@@ -234,6 +237,10 @@ pub struct PipelineConfig {
     /// Seconds between SIGTERM and SIGKILL when stopping.
     pub stop_grace_s: f64,
     pub processes: BTreeMap<String, ProcessConfig>,
+    /// The hosts a pipeline is spread over, each with its bridge's endpoints; empty: one
+    /// host, no bridge.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub hosts: BTreeMap<String, crate::HostConfig>,
 }
 
 /// Process names, each after the processes it depends on.
@@ -346,6 +353,7 @@ impl PipelineConfig {
                 ));
             }
         }
+        self.validate_hosts(path)?;
         self.start_order().map(|_| ()).map_err(|e| {
             invalid(
                 "processes.*.depends_on".into(),

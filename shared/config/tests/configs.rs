@@ -399,3 +399,107 @@ mod mutated {
         }
     }
 }
+
+#[test]
+fn a_hosts_share_is_its_processes_and_a_bridge_under_its_own_prefix() {
+    let p = shipped("pipeline.toml");
+    let c = config::PipelineConfig::load(&p).unwrap();
+    let robot = c.for_host("robot").unwrap();
+    assert_eq!(robot.prefix, "tgrasp@robot");
+    assert_eq!(
+        robot.processes.keys().collect::<Vec<_>>(),
+        ["bridge", "grasp_planner", "hand_executor", "perception"]
+    );
+    // The executor waits for the local processes and the bridge, not the server's.
+    assert_eq!(
+        robot.processes["hand_executor"].depends_on,
+        ["perception", "grasp_planner", "bridge"]
+    );
+    assert_eq!(robot.start_order().unwrap()[0], "bridge");
+    assert_eq!(
+        robot.processes["bridge"].args,
+        ["--connect", "tcp/127.0.0.1:7447"]
+    );
+    let server = c.for_host("server").unwrap();
+    assert_eq!(
+        server.processes.keys().collect::<Vec<_>>(),
+        ["bridge", "experience_query", "stability"]
+    );
+    assert_eq!(
+        server.processes["bridge"].args,
+        ["--listen", "tcp/127.0.0.1:7447"]
+    );
+    assert!(c.for_host("lab").is_none());
+}
+
+#[test]
+fn bad_host_tables_name_the_field_and_the_value() {
+    let good = std::fs::read_to_string(shipped("pipeline.toml")).unwrap();
+    let err = |text: String| {
+        config::PipelineConfig::parse(&text, Path::new("pipeline.toml"))
+            .unwrap_err()
+            .to_string()
+    };
+    let cases = [
+        (
+            good.replacen("host = \"server\"\n", "host = \"serv\"\n", 1),
+            [
+                "processes.experience_query.host",
+                "\"serv\"",
+                "no such host",
+            ],
+        ),
+        (
+            good.replacen("host = \"robot\"\n", "", 1),
+            ["processes.perception.host", "(missing)", "every process"],
+        ),
+        (
+            good.replace(
+                "connect = [\"tcp/127.0.0.1:7447\"]",
+                "connect = [\"udp/224.0.0.224:7446\"]",
+            ),
+            [
+                "hosts.robot.connect",
+                "udp/224.0.0.224:7446",
+                "tcp, tls, quic",
+            ],
+        ),
+        (
+            good.replace(
+                "listen = [\"tcp/127.0.0.1:7447\"]",
+                "listen = [\"tls/127.0.0.1:7447\"]",
+            ),
+            [
+                "hosts.server.listen",
+                "tls/127.0.0.1:7447",
+                "needs hosts.<host>.tls",
+            ],
+        ),
+        (
+            good.replace("connect = [\"tcp/127.0.0.1:7447\"]", "connect = []"),
+            ["hosts.robot", "{}", "meets no one"],
+        ),
+        (
+            good.replace(
+                "listen = [\"tcp/127.0.0.1:7447\"]",
+                "listen = [\"tcp/127.0.0.1:7447\"]\nscouting = true",
+            ),
+            ["scouting", "pipeline.toml", "unknown field"],
+        ),
+    ];
+    for (text, words) in cases {
+        let e = err(text);
+        for w in words {
+            assert!(e.contains(w), "{w:?} not in: {e}");
+        }
+    }
+    // Without [hosts], no process may name one.
+    let one_host = good
+        .replace("[hosts.server]", "[unused.server]")
+        .replace("[hosts.robot]", "[unused.robot]");
+    assert!(err(one_host).contains("unknown field `unused`"));
+    let no_hosts = good.split("[hosts.server]").next().unwrap().to_string()
+        + &good[good.find("[processes").unwrap()..];
+    let e = err(no_hosts);
+    assert!(e.contains(".host") && e.contains("no [hosts] table"), "{e}");
+}

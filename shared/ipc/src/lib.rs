@@ -19,7 +19,7 @@ pub use codes::{AttemptDecision, ClosurePhase, Decision, FailReason, MotionPhase
 pub use error::MessageError;
 pub use limits::{AdjustmentLimits, MAX_OBJECTS, MAX_POSE_ERROR, MAX_POSITION_MM};
 pub use messages::*;
-pub use names::{PrefixError, ServiceNames};
+pub use names::{split_host, PrefixError, ServiceNames};
 pub use node::{
     claim_pipeline, file_prefix, leftover_files, live_nodes, lock_path, make_files_private,
     pipeline_config, remove_pipeline_files, Claim, ClaimError, Cleanup, PipelineConfigError,

@@ -342,6 +342,43 @@ const _: () = assert!(size_of::<ExplorationResult>() == 88 + 25 * MAX_FELT_POINT
 const _: () = assert!(size_of::<AttemptTrace>() == 96);
 const _: () = assert!(size_of::<TrialReport>() == 848);
 
+/// The messages' layout version: raise it when a message's fields change, even at the same
+/// size, so that hosts built from different versions refuse each other (`services/bridge`).
+pub const LAYOUT_VERSION: u32 = 1;
+
+/// The version and every message's size and alignment, as one short text: two builds whose
+/// texts differ cannot exchange messages.
+pub fn layout_fingerprint() -> String {
+    let layouts = [
+        (size_of::<TrialStart>(), align_of::<TrialStart>()),
+        (size_of::<TrialSetup>(), align_of::<TrialSetup>()),
+        (
+            size_of::<ObjectPoseEstimate>(),
+            align_of::<ObjectPoseEstimate>(),
+        ),
+        (size_of::<GraspCommand>(), align_of::<GraspCommand>()),
+        (size_of::<TactileFrame>(), align_of::<TactileFrame>()),
+        (
+            size_of::<StabilityVerdict>(),
+            align_of::<StabilityVerdict>(),
+        ),
+        (size_of::<Adjustment>(), align_of::<Adjustment>()),
+        (
+            size_of::<ExplorationResult>(),
+            align_of::<ExplorationResult>(),
+        ),
+        (size_of::<TrialReport>(), align_of::<TrialReport>()),
+    ];
+    // FNV-1a over the sizes and alignments.
+    let mut hash: u32 = 0x811c_9dc5;
+    for (size, align) in layouts {
+        for byte in (size as u64).to_le_bytes().into_iter().chain([align as u8]) {
+            hash = (hash ^ u32::from(byte)).wrapping_mul(0x0100_0193);
+        }
+    }
+    format!("v{LAYOUT_VERSION}-{hash:08x}")
+}
+
 impl TactileFrame {
     /// A frame with no contacts (all zero), for a sender to fill.
     pub fn empty(header: Header) -> Self {

@@ -23,7 +23,8 @@ pub enum PipelineConfigError {
     FilePrefix { name: String, why: String },
 }
 
-/// The start of every file name of pipeline `prefix`.
+/// The start of every file name of pipeline `prefix`. A host's share (`name@host`) has files
+/// of its own: no plain prefix holds an `@`.
 pub fn file_prefix(prefix: &str) -> String {
     format!("iox2_{}-{prefix}_", prefix.len())
 }
@@ -37,6 +38,9 @@ pub fn pipeline_config(prefix: &str) -> Result<Config, PipelineConfigError> {
             why: format!("{e:?}"),
             name,
         })?;
+    // What a service gets when another process opens it: the bridge between hosts mirrors a
+    // remote service with these defaults, and every receiver asks for QUEUE_DEPTH.
+    config.defaults.publish_subscribe.subscriber_max_buffer_size = crate::QUEUE_DEPTH;
     Ok(config)
 }
 

@@ -106,6 +106,35 @@ fn service_prefixes_are_checked() {
 }
 
 #[test]
+fn a_hosts_share_keeps_the_service_names_and_has_files_of_its_own() {
+    let robot = ServiceNames::new("tgrasp@robot").unwrap();
+    assert_eq!(robot.tactile_frame(), "tgrasp/tactile_frame");
+    for bad in ["tgrasp@", "@robot", "tgrasp@ro/bot", "tgrasp@-x", "a@b@c"] {
+        assert!(ServiceNames::new(bad).is_err(), "{bad}");
+    }
+    assert_eq!(ipc::file_prefix("tgrasp@robot"), "iox2_12-tgrasp@robot_");
+    // No plain prefix's files and no other host's start like this host's, nor the reverse.
+    let plains = ["tgrasp", "tgrasp.robot", "tgrasp.robot_x", "tgrasp_robot"];
+    let hosts = [
+        "tgrasp@robot",
+        "tgrasp@robot_x",
+        "tgrasp@r",
+        "tgrasp.robot@x",
+        "tgrasp@robot.x",
+    ];
+    for a in plains.iter().chain(&hosts) {
+        for b in plains.iter().chain(&hosts) {
+            let (fa, fb) = (ipc::file_prefix(a), ipc::file_prefix(b));
+            assert!(
+                a == b || !fa.starts_with(&fb),
+                "{a} {fa} starts with {b} {fb}"
+            );
+        }
+        assert!(ipc::pipeline_config(a).is_ok(), "{a}");
+    }
+}
+
+#[test]
 fn a_tactile_frame_crosses_shared_memory_unchanged() {
     let prefix = format!("tgrasp_roundtrip_{}", std::process::id());
     let names = ServiceNames::new(&prefix).unwrap();
