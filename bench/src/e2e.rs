@@ -70,8 +70,27 @@ fn stages(frame_sent: u64, v: &StabilityVerdict, a: &Adjustment, received: u64) 
     }
 }
 
+/// Two bridges on loopback (`tgrasp-bridge`): `pipeline@server` listening, `pipeline@robot`
+/// connecting, as `tgrasp run --host` starts them.
+fn start_bridges(pipeline: &str) -> Result<[ipc::testing::ServiceProcess; 2]> {
+    let port = std::net::TcpListener::bind("127.0.0.1:0")?
+        .local_addr()?
+        .port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let exe = pipeline_process::sibling_binary(config::BRIDGE_BINARY)?
+        .display()
+        .to_string();
+    let start = |host: &str, how: &str| {
+        let prefix = format!("{pipeline}@{host}");
+        ipc::testing::ServiceProcess::start(&exe, &["--prefix", &prefix, how, &endpoint], &prefix)
+            .with_context(|| format!("starting the bridge of {host}"))
+    };
+    Ok([start("server", "--listen")?, start("robot", "--connect")?])
+}
+
 /// Runs `n` frames (after a warm-up round of every distinct frame) through stability and
-/// experience_query started with `idle`, this side waiting with `idle` too.
+/// experience_query started with `idle`, this side waiting with `idle` too. `bridged`: this
+/// side on host "robot", the two processes on "server", the bridges between them.
 fn run_strategy(
     idle: IdleStrategy,
     frames: &[TactileFrame],
@@ -79,9 +98,20 @@ fn run_strategy(
     gap: Duration,
     db: &Path,
     model: &Path,
+    bridged: bool,
 ) -> Result<Vec<Stages>> {
-    let prefix = ipc::testing::unique_prefix("bench_e2e");
-    let (node, names) = ipc::open_node(&prefix)?;
+    let pipeline = ipc::testing::unique_prefix("bench_e2e");
+    let (prefix, own_prefix) = if bridged {
+        (format!("{pipeline}@server"), format!("{pipeline}@robot"))
+    } else {
+        (pipeline.clone(), pipeline.clone())
+    };
+    let bridges = if bridged {
+        Some(start_bridges(&pipeline)?)
+    } else {
+        None
+    };
+    let (node, names) = ipc::open_node(&own_prefix)?;
     let tx: Sender<TactileFrame> = Sender::open(&node, &names.tactile_frame())?;
     let verdicts: Receiver<StabilityVerdict> = Receiver::open(&node, &names.stability_verdict())?;
     let answers: Receiver<Adjustment> = Receiver::open(&node, &names.adjustment())?;
@@ -121,7 +151,13 @@ fn run_strategy(
         let mut verdict = None;
         let mut answer = None;
         let deadline = std::time::Instant::now() + Duration::from_secs(10);
+        // Over the bridge, the first frame goes again until the services are mirrored.
+        let mut resend_at = std::time::Instant::now() + Duration::from_millis(500);
         ipc::serve_until(&[&verdicts, &answers], options, || {
+            if bridged && i == 0 && answer.is_none() && std::time::Instant::now() >= resend_at {
+                resend_at += Duration::from_millis(500);
+                tx.send(frame)?;
+            }
             let now = ipc::now_ns();
             for v in verdicts.drain()? {
                 if v.header.seq == frame.header.seq {
@@ -151,7 +187,16 @@ fn run_strategy(
         }
     }
     drop((tx, verdicts, answers, _starts, node));
-    ipc::remove_pipeline_files(Path::new("/dev/shm"), &prefix)?;
+    if let Some(bridges) = bridges {
+        for b in bridges {
+            if b.terminate()? != Some(0) {
+                bail!("a bridge did not stop cleanly");
+            }
+        }
+    }
+    for p in [&prefix, &own_prefix] {
+        ipc::remove_pipeline_files(Path::new("/dev/shm"), p)?;
+    }
     Ok(out)
 }
 
@@ -202,61 +247,76 @@ pub fn require_database(db: &Path) -> Result<()> {
     Ok(())
 }
 
-pub fn run(db: &Path, model: &Path, out: &Path, n: usize) -> Result<()> {
+/// The row of one strategy's frames.
+fn summarise(idle: String, s: &[Stages]) -> StrategyResult {
+    let of = |f: fn(&Stages) -> u64| -> Vec<Duration> {
+        s.iter().map(|x| Duration::from_nanos(f(x))).collect()
+    };
+    let total = of(|x| x.total);
+    let mean_total = report::percentiles(&total).mean_us;
+    let stage_list: [(&'static str, StageOf); 5] = [
+        ("frame hop (IPC)", |x| x.frame_hop),
+        ("classification", |x| x.classification),
+        ("verdict hop (IPC)", |x| x.verdict_hop),
+        ("query", |x| x.query),
+        ("adjustment hop (IPC)", |x| x.adjustment_hop),
+    ];
+    let stages = stage_list
+        .iter()
+        .map(|(stage, f)| {
+            let p = report::percentiles(&of(*f));
+            StageShare {
+                stage,
+                p50_us: p.p50_us,
+                p99_us: p.p99_us,
+                mean_us: p.mean_us,
+                share: p.mean_us / mean_total,
+            }
+        })
+        .collect();
+    let count = |d: ipc::Decision| s.iter().filter(|x| x.decision == d as u32).count();
+    StrategyResult {
+        idle,
+        frames: s.len(),
+        total: report::percentiles(&total),
+        without_classification: report::percentiles(&of(|x| x.total - x.classification)),
+        stages,
+        decisions_adjust: count(ipc::Decision::Adjust),
+        decisions_no_similar_experience: count(ipc::Decision::NoSimilarExperience),
+        decisions_close_enough: count(ipc::Decision::CloseEnough),
+        distribution: report::distribution(&total),
+    }
+}
+
+/// The label of the row through the bridge.
+const BRIDGED: &str = "block, over the bridge";
+
+pub fn run(db: &Path, model: &Path, out: &Path, n: usize, bridge: bool) -> Result<()> {
     require_database(db)?;
+    let bridge_binary = bridge.then_some(config::BRIDGE_BINARY);
     pipeline_process::build::build_pipeline_binaries(
         env!("CARGO_PKG_NAME"),
-        crate::PIPELINE_BINARIES,
+        crate::PIPELINE_BINARIES.into_iter().chain(bridge_binary),
     )?;
     let frames = unstable_frames(40, model)?;
     let gap = crate::hop::PACED_GAP;
     let mut results = Vec::new();
-    for idle in [
+    let strategies = [
         IdleStrategy::Block,
         IdleStrategy::SpinThenBlock {
             spin: crate::hop::SPIN,
         },
         IdleStrategy::BusyPoll,
-    ] {
+    ];
+    for idle in strategies {
         eprintln!("e2e: {idle}");
-        let s = run_strategy(idle, &frames, n, gap, db, model)?;
-        let of = |f: fn(&Stages) -> u64| -> Vec<Duration> {
-            s.iter().map(|x| Duration::from_nanos(f(x))).collect()
-        };
-        let total = of(|x| x.total);
-        let mean_total = report::percentiles(&total).mean_us;
-        let stage_list: [(&'static str, StageOf); 5] = [
-            ("frame hop (IPC)", |x| x.frame_hop),
-            ("classification", |x| x.classification),
-            ("verdict hop (IPC)", |x| x.verdict_hop),
-            ("query", |x| x.query),
-            ("adjustment hop (IPC)", |x| x.adjustment_hop),
-        ];
-        let stages = stage_list
-            .iter()
-            .map(|(stage, f)| {
-                let p = report::percentiles(&of(*f));
-                StageShare {
-                    stage,
-                    p50_us: p.p50_us,
-                    p99_us: p.p99_us,
-                    mean_us: p.mean_us,
-                    share: p.mean_us / mean_total,
-                }
-            })
-            .collect();
-        let count = |d: ipc::Decision| s.iter().filter(|x| x.decision == d as u32).count();
-        results.push(StrategyResult {
-            idle: idle.to_string(),
-            frames: s.len(),
-            total: report::percentiles(&total),
-            without_classification: report::percentiles(&of(|x| x.total - x.classification)),
-            stages,
-            decisions_adjust: count(ipc::Decision::Adjust),
-            decisions_no_similar_experience: count(ipc::Decision::NoSimilarExperience),
-            decisions_close_enough: count(ipc::Decision::CloseEnough),
-            distribution: report::distribution(&total),
-        });
+        let s = run_strategy(idle, &frames, n, gap, db, model, false)?;
+        results.push(summarise(idle.to_string(), &s));
+    }
+    if bridge {
+        eprintln!("e2e: block, over the bridge");
+        let s = run_strategy(IdleStrategy::Block, &frames, n, gap, db, model, true)?;
+        results.push(summarise(BRIDGED.to_string(), &s));
     }
     let report = E2eReport {
         stamp: report::Stamp::now("e2e"),
@@ -299,6 +359,9 @@ pub fn run(db: &Path, model: &Path, out: &Path, n: usize) -> Result<()> {
         );
     }
     md += "\nStage cells: the stage's p50 and its share of the mean total; 'less classification' is the total without the stability stage (IPC and query). Target: p99 under 2 ms on the full database.\n";
+    if bridge {
+        md += &format!("\n'{BRIDGED}': this side on host robot, stability and experience_query on host server, each host's shared memory its own and a `tgrasp-bridge` for each (iceoryx2's zenoh tunnel over TCP on loopback, default poll 500 us): the frame hop and the adjustment hop each cross it.\n");
+    }
     let series: Vec<crate::plot::Series> = report
         .results
         .iter()

@@ -83,6 +83,10 @@ enum Part {
         /// Frames per idle strategy.
         #[arg(long, default_value_t = 1_000)]
         frames: usize,
+        /// Also under block across two hosts on loopback: this side and the two processes
+        /// each behind a `tgrasp-bridge` (iceoryx2's zenoh tunnel).
+        #[arg(long)]
+        bridge: bool,
     },
     /// Stability classification per frame on one core: the learned classifier beside the
     /// analytic estimate.
@@ -204,7 +208,7 @@ fn all(common: &Common) -> anyhow::Result<()> {
     hop::run_hop(out, 20_000, 2_000)?;
     hop::run_sweep(out, 2_000)?;
     classify::run(&common.model, out, 400)?;
-    e2e::run(&common.db, &common.model, out, 1_000)?;
+    e2e::run(&common.db, &common.model, out, 1_000, false)?;
     pipeline::run(
         Path::new("configs/pipeline.toml"),
         Path::new("configs/experiment.toml"),
@@ -253,7 +257,11 @@ fn main() -> anyhow::Result<()> {
             common,
             round_trips,
         } => hop::run_sweep(&common.out, round_trips),
-        Part::E2e { common, frames } => e2e::run(&common.db, &common.model, &common.out, frames),
+        Part::E2e {
+            common,
+            frames,
+            bridge,
+        } => e2e::run(&common.db, &common.model, &common.out, frames, bridge),
         Part::Classify { common, rounds } => classify::run(&common.model, &common.out, rounds),
         Part::Pipeline {
             common,

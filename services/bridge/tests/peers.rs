@@ -1,6 +1,6 @@
 //! Real `tgrasp-bridge` processes on loopback: two bridges of one pipeline given each other's
-//! endpoint meet; a third on another port, with scouting off, meets no one; a peer of
-//! another pipeline is refused by both sides, naming both.
+//! endpoint meet, over TCP or mutual TLS; a third on another port, with scouting off, meets
+//! no one; a peer of another pipeline is refused, both named.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly by design
 
@@ -134,6 +134,75 @@ fn bridges_meet_only_the_endpoints_they_are_given() {
     );
     assert!(!said.iter().any(|l| l.contains("peer joined")), "{said:#?}");
     assert_eq!(server.stop().0, Some(0));
+}
+
+/// A certificate authority and a certificate for "localhost" signed by it, as PEM files in
+/// a fresh folder: (root_ca, certificate, private_key).
+fn certificates(tag: &str) -> [String; 3] {
+    let dir = std::env::temp_dir().join(format!("{tag}_tls"));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut ca_params = rcgen::CertificateParams::new(Vec::<String>::new()).unwrap();
+    ca_params.is_ca = rcgen::IsCa::Ca(rcgen::BasicConstraints::Unconstrained);
+    let ca = rcgen::CertifiedIssuer::self_signed(ca_params, rcgen::KeyPair::generate().unwrap())
+        .unwrap();
+    let key = rcgen::KeyPair::generate().unwrap();
+    let cert = rcgen::CertificateParams::new(vec!["localhost".to_string()])
+        .unwrap()
+        .signed_by(&key, &ca)
+        .unwrap();
+    let files = [
+        ("ca.pem", ca.pem()),
+        ("host.pem", cert.pem()),
+        ("host-key.pem", key.serialize_pem()),
+    ];
+    files.map(|(name, text)| {
+        let path = dir.join(name);
+        std::fs::write(&path, text).unwrap();
+        path.display().to_string()
+    })
+}
+
+#[test]
+fn bridges_meet_over_mutual_tls_with_the_configured_certificates() {
+    let pipeline = ipc::testing::unique_prefix("bridge_tls");
+    let [ca, cert, key] = certificates(&pipeline);
+    let endpoint = format!("tls/localhost:{}", free_port());
+    let tls = [
+        "--tls-root-ca",
+        ca.as_str(),
+        "--tls-certificate",
+        cert.as_str(),
+        "--tls-private-key",
+        key.as_str(),
+    ];
+    let with = |how: &'static str| [&[how, endpoint.as_str()][..], &tls[..]].concat();
+    let mut server = Bridge::start(&format!("{pipeline}@server"), &with("--listen"));
+    let mut robot = Bridge::start(&format!("{pipeline}@robot"), &with("--connect"));
+    robot.wait_for(&["peer joined", "host=server"]);
+    server.wait_for(&["peer joined", "host=robot"]);
+    assert!(
+        robot.seen.iter().any(|l| l.contains("tls=true")),
+        "{:#?}",
+        robot.seen
+    );
+    assert_eq!(robot.stop().0, Some(0));
+    assert_eq!(server.stop().0, Some(0));
+    // A missing certificate file is named before anything opens.
+    let out = Command::new(BRIDGE)
+        .args(["--prefix", &format!("{pipeline}@x"), "--listen", &endpoint])
+        .args([
+            "--tls-root-ca",
+            "/nonexistent/ca.pem",
+            "--tls-certificate",
+            &cert,
+        ])
+        .args(["--tls-private-key", &key])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("TLS file /nonexistent/ca.pem"), "{stderr}");
+    let _ = std::fs::remove_dir_all(std::path::Path::new(&ca).parent().unwrap());
 }
 
 #[test]

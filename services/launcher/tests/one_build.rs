@@ -2,7 +2,8 @@
 //! packages with the same features as the launcher's nested build of the pipeline's binaries
 //! (`pipeline_process::build`), so the nested build finds everything it needs up to date. A service that
 //! gains a dependency (or a feature) the launcher's tree lacks fails here, not on a fresh
-//! clone's second compile.
+//! clone's second compile. The bridge between hosts is no part of it, and zenoh is not in
+//! the launcher's tree: the main command's time does not pay for it.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly by design
 
@@ -55,6 +56,9 @@ fn the_launchers_build_resolves_what_the_services_binaries_need() {
         .iter()
         .filter(|p| p["manifest_path"].as_str().unwrap().contains("/services/"))
         .map(|p| p["name"].as_str().unwrap().to_string())
+        // The bridge is built only for a host's share of a pipeline spread over several
+        // (`tgrasp run --host`), never by the main command: zenoh stays out of its build.
+        .filter(|name| name != "bridge")
         .collect();
     assert!(services.len() >= 6, "{services:?}");
     let launcher = resolved(&["launcher".to_string()]);
@@ -69,4 +73,9 @@ fn the_launchers_build_resolves_what_the_services_binaries_need() {
          (add the service's library to the launcher's dependencies): {missing:?}"
     );
     assert!(launcher.len() > 100, "{} packages", launcher.len());
+    let zenoh: Vec<_> = launcher.iter().filter(|l| l.starts_with("zenoh")).collect();
+    assert!(
+        zenoh.is_empty(),
+        "the main command would compile zenoh: {zenoh:?}"
+    );
 }
