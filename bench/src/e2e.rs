@@ -136,7 +136,13 @@ fn run_strategy(
         idle,
         tick: Some(Duration::from_millis(500)),
     };
-    let warmup = frames.len();
+    // Over the bridge the warm-up also spans the bridges' first discovery rounds (a service
+    // whose bridge is re-opened as the other side's ports appear may drop what is in it).
+    let warmup = if bridged {
+        frames.len() + 1_000
+    } else {
+        frames.len()
+    };
     let mut out = Vec::with_capacity(n);
     for i in 0..warmup + n {
         let mut frame = frames[i % frames.len()];
@@ -151,10 +157,10 @@ fn run_strategy(
         let mut verdict = None;
         let mut answer = None;
         let deadline = std::time::Instant::now() + Duration::from_secs(10);
-        // Over the bridge, the first frame goes again until the services are mirrored.
+        // Over the bridge, a warm-up frame goes again until it is answered.
         let mut resend_at = std::time::Instant::now() + Duration::from_millis(500);
         ipc::serve_until(&[&verdicts, &answers], options, || {
-            if bridged && i == 0 && answer.is_none() && std::time::Instant::now() >= resend_at {
+            if bridged && i < warmup && answer.is_none() && std::time::Instant::now() >= resend_at {
                 resend_at += Duration::from_millis(500);
                 tx.send(frame)?;
             }
@@ -360,7 +366,7 @@ pub fn run(db: &Path, model: &Path, out: &Path, n: usize, bridge: bool) -> Resul
     }
     md += "\nStage cells: the stage's p50 and its share of the mean total; 'less classification' is the total without the stability stage (IPC and query). Target: p99 under 2 ms on the full database.\n";
     if bridge {
-        md += &format!("\n'{BRIDGED}': this side on host robot, stability and experience_query on host server, each host's shared memory its own and a `tgrasp-bridge` for each (iceoryx2's zenoh tunnel over TCP on loopback, default poll 500 us): the frame hop and the adjustment hop each cross it.\n");
+        md += &format!("\n'{BRIDGED}': this side on host robot, stability and experience_query on host server, each host's shared memory its own and a `tgrasp-bridge` for each (iceoryx2's zenoh tunnel over TCP on loopback): the frame hop and the adjustment hop each cross both bridges.\n");
     }
     let series: Vec<crate::plot::Series> = report
         .results

@@ -12,7 +12,12 @@
 pub mod peers;
 
 use iceoryx2::node::{Node, NodeBuilder};
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::prelude::ZeroCopySend;
+use iceoryx2::prelude::{CallbackProgression, WaitSetBuilder};
 use iceoryx2::service::service_name::ServiceName;
+use iceoryx2::waitset::WaitSetRunResult;
 use iceoryx2_integrations_zenoh_link_carrier::ZenohCarrier;
 use iceoryx2_link::Link;
 use iceoryx2_link_tunnel::Tunnel;
@@ -112,32 +117,159 @@ pub fn zenoh_config(endpoints: &Endpoints) -> Result<zenoh::Config, BridgeError>
     Ok(config)
 }
 
-/// Notifiers on every service of the pipeline, rung once what came from the peers is in
-/// shared memory: the link relays a sample and its notification on separate channels, and a
-/// receiver woken before its sample landed would otherwise wait for its next time-out.
-struct Doorbells(Vec<iceoryx2::port::notifier::Notifier<ipc::Transport>>);
+/// Per service of the pipeline: a subscriber that sees each sample that lands in this host's
+/// shared memory, and a notifier. The link relays a sample and its notification on separate
+/// channels, so a receiver may be woken before its sample lands and then sleep until its
+/// next time-out; ringing each service whose samples landed wakes it again. Only samples
+/// ring, never a notification alone: a ring the link relays to the peers rings nothing
+/// there, so two bridges never ring each other in a loop.
+/// How many samples landed on one service since the last look.
+type Landed = Box<dyn Fn() -> Result<usize, ipc::TransportError>>;
+
+struct Doorbells(Vec<(Landed, Notifier<ipc::Transport>)>);
 
 impl Doorbells {
     fn open(node: &Node<ipc::Transport>, names: &ipc::ServiceNames) -> Result<Self, BridgeError> {
-        let mut notifiers = Vec::new();
-        for name in names.all() {
+        fn landed<T: std::fmt::Debug + ZeroCopySend + Copy + 'static>(
+            node: &Node<ipc::Transport>,
+            name: &str,
+        ) -> Result<Landed, BridgeError> {
+            let tap =
+                ipc::Tap::<T>::open(node, name).map_err(|e| BridgeError::Iceoryx(e.to_string()))?;
+            Ok(Box::new(move || tap.drain().map(|v| v.len())))
+        }
+        let taps = [
+            landed::<ipc::TrialStart>(node, &names.trial_start())?,
+            landed::<ipc::TrialSetup>(node, &names.trial_setup())?,
+            landed::<ipc::ObjectPoseEstimate>(node, &names.object_pose())?,
+            landed::<ipc::GraspCommand>(node, &names.grasp_command())?,
+            landed::<ipc::TactileFrame>(node, &names.tactile_frame())?,
+            landed::<ipc::StabilityVerdict>(node, &names.stability_verdict())?,
+            landed::<ipc::Adjustment>(node, &names.adjustment())?,
+            landed::<ipc::ExplorationResult>(node, &names.exploration())?,
+            landed::<ipc::TrialReport>(node, &names.trial_report())?,
+        ];
+        let mut out = Vec::new();
+        for (tap, name) in taps.into_iter().zip(names.all()) {
             let fail = |e: &dyn std::fmt::Debug| BridgeError::Iceoryx(format!("{name}: {e:?}"));
             let service_name = ServiceName::new(&name).map_err(|e| fail(&e))?;
-            let service = node
+            let notifier = node
                 .service_builder(&service_name)
                 .event()
                 .open_or_create()
+                .map_err(|e| fail(&e))?
+                .notifier_builder()
+                .create()
                 .map_err(|e| fail(&e))?;
-            notifiers.push(service.notifier_builder().create().map_err(|e| fail(&e))?);
+            out.push((tap, notifier));
         }
-        Ok(Doorbells(notifiers))
+        Ok(Doorbells(out))
     }
 
-    fn ring(&self) {
-        for n in &self.0 {
-            // A receiver that is gone needs no wake-up.
-            let _ = n.notify();
+    /// Rings every service whose samples landed since the last call: how many rang.
+    fn ring_where_landed(&self) -> Result<usize, BridgeError> {
+        let mut rang = 0;
+        for (landed, notifier) in &self.0 {
+            if landed().map_err(|e| BridgeError::Iceoryx(e.to_string()))? > 0 {
+                // A receiver that is gone needs no wake-up.
+                let _ = notifier.notify();
+                rang += 1;
+            }
         }
+        Ok(rang)
+    }
+}
+
+/// Listeners on every service of the pipeline: a local sender's notification wakes the
+/// bridge (iceoryx2's link itself is woken only by the peers).
+struct LocalSenders(Vec<Listener<ipc::Transport>>);
+
+impl LocalSenders {
+    fn open(node: &Node<ipc::Transport>, names: &ipc::ServiceNames) -> Result<Self, BridgeError> {
+        let mut listeners = Vec::new();
+        for name in names.all() {
+            listeners.push(listener(node, &name)?);
+        }
+        Ok(LocalSenders(listeners))
+    }
+}
+
+/// A listener on event service `name`.
+fn listener(
+    node: &Node<ipc::Transport>,
+    name: &str,
+) -> Result<Listener<ipc::Transport>, BridgeError> {
+    let fail = |e: &dyn std::fmt::Debug| BridgeError::Iceoryx(format!("{name}: {e:?}"));
+    let service_name = ServiceName::new(name).map_err(|e| fail(&e))?;
+    node.service_builder(&service_name)
+        .event()
+        .open_or_create()
+        .map_err(|e| fail(&e))?
+        .listener_builder()
+        .create()
+        .map_err(|e| fail(&e))
+}
+
+/// Takes every pending notification of `l`: how many.
+fn drain(l: &Listener<ipc::Transport>) -> Result<u32, BridgeError> {
+    let mut n = 0;
+    l.try_wait(|_| n += 1)
+        .map_err(|e| BridgeError::Iceoryx(format!("taking notifications: {e:?}")))?;
+    Ok(n)
+}
+
+/// The link's wake-up (signalled by its carrier when the peers' data or offers arrive) is a
+/// thread-local kind of event that an iceoryx2 WaitSet cannot watch beside the local
+/// listeners: a thread waits on it and passes each wake-up on as a notification of an event
+/// service of the host's own (outside the pipeline's names, so the link never relays it).
+/// Returns that service's name.
+fn relay_wake(
+    prefix: &str,
+    pipeline: &str,
+    host: &str,
+    wake: Listener<iceoryx2_link_backend::WakeService>,
+) -> Result<String, BridgeError> {
+    let name = format!("{pipeline}-bridge/{host}/peers-arrived");
+    let config = ipc::pipeline_config(prefix)?;
+    let fail = |e: &dyn std::fmt::Debug| BridgeError::Iceoryx(format!("{name}: {e:?}"));
+    let service_name = ServiceName::new(&name).map_err(|e| fail(&e))?;
+    let (ready_tx, ready_rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let notifier = NodeBuilder::new()
+            .config(&config)
+            .create::<ipc::Transport>()
+            .map_err(|e| format!("{e:?}"))
+            .and_then(|node| {
+                let service = node
+                    .service_builder(&service_name)
+                    .event()
+                    .open_or_create()
+                    .map_err(|e| format!("{e:?}"))?;
+                let notifier = service
+                    .notifier_builder()
+                    .create()
+                    .map_err(|e| format!("{e:?}"))?;
+                Ok((node, service, notifier))
+            });
+        let (_node, _service, notifier) = match notifier {
+            Ok(n) => {
+                let _ = ready_tx.send(Ok(()));
+                n
+            }
+            Err(e) => {
+                let _ = ready_tx.send(Err(e));
+                return;
+            }
+        };
+        // Ends with the process (a blocked wait holds nothing the process needs at exit).
+        while wake.blocking_wait(|_| {}).is_ok() {
+            let _ = notifier.notify();
+        }
+    });
+    match ready_rx.recv() {
+        Ok(Ok(())) => Ok(name),
+        Ok(Err(e)) => Err(fail(&e)),
+        Err(e) => Err(fail(&e)),
     }
 }
 
@@ -155,9 +287,6 @@ pub struct BridgeOptions {
     /// `<pipeline>@<host>`.
     pub prefix: String,
     pub endpoints: Endpoints,
-    /// How long the bridge sleeps between looks for samples, local and remote: the latency
-    /// it adds per crossing is up to this (iceoryx2's link has no wake-up on local senders).
-    pub poll: Duration,
     /// How often it looks for services that appeared or went on either side.
     pub discovery: Duration,
 }
@@ -194,7 +323,29 @@ pub fn run(options: &BridgeOptions) -> Result<Counts, BridgeError> {
     let wake = link
         .listener()
         .map_err(|e| BridgeError::Iceoryx(format!("the link's wake-up: {e:?}")))?;
-    let wake_receivers = Doorbells::open(link.node(), &ipc::ServiceNames::new(&options.prefix)?)?;
+    let names = ipc::ServiceNames::new(&options.prefix)?;
+    let senders = LocalSenders::open(link.node(), &names)?;
+    let doorbells = Doorbells::open(link.node(), &names)?;
+    let peers_arrived = relay_wake(&options.prefix, &pipeline, &me.host, wake)?;
+    let peers_arrived_listener = listener(link.node(), &peers_arrived)?;
+    let waitset = WaitSetBuilder::new()
+        .create::<ipc::Transport>()
+        .map_err(|e| BridgeError::Iceoryx(format!("the WaitSet: {e:?}")))?;
+    let attach_error =
+        |e: &dyn std::fmt::Debug| BridgeError::Iceoryx(format!("attaching a listener: {e:?}"));
+    let mut guards = vec![waitset
+        .attach_notification(&peers_arrived_listener)
+        .map_err(|e| attach_error(&e))?];
+    for l in &senders.0 {
+        guards.push(
+            waitset
+                .attach_notification(l)
+                .map_err(|e| attach_error(&e))?,
+        );
+    }
+    let _discovery_tick = waitset
+        .attach_interval(options.discovery)
+        .map_err(|e| BridgeError::Iceoryx(format!("attaching the discovery tick: {e:?}")))?;
     println!("ready");
     tracing::info!(
         prefix = %options.prefix,
@@ -207,12 +358,18 @@ pub fn run(options: &BridgeOptions) -> Result<Counts, BridgeError> {
     let mut counts = Counts::default();
     let mut next_discovery = Instant::now();
     while !ipc::stop_requested() {
-        // The link is not woken by local senders, and its listener's timed wait oversleeps
-        // by milliseconds: a plain sleep, then whatever is pending.
-        std::thread::sleep(options.poll);
-        let mut arrived = 0u32;
-        wake.try_wait(|_| arrived += 1)
-            .map_err(|e| BridgeError::Iceoryx(format!("the link's wake-up: {e:?}")))?;
+        // Asleep until a local sender notifies, the peers' data or offers arrive, or the
+        // discovery tick: no CPU while nothing moves.
+        let woke = waitset
+            .wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, ipc::STOP_CHECK)
+            .map_err(|e| BridgeError::Iceoryx(format!("waiting: {e:?}")))?;
+        if matches!(woke, WaitSetRunResult::TerminationRequest) {
+            break;
+        }
+        drain(&peers_arrived_listener)?;
+        for l in &senders.0 {
+            drain(l)?;
+        }
         for event in peer_events.try_iter() {
             match event {
                 PeerEvent::Joined(peer) => {
@@ -235,12 +392,13 @@ pub fn run(options: &BridgeOptions) -> Result<Counts, BridgeError> {
             failed = true;
             tracing::warn!("bridge: propagation: {e}");
         }
-        if arrived > 0 {
-            wake_receivers.ring();
-        }
+        // Its own rings wake it once more, to find nothing new: cheaper than telling them
+        // from a local sender's.
+        doorbells.ring_where_landed()?;
         counts.cycles += 1;
         counts.failed_cycles += u64::from(failed);
     }
+    drop(guards);
     drop(link);
     drop(peers);
     let _ = session.close().wait();

@@ -31,12 +31,8 @@ struct Args {
     /// PEM private key of this host.
     #[arg(long, value_name = "FILE", requires = "tls_root_ca")]
     tls_private_key: Option<PathBuf>,
-    /// Microseconds the bridge sleeps between looks for samples to relay: the most it adds
-    /// to a crossing (and about 30 us of CPU per look).
-    #[arg(long, default_value_t = 500, value_parser = clap::value_parser!(u64).range(10..=1_000_000))]
-    poll_us: u64,
     /// Milliseconds between looks for services that appeared or went, on either side.
-    #[arg(long, default_value_t = 50, value_parser = clap::value_parser!(u64).range(1..=60_000))]
+    #[arg(long, default_value_t = 200, value_parser = clap::value_parser!(u64).range(1..=60_000))]
     discovery_ms: u64,
 }
 
@@ -57,7 +53,6 @@ fn main() -> std::process::ExitCode {
             connect: args.connect,
             tls,
         },
-        poll: Duration::from_micros(args.poll_us),
         discovery: Duration::from_millis(args.discovery_ms),
     };
     pipeline_process::main("tgrasp-bridge", || {

@@ -30,7 +30,12 @@ impl ServiceProcess {
         let mut child = Command::new(exe)
             .args(args)
             .stdout(Stdio::piped())
-            .stderr(Stdio::null())
+            // TGRASP_CHILD_STDERR=1 shows the child's log, for a test or bench that fails.
+            .stderr(if std::env::var_os("TGRASP_CHILD_STDERR").is_some() {
+                Stdio::inherit()
+            } else {
+                Stdio::null()
+            })
             .spawn()?;
         let mut line = String::new();
         if let Some(out) = child.stdout.take() {
