@@ -5,38 +5,13 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly by design
 
-use std::collections::BTreeMap;
 use std::io::{BufRead, BufReader};
 use std::path::Path;
 use std::process::Stdio;
 use std::time::{Duration, Instant};
-use test_support::launcher::{pids_of, setup, Tgrasp};
+use test_support::launcher::{pids_of, setup, trial_outcomes, Tgrasp};
 
 const TGRASP: Tgrasp = Tgrasp(env!("CARGO_BIN_EXE_tgrasp"));
-
-/// Per trial: its score, its adjustments and every attempt's decision.
-fn outcomes(dir: &Path) -> BTreeMap<u64, (f64, u64, Vec<String>)> {
-    let text = std::fs::read_to_string(dir.join("trials.jsonl")).unwrap();
-    text.lines()
-        .map(|l| {
-            let v: serde_json::Value = serde_json::from_str(l).unwrap();
-            let decisions = v["attempts"]
-                .as_array()
-                .unwrap()
-                .iter()
-                .map(|a| a["decision"].to_string())
-                .collect();
-            (
-                v["plan"]["trial"].as_u64().unwrap(),
-                (
-                    v["score"].as_f64().unwrap(),
-                    v["adjustments"].as_u64().unwrap(),
-                    decisions,
-                ),
-            )
-        })
-        .collect()
-}
 
 /// `setup`'s pipeline with experience_query and stability on "server", the rest on
 /// "robot", the server's bridge listening on `port`.
@@ -159,7 +134,7 @@ fn two_hosts_bridged_over_zenoh_give_the_single_host_trials_even_when_the_bridge
     let server_said = server_log.join().unwrap().join("\n");
     assert!(server_said.contains("peer joined"), "{server_said}");
 
-    let (one_host, two_hosts) = (outcomes(&single), outcomes(&two));
+    let (one_host, two_hosts) = (trial_outcomes(&single), trial_outcomes(&two));
     assert_eq!(one_host.len(), 6);
     assert_eq!(one_host, two_hosts);
 }

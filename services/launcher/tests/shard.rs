@@ -3,39 +3,14 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly by design
 
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use test_support::launcher::{setup, Tgrasp};
+use test_support::launcher::{setup, trial_outcomes, Tgrasp};
 
 const TGRASP: Tgrasp = Tgrasp(env!("CARGO_BIN_EXE_tgrasp"));
 
 fn read_json(path: &Path) -> serde_json::Value {
     let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     serde_json::from_str(&text).unwrap()
-}
-
-/// Per trial: its score, its adjustments and every attempt's decision.
-fn outcomes(dir: &Path) -> BTreeMap<u64, (f64, u64, Vec<String>)> {
-    let text = std::fs::read_to_string(dir.join("trials.jsonl")).unwrap();
-    text.lines()
-        .map(|l| {
-            let v: serde_json::Value = serde_json::from_str(l).unwrap();
-            let decisions = v["attempts"]
-                .as_array()
-                .unwrap()
-                .iter()
-                .map(|a| a["decision"].to_string())
-                .collect();
-            (
-                v["plan"]["trial"].as_u64().unwrap(),
-                (
-                    v["score"].as_f64().unwrap(),
-                    v["adjustments"].as_u64().unwrap(),
-                    decisions,
-                ),
-            )
-        })
-        .collect()
 }
 
 fn merge(folders: &[&Path], out: &Path) -> std::process::Output {
@@ -77,7 +52,7 @@ fn three_shards_merged_give_the_unsharded_table_and_a_merge_that_does_not_add_up
         .collect();
     // 1 object x 3 errors x with/without = 6 trials: each shard ran its every third.
     for (i, shard) in shards.iter().enumerate() {
-        let trials: Vec<u64> = outcomes(shard).into_keys().collect();
+        let trials: Vec<u64> = trial_outcomes(shard).into_keys().collect();
         let want: Vec<u64> = (1..=6).filter(|t| (t - 1) % 3 == i as u64).collect();
         assert_eq!(trials, want, "shard {}", i + 1);
         assert_eq!(
@@ -102,8 +77,8 @@ fn three_shards_merged_give_the_unsharded_table_and_a_merge_that_does_not_add_up
         read_json(&whole.join("breakdown.json")),
         read_json(&merged.join("breakdown.json"))
     );
-    assert_eq!(outcomes(&whole), outcomes(&merged));
-    assert_eq!(outcomes(&merged).len(), 6);
+    assert_eq!(trial_outcomes(&whole), trial_outcomes(&merged));
+    assert_eq!(trial_outcomes(&merged).len(), 6);
     // The merge is the unsharded run: it resumes as one.
     assert_eq!(
         read_json(&whole.join("run.json")),

@@ -3,6 +3,7 @@
 
 use crate::pipeline::{Runner, ScratchFiles};
 use ipc::TrialReport;
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Duration;
@@ -90,6 +91,32 @@ pub fn trial(runner: &Runner, dir: &Path, trial: u32) -> TrialReport {
     let report = runner.report(trial, Duration::from_secs(30));
     crate::pipeline::assert_matches_in_process(&report, &dir.join("db.rkyv"), pose_error, trial);
     report
+}
+
+/// Per trial of a results folder's trials.jsonl: its score, its adjustments and every
+/// attempt's decision (what two runs of one experiment must agree on).
+pub fn trial_outcomes(dir: &Path) -> BTreeMap<u64, (f64, u64, Vec<String>)> {
+    let path = dir.join("trials.jsonl");
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    text.lines()
+        .map(|l| {
+            let v: serde_json::Value = serde_json::from_str(l).expect("a trial's JSON line");
+            let decisions = v["attempts"]
+                .as_array()
+                .expect("attempts")
+                .iter()
+                .map(|a| a["decision"].to_string())
+                .collect();
+            (
+                v["plan"]["trial"].as_u64().expect("plan.trial"),
+                (
+                    v["score"].as_f64().expect("score"),
+                    v["adjustments"].as_u64().expect("adjustments"),
+                    decisions,
+                ),
+            )
+        })
+        .collect()
 }
 
 /// The processes whose command line matches `pattern` (`pgrep -f`).
