@@ -117,15 +117,15 @@ pub fn zenoh_config(endpoints: &Endpoints) -> Result<zenoh::Config, BridgeError>
     Ok(config)
 }
 
+/// How many samples landed on one service since the last look.
+type Landed = Box<dyn Fn() -> Result<usize, ipc::TransportError>>;
+
 /// Per service of the pipeline: a subscriber that sees each sample that lands in this host's
 /// shared memory, and a notifier. The link relays a sample and its notification on separate
 /// channels, so a receiver may be woken before its sample lands and then sleep until its
 /// next time-out; ringing each service whose samples landed wakes it again. Only samples
 /// ring, never a notification alone: a ring the link relays to the peers rings nothing
 /// there, so two bridges never ring each other in a loop.
-/// How many samples landed on one service since the last look.
-type Landed = Box<dyn Fn() -> Result<usize, ipc::TransportError>>;
-
 struct Doorbells(Vec<(Landed, Notifier<ipc::Transport>)>);
 
 impl Doorbells {
@@ -151,32 +151,24 @@ impl Doorbells {
         ];
         let mut out = Vec::new();
         for (tap, name) in taps.into_iter().zip(names.all()) {
-            let fail = |e: &dyn std::fmt::Debug| BridgeError::Iceoryx(format!("{name}: {e:?}"));
-            let service_name = ServiceName::new(&name).map_err(|e| fail(&e))?;
-            let notifier = node
-                .service_builder(&service_name)
-                .event()
-                .open_or_create()
-                .map_err(|e| fail(&e))?
+            let notifier = event_service(node, &name)?
                 .notifier_builder()
                 .create()
-                .map_err(|e| fail(&e))?;
+                .map_err(|e| iceoryx_error(&name, &e))?;
             out.push((tap, notifier));
         }
         Ok(Doorbells(out))
     }
 
-    /// Rings every service whose samples landed since the last call: how many rang.
-    fn ring_where_landed(&self) -> Result<usize, BridgeError> {
-        let mut rang = 0;
+    /// Rings every service whose samples landed since the last call.
+    fn ring_where_landed(&self) -> Result<(), BridgeError> {
         for (landed, notifier) in &self.0 {
             if landed().map_err(|e| BridgeError::Iceoryx(e.to_string()))? > 0 {
                 // A receiver that is gone needs no wake-up.
                 let _ = notifier.notify();
-                rang += 1;
             }
         }
-        Ok(rang)
+        Ok(())
     }
 }
 
@@ -194,28 +186,38 @@ impl LocalSenders {
     }
 }
 
+fn iceoryx_error(name: &str, e: &dyn std::fmt::Debug) -> BridgeError {
+    BridgeError::Iceoryx(format!("{name}: {e:?}"))
+}
+
+/// Event service `name`, opened (or made, with the defaults every process uses).
+fn event_service(
+    node: &Node<ipc::Transport>,
+    name: &str,
+) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Transport>, BridgeError> {
+    let service_name = ServiceName::new(name).map_err(|e| iceoryx_error(name, &e))?;
+    node.service_builder(&service_name)
+        .event()
+        .open_or_create()
+        .map_err(|e| iceoryx_error(name, &e))
+}
+
 /// A listener on event service `name`.
 fn listener(
     node: &Node<ipc::Transport>,
     name: &str,
 ) -> Result<Listener<ipc::Transport>, BridgeError> {
-    let fail = |e: &dyn std::fmt::Debug| BridgeError::Iceoryx(format!("{name}: {e:?}"));
-    let service_name = ServiceName::new(name).map_err(|e| fail(&e))?;
-    node.service_builder(&service_name)
-        .event()
-        .open_or_create()
-        .map_err(|e| fail(&e))?
+    event_service(node, name)?
         .listener_builder()
         .create()
-        .map_err(|e| fail(&e))
+        .map_err(|e| iceoryx_error(name, &e))
 }
 
-/// Takes every pending notification of `l`: how many.
-fn drain(l: &Listener<ipc::Transport>) -> Result<u32, BridgeError> {
-    let mut n = 0;
-    l.try_wait(|_| n += 1)
-        .map_err(|e| BridgeError::Iceoryx(format!("taking notifications: {e:?}")))?;
-    Ok(n)
+/// Takes every pending notification of `l` (they only said: look).
+fn drain(l: &Listener<ipc::Transport>) -> Result<(), BridgeError> {
+    l.try_wait(|_| {})
+        .map(|_| ())
+        .map_err(|e| BridgeError::Iceoryx(format!("taking notifications: {e:?}")))
 }
 
 /// The link's wake-up (signalled by its carrier when the peers' data or offers arrive) is a
@@ -231,24 +233,20 @@ fn relay_wake(
 ) -> Result<String, BridgeError> {
     let name = format!("{pipeline}-bridge/{host}/peers-arrived");
     let config = ipc::pipeline_config(prefix)?;
-    let fail = |e: &dyn std::fmt::Debug| BridgeError::Iceoryx(format!("{name}: {e:?}"));
-    let service_name = ServiceName::new(&name).map_err(|e| fail(&e))?;
     let (ready_tx, ready_rx) = std::sync::mpsc::channel();
+    let thread_name = name.clone();
     std::thread::spawn(move || {
+        let name = thread_name;
         let notifier = NodeBuilder::new()
             .config(&config)
             .create::<ipc::Transport>()
-            .map_err(|e| format!("{e:?}"))
+            .map_err(|e| iceoryx_error(&name, &e))
             .and_then(|node| {
-                let service = node
-                    .service_builder(&service_name)
-                    .event()
-                    .open_or_create()
-                    .map_err(|e| format!("{e:?}"))?;
+                let service = event_service(&node, &name)?;
                 let notifier = service
                     .notifier_builder()
                     .create()
-                    .map_err(|e| format!("{e:?}"))?;
+                    .map_err(|e| iceoryx_error(&name, &e))?;
                 Ok((node, service, notifier))
             });
         let (_node, _service, notifier) = match notifier {
@@ -268,8 +266,8 @@ fn relay_wake(
     });
     match ready_rx.recv() {
         Ok(Ok(())) => Ok(name),
-        Ok(Err(e)) => Err(fail(&e)),
-        Err(e) => Err(fail(&e)),
+        Ok(Err(e)) => Err(e),
+        Err(e) => Err(iceoryx_error(&name, &e)),
     }
 }
 
@@ -298,7 +296,7 @@ pub fn run(options: &BridgeOptions) -> Result<Counts, BridgeError> {
         (pipeline, Some(host)) => (pipeline.to_string(), host.to_string()),
         _ => return Err(BridgeError::NoHost(options.prefix.clone())),
     };
-    ipc::ServiceNames::new(&options.prefix)?;
+    let names = ipc::ServiceNames::new(&options.prefix)?;
     let me = Identity {
         pipeline: pipeline.clone(),
         host,
@@ -323,7 +321,6 @@ pub fn run(options: &BridgeOptions) -> Result<Counts, BridgeError> {
     let wake = link
         .listener()
         .map_err(|e| BridgeError::Iceoryx(format!("the link's wake-up: {e:?}")))?;
-    let names = ipc::ServiceNames::new(&options.prefix)?;
     let senders = LocalSenders::open(link.node(), &names)?;
     let doorbells = Doorbells::open(link.node(), &names)?;
     let peers_arrived = relay_wake(&options.prefix, &pipeline, &me.host, wake)?;

@@ -33,6 +33,12 @@ fn two_hosts(pipeline: &Path, port: u16) {
     std::fs::write(pipeline, text).unwrap();
 }
 
+/// The child's stderr lines, collected by a thread until it closes.
+fn collect_stderr(child: &mut std::process::Child) -> std::thread::JoinHandle<Vec<String>> {
+    let err = child.stderr.take().unwrap();
+    std::thread::spawn(move || BufReader::new(err).lines().map_while(Result::ok).collect())
+}
+
 #[test]
 fn two_hosts_bridged_over_zenoh_give_the_single_host_trials_even_when_the_bridge_dies() {
     let prefix = ipc::testing::unique_prefix("launcher_hosts");
@@ -68,15 +74,7 @@ fn two_hosts_bridged_over_zenoh_give_the_single_host_trials_even_when_the_bridge
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    let server_log = std::thread::spawn({
-        let err = server.stderr.take().unwrap();
-        move || {
-            BufReader::new(err)
-                .lines()
-                .map_while(Result::ok)
-                .collect::<Vec<_>>()
-        }
-    });
+    let server_log = collect_stderr(&mut server);
     let mut out = BufReader::new(server.stdout.take().unwrap()).lines();
     assert!(
         out.any(|l| l.is_ok_and(|l| l.contains("pipeline ready"))),
@@ -90,15 +88,7 @@ fn two_hosts_bridged_over_zenoh_give_the_single_host_trials_even_when_the_bridge
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    let robot_log = std::thread::spawn({
-        let err = robot.stderr.take().unwrap();
-        move || {
-            BufReader::new(err)
-                .lines()
-                .map_while(Result::ok)
-                .collect::<Vec<_>>()
-        }
-    });
+    let robot_log = collect_stderr(&mut robot);
     // Once the first trial is written, the robot's bridge dies (SIGKILL): the launcher
     // restarts it and the trials in flight are sent again.
     let robot_bridge = format!("tgrasp-bridge.*--prefix {prefix}@robot");
