@@ -166,6 +166,10 @@ enum Part {
         /// Grasps as `query` has them: half on the evaluation set, half on the models.
         #[arg(long, conflicts_with = "novel")]
         evaluation: bool,
+        /// Instead of timing: how tight each level's lower bounds are (every distance of
+        /// every searched neighbourhood computed, about a second a query).
+        #[arg(long)]
+        tightness: bool,
     },
     /// A long run through the launched pipeline: each process's resident memory and open
     /// descriptors, and the shared-memory files, near the start and at the end.
@@ -293,7 +297,8 @@ fn main() -> anyhow::Result<()> {
             threads,
             novel,
             evaluation,
-        } => query_latency::profile(&db, queries, check, threads, novel, evaluation),
+            tightness,
+        } => query_latency::profile(&db, queries, check, threads, novel, evaluation, tightness),
         Part::Check { results } => staleness::run(&results),
         Part::Echo {
             kind: hop::EchoKind::Wakeup,

@@ -340,7 +340,7 @@ pub fn run(db_path: &Path, out: &Path, queries: usize, reference_every: usize) -
 }
 
 /// Fast path only, per query: time, decision and what the bounds pruned (to see where the
-/// time goes).
+/// time goes); or, with `tightness`, how close each level's bounds come to the distances.
 pub fn profile(
     db_path: &Path,
     queries: usize,
@@ -348,6 +348,7 @@ pub fn profile(
     threads: usize,
     novel: bool,
     evaluation: bool,
+    tightness: bool,
 ) -> Result<()> {
     let db = ExperienceDb::open(db_path)?;
     let samples = if novel {
@@ -363,6 +364,10 @@ pub fn profile(
         ..QuerySettings::default()
     };
     let q = ExperienceQuery::new(db.data(), settings);
+    if tightness {
+        print_tightness(&q, &samples);
+        return Ok(());
+    }
     let mut rows = Vec::new();
     // The first pass maps the pages in; the second is measured.
     for s in samples.iter().chain(&samples) {
@@ -423,4 +428,49 @@ pub fn profile(
         sum(&|s| s.abandoned)
     );
     Ok(())
+}
+
+/// Per level of bounds, over the queries: the median of bound / nearest distance inside
+/// the record, and the records an ideal search must open (bound within the bar it ends
+/// with: the best entries' mean distance, or t2 when there are none) against those of them
+/// holding nothing within that bar (opened in vain: a tighter bound would skip them).
+fn print_tightness(q: &ExperienceQuery, samples: &[Sample]) {
+    use experience::query::BoundLevel;
+    let levels = [
+        BoundLevel::Neighbourhood,
+        BoundLevel::Group,
+        BoundLevel::Block,
+        BoundLevel::Entry,
+    ];
+    // Per level: ratios, opened, opened in vain.
+    let mut totals: Vec<(Vec<f32>, usize, usize)> = vec![(Vec::new(), 0, 0); levels.len()];
+    for s in samples {
+        let actual = s.actual();
+        let result = q.query(&actual);
+        let mean_best = result.reference_distance / result.best_entries.len().max(1) as f32;
+        let bar = mean_best.min(q.settings.t2);
+        for t in q.bound_tightness(&actual) {
+            let at = levels.iter().position(|&l| l == t.level).unwrap_or(0);
+            let total = &mut totals[at];
+            if t.nearest.is_finite() && t.nearest > 0.0 {
+                total.0.push(t.bound / t.nearest);
+            }
+            if t.bound <= bar {
+                total.1 += 1;
+                total.2 += (t.nearest > bar) as usize;
+            }
+        }
+    }
+    println!("| level | median bound / nearest distance | opened a query | of them in vain |");
+    println!("|---|---|---|---|");
+    for (level, (mut ratios, opened, vain)) in levels.iter().zip(totals) {
+        ratios.sort_by(f32::total_cmp);
+        let median = ratios.get(ratios.len() / 2).copied().unwrap_or(f32::NAN);
+        let per_query = |n: usize| n as f64 / samples.len().max(1) as f64;
+        println!(
+            "| {level:?} | {median:.2} | {:.0} | {:.0} |",
+            per_query(opened),
+            per_query(vain)
+        );
+    }
 }

@@ -20,7 +20,8 @@
 //!
 //! The files: `distance` (Eq. 1, the chamfer terms, the actual grasp's contacts as structure
 //! of arrays), `bounds` (lower bounds against pad boxes), `average` (the adjustment from the
-//! best entries), `reference` (every distance, sorted) and `search` (the pruned search).
+//! best entries), `reference` (every distance, sorted), `search` (the pruned search) and
+//! `tightness` (each level's bounds against the distances they bound, a diagnostic).
 //! This one holds the settings, the results, and Algorithm 1 around either path.
 
 mod average;
@@ -30,10 +31,12 @@ mod reference;
 mod search;
 #[cfg(test)]
 mod tests;
+mod tightness;
 
 pub use average::{entry_weight, weighted_average};
 pub use distance::grasp_distance;
 pub use search::QueryStats;
+pub use tightness::{BoundLevel, BoundTightness};
 
 use crate::schema::ArchivedExperienceData;
 use distance::SoaContacts;

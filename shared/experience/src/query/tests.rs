@@ -150,3 +150,43 @@ fn every_bound_is_at_most_the_distance_and_stable_distances_match_the_reference(
         "{tight} of {checked} entry bounds above half the distance"
     );
 }
+
+#[test]
+fn no_level_of_bounds_exceeds_the_nearest_distance_it_covers() {
+    let db = wide_db();
+    let q = ExperienceQuery::new(db.data(), QuerySettings::default());
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    let mut per_level = std::collections::HashMap::new();
+    for i in 0..6 {
+        let Some((spread, contacts, cells)) = feel_random(&db, &mut rng, i) else {
+            continue;
+        };
+        let actual = ActualGrasp {
+            spread,
+            contacts: &contacts,
+            cells: &cells,
+            down: None,
+        };
+        for t in q.bound_tightness(&actual) {
+            assert!(
+                t.bound <= t.nearest + 1e-3,
+                "{:?}: bound {} above the nearest distance {}",
+                t.level,
+                t.bound,
+                t.nearest
+            );
+            let (records, tight) = per_level.entry(format!("{:?}", t.level)).or_insert((0, 0));
+            *records += 1;
+            *tight += (t.nearest.is_finite() && t.bound > 0.5 * t.nearest) as usize;
+        }
+    }
+    // Every level is there, and entry and block bounds are mostly within half the distance.
+    assert_eq!(per_level.len(), 4, "{per_level:?}");
+    for level in ["Block", "Entry"] {
+        let (records, tight) = per_level[level];
+        assert!(
+            tight * 2 >= records,
+            "{level}: {tight} of {records} above half"
+        );
+    }
+}
