@@ -62,6 +62,10 @@ pub const MEASURED_CODE: [(&str, &[&str]); 10] = [
     ("plan", &["shared/planner", "bench/src/plan.rs"]),
 ];
 
+/// Tests inside the measured code (integration tests, `tests.rs` modules): they build into
+/// no measured binary, so a change to them alone leaves the figures standing.
+const NOT_MEASURED: [&str; 2] = [":(exclude,glob)**/tests/**", ":(exclude,glob)**/tests.rs"];
+
 /// One result's standing.
 #[derive(Debug)]
 pub struct Standing {
@@ -137,6 +141,7 @@ pub fn standings(repo: &Path, results: &Path) -> Result<Vec<Standing>> {
         let measured_on = measured_on(repo, stamp, &relative.to_string_lossy());
         let mut args = vec!["log", "-1", "--format=%H", "--"];
         args.extend(code.iter().copied());
+        args.extend(NOT_MEASURED);
         let code_changed_in = git(repo, &args).filter(|c| !c.is_empty());
         let stale = match (&measured_on, &code_changed_in) {
             (Err(_), _) => true,
@@ -278,6 +283,21 @@ mod tests {
         assert!(!repo.query_is_stale());
         repo.commit("shared/experience/lib.rs", "v2");
         assert!(repo.query_is_stale(), "the code changed after the run");
+    }
+
+    #[test]
+    fn a_change_to_the_measured_code_s_tests_alone_leaves_its_result_standing() {
+        let repo = Repo::new("tests");
+        let code = repo.commit("shared/experience/lib.rs", "v1");
+        repo.commit("bench/results/query.json", &result(&code[..12]));
+        for dir in ["shared/experience/tests", "shared/experience/src/query"] {
+            std::fs::create_dir_all(repo.0.join(dir)).unwrap();
+        }
+        repo.commit("shared/experience/tests/bad_files.rs", "t1");
+        repo.commit("shared/experience/src/query/tests.rs", "t2");
+        assert!(!repo.query_is_stale(), "only tests changed");
+        repo.commit("shared/experience/src/query/search.rs", "v2");
+        assert!(repo.query_is_stale(), "the search changed after the run");
     }
 
     #[test]

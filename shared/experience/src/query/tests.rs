@@ -94,17 +94,36 @@ fn wide_db() -> ExperienceDb {
     db
 }
 
+/// A grasp as the hand felt it: spread, contacts, their cells.
+struct Felt {
+    spread: f32,
+    contacts: Vec<[f32; 3]>,
+    cells: Vec<u8>,
+}
+
+impl Felt {
+    /// As the query takes it (no gravity: compared with every stable grasp).
+    fn actual(&self) -> ActualGrasp<'_> {
+        ActualGrasp {
+            spread: self.spread,
+            contacts: &self.contacts,
+            cells: &self.cells,
+            down: None,
+        }
+    }
+}
+
 /// A closed grasp on the database's `i`-th model (cyclically) with a random pose error over
-/// the paper's ranges: (spread, contacts, cells).
-fn feel_random(
-    db: &ExperienceDb,
-    rng: &mut rand_chacha::ChaCha8Rng,
-    i: usize,
-) -> Option<(f32, Vec<[f32; 3]>, Vec<u8>)> {
+/// the paper's ranges.
+fn feel_random(db: &ExperienceDb, rng: &mut rand_chacha::ChaCha8Rng, i: usize) -> Option<Felt> {
     let error = PoseError::sample_paper_ranges(rng);
     let spec = db.data().model_spec(i % db.data().stable.len());
     let felt = experience_build::replay_grasp(&spec, error)?;
-    Some((felt.joints[0], felt.contacts, felt.cells))
+    Some(Felt {
+        spread: felt.joints[0],
+        contacts: felt.contacts,
+        cells: felt.cells,
+    })
 }
 
 #[test]
@@ -115,15 +134,10 @@ fn every_bound_is_at_most_the_distance_and_stable_distances_match_the_reference(
     let entries = db.data().entry_count();
     let (mut checked, mut tight) = (0usize, 0usize);
     for i in 0..20 {
-        let Some((spread, contacts, cells)) = feel_random(&db, &mut rng, i) else {
+        let Some(felt) = feel_random(&db, &mut rng, i) else {
             continue;
         };
-        let actual = ActualGrasp {
-            spread,
-            contacts: &contacts,
-            cells: &cells,
-            down: None,
-        };
+        let actual = felt.actual();
         // The structure-of-arrays stable-grasp distances are the reference's, bit for bit,
         // and the pruned search finds the nearest.
         let (reference, fast, pruned) = q.stable_distances_both_ways(&actual);
@@ -158,15 +172,10 @@ fn no_level_of_bounds_exceeds_the_nearest_distance_it_covers() {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
     let mut per_level = std::collections::HashMap::new();
     for i in 0..6 {
-        let Some((spread, contacts, cells)) = feel_random(&db, &mut rng, i) else {
+        let Some(felt) = feel_random(&db, &mut rng, i) else {
             continue;
         };
-        let actual = ActualGrasp {
-            spread,
-            contacts: &contacts,
-            cells: &cells,
-            down: None,
-        };
+        let actual = felt.actual();
         for t in q.bound_tightness(&actual) {
             assert!(
                 t.bound <= t.nearest + 1e-3,
