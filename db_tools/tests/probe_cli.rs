@@ -139,14 +139,14 @@ fn physics_prints_the_dynamic_outcome_beside_the_quasi_static_one() {
     assert_eq!(p["finger_stops"].as_array().unwrap().len(), 3);
     // The quasi-static fields are still there.
     assert_eq!(v["force_closure"], true);
-    // 25 mm off-centre: the closure to touch leaves the cylinder where it stands, the
+    // 30 mm off-centre: the closure to touch leaves the cylinder where it stands, the
     // squeeze shoves it, and the score says when.
     let v = json(&[
         "--object",
         CYLINDER,
         "--physics",
         "--json",
-        "--pose-error=25,0,0",
+        "--pose-error=30,0,0",
     ]);
     let p = &v["physics"];
     assert!(p["closure_push_mm"].as_f64().unwrap() < 2.0, "{p}");

@@ -70,9 +70,9 @@ fn trial(
     )
 }
 
-/// The hand 25 mm off the cylinder's centre: one finger reaches it well before the others.
+/// The hand 30 mm off the cylinder's centre: one finger reaches it well before the others.
 const OFF_CENTRE: PoseError = PoseError {
-    x_mm: 25.0,
+    x_mm: 30.0,
     y_mm: 0.0,
     theta_deg: 0.0,
 };

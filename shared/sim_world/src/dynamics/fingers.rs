@@ -26,9 +26,6 @@ use world::closure::FingerStop;
 const HOLD_PRELOAD_RAD: f32 = 0.02;
 /// Gain of a velocity motor: high enough that the torque bound, not the gain, sets the torque.
 const VELOCITY_GAIN: f32 = 1e7;
-/// Stiffness and damping of the distal's coupling to the proximal (acceleration based).
-const COUPLING_STIFFNESS: f32 = 1e4;
-const COUPLING_DAMPING: f32 = 1e2;
 /// The distal lags its coupled angle by more than this when its link is blocked, rad.
 const COUPLING_LAG_RAD: f32 = 0.02;
 /// A closing joint pushed back open by more than this is blocked at once, rad (0.3 deg, half
@@ -104,14 +101,15 @@ fn set_hold(
 
 fn set_coupled(physics: &mut Physics, distal: ImpulseJointHandle, target: f32, max_nm: f32) {
     if let Some(j) = physics.world.impulse_joints.get_mut(distal, true) {
+        // The linkage is rigid: pushed off its coupled angle by `PUSHED_BACK_RAD`, the distal
+        // meets the whole hold torque, as a worm gear would. An acceleration-based motor
+        // scales its torque by the link's small inertia, so the object pushed the fingertip
+        // open while the proximal closed on (0.08 rad in a squeeze on the canteen, which
+        // carried the object 5 mm in the palm); with the linkage rigid, 2.8 mm.
+        let stiffness = max_nm * N_M / PUSHED_BACK_RAD;
         j.data
-            .set_motor_model(JointAxis::AngX, MotorModel::AccelerationBased)
-            .set_motor_position(
-                JointAxis::AngX,
-                target,
-                COUPLING_STIFFNESS,
-                COUPLING_DAMPING,
-            )
+            .set_motor_model(JointAxis::AngX, MotorModel::ForceBased)
+            .set_motor_position(JointAxis::AngX, target, stiffness, 0.05 * stiffness)
             .set_motor_max_force(JointAxis::AngX, max_nm * N_M);
     }
 }
