@@ -7,6 +7,17 @@ use anyhow::{Context, Result};
 use std::path::Path;
 use std::process::Command;
 
+/// What the full database's content comes from: its builder and config, and the simulated
+/// world that decides which grasps hold and what the hand feels. A change there changes the
+/// database the query, e2e and db_open parts measure on.
+const DATABASE_CONTENT: [&str; 5] = [
+    "shared/experience_build",
+    "configs/db.toml",
+    "shared/sim_world",
+    "shared/world",
+    "shared/hand",
+];
+
 /// Each part's result file and the code whose change makes it stale: its own bench module
 /// and the crates on its measured path.
 pub const MEASURED_CODE: [(&str, &[&str]); 10] = [
@@ -21,6 +32,11 @@ pub const MEASURED_CODE: [(&str, &[&str]); 10] = [
             "services/experience_query",
             "services/stability",
             "bench/src/e2e.rs",
+            DATABASE_CONTENT[0],
+            DATABASE_CONTENT[1],
+            DATABASE_CONTENT[2],
+            DATABASE_CONTENT[3],
+            DATABASE_CONTENT[4],
         ],
     ),
     (
@@ -45,14 +61,28 @@ pub const MEASURED_CODE: [(&str, &[&str]); 10] = [
             "bench/src/soak.rs",
         ],
     ),
-    ("db_open", &["shared/experience", "bench/src/db_open.rs"]),
+    (
+        "db_open",
+        &[
+            "shared/experience",
+            "bench/src/db_open.rs",
+            DATABASE_CONTENT[0],
+            DATABASE_CONTENT[1],
+            DATABASE_CONTENT[2],
+            DATABASE_CONTENT[3],
+            DATABASE_CONTENT[4],
+        ],
+    ),
     (
         "query",
         &[
             "shared/experience",
-            "shared/experience_build",
-            "configs/db.toml",
             "bench/src/query_latency.rs",
+            DATABASE_CONTENT[0],
+            DATABASE_CONTENT[1],
+            DATABASE_CONTENT[2],
+            DATABASE_CONTENT[3],
+            DATABASE_CONTENT[4],
         ],
     ),
     (
