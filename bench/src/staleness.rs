@@ -9,7 +9,7 @@ use std::process::Command;
 
 /// What the full database's content comes from: its builder and config, and the simulated
 /// world that decides which grasps hold and what the hand feels. A change there changes the
-/// database the query, e2e and db_open parts measure on.
+/// database the parts of `ON_DATABASE` measure on.
 const DATABASE_CONTENT: [&str; 5] = [
     "shared/experience_build",
     "configs/db.toml",
@@ -17,6 +17,9 @@ const DATABASE_CONTENT: [&str; 5] = [
     "shared/world",
     "shared/hand",
 ];
+
+/// The parts measured on the full database: their code includes `DATABASE_CONTENT`.
+const ON_DATABASE: [&str; 3] = ["e2e", "db_open", "query"];
 
 /// Each part's result file and the code whose change makes it stale: its own bench module
 /// and the crates on its measured path.
@@ -32,11 +35,6 @@ pub const MEASURED_CODE: [(&str, &[&str]); 10] = [
             "services/experience_query",
             "services/stability",
             "bench/src/e2e.rs",
-            DATABASE_CONTENT[0],
-            DATABASE_CONTENT[1],
-            DATABASE_CONTENT[2],
-            DATABASE_CONTENT[3],
-            DATABASE_CONTENT[4],
         ],
     ),
     (
@@ -61,29 +59,10 @@ pub const MEASURED_CODE: [(&str, &[&str]); 10] = [
             "bench/src/soak.rs",
         ],
     ),
-    (
-        "db_open",
-        &[
-            "shared/experience",
-            "bench/src/db_open.rs",
-            DATABASE_CONTENT[0],
-            DATABASE_CONTENT[1],
-            DATABASE_CONTENT[2],
-            DATABASE_CONTENT[3],
-            DATABASE_CONTENT[4],
-        ],
-    ),
+    ("db_open", &["shared/experience", "bench/src/db_open.rs"]),
     (
         "query",
-        &[
-            "shared/experience",
-            "bench/src/query_latency.rs",
-            DATABASE_CONTENT[0],
-            DATABASE_CONTENT[1],
-            DATABASE_CONTENT[2],
-            DATABASE_CONTENT[3],
-            DATABASE_CONTENT[4],
-        ],
+        &["shared/experience", "bench/src/query_latency.rs"],
     ),
     (
         "physics",
@@ -171,6 +150,9 @@ pub fn standings(repo: &Path, results: &Path) -> Result<Vec<Standing>> {
         let measured_on = measured_on(repo, stamp, &relative.to_string_lossy());
         let mut args = vec!["log", "-1", "--format=%H", "--"];
         args.extend(code.iter().copied());
+        if ON_DATABASE.contains(&part) {
+            args.extend(DATABASE_CONTENT);
+        }
         args.extend(NOT_MEASURED);
         let code_changed_in = git(repo, &args).filter(|c| !c.is_empty());
         let stale = match (&measured_on, &code_changed_in) {
