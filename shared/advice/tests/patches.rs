@@ -21,13 +21,32 @@ use world::load_object;
 /// pads felt, as the executor sends it to the experience query.
 fn exploration(spec: &str, grasp: &str, error: PoseError) -> ExplorationResult {
     let item = load_object(spec, &world::default_objects_dir()).unwrap();
-    let g = item.grasp(Some(grasp)).unwrap().to_pose().unwrap();
-    let mut hand = SimHand::new(
+    let hand = SimHand::new(
         item.object.clone(),
         error,
         item.on_table,
         WorldSettings::default(),
     );
+    explore_with(hand, &item, grasp)
+}
+
+/// The same in the dynamic world, where closing to touch stops each finger at its first
+/// light contact.
+fn dynamic_exploration(spec: &str, grasp: &str, error: PoseError) -> ExplorationResult {
+    let item = load_object(spec, &world::default_objects_dir()).unwrap();
+    let hand = SimHand::dynamic(
+        item.object.clone(),
+        error,
+        item.on_table,
+        WorldSettings::default(),
+        Default::default(),
+        Default::default(),
+    );
+    explore_with(hand, &item, grasp)
+}
+
+fn explore_with(mut hand: SimHand, item: &world::CatalogObject, grasp: &str) -> ExplorationResult {
+    let g = item.grasp(Some(grasp)).unwrap().to_pose().unwrap();
     hand.guarded_move(&g.hand_in_object, g.spread, 120.0)
         .unwrap();
     hand.close().unwrap();
@@ -94,6 +113,43 @@ fn a_cylinder_side_has_the_curvature_of_its_diameter() {
 }
 
 #[test]
+fn a_light_touch_in_the_dynamic_world_is_felt_and_fitted() {
+    // Closing to touch stops each finger at a reading of 0.1 to 0.35 (the surface 0.65 to
+    // 0.9 mm from the cells): those cells are what the exploration has to fit. The tea box
+    // off its expected pose: F1 and F2 on one face, each its own flat patch.
+    let error = PoseError {
+        x_mm: -20.0,
+        y_mm: -14.0,
+        theta_deg: 8.0,
+    };
+    let found = dynamic_exploration("novel:box", "default", error);
+    let (_, _, pads) = found.felt();
+    for pad in [0u8, 1] {
+        let felt = pads.iter().filter(|&&p| p == pad).count();
+        assert!(felt >= 20, "pad {pad}: {felt} points felt");
+    }
+    let patches = fitted_patches(&found, &LocalGeometrySettings::default());
+    let fingertips = fingertip_patches(&patches);
+    assert!(
+        fingertips.len() >= 2,
+        "{} fingertip patches",
+        fingertips.len()
+    );
+    for p in fingertips {
+        let (k1, _) = p.principal_curvatures();
+        // Flat within a radius of 200 mm (0.4 mm of sag across a 25 mm pad): each light
+        // touch nudges the box a little, so the moves' points do not lie on one plane.
+        assert!(k1.abs() < 0.005, "pads {:?}: curvature {k1:.4} /mm", p.pads);
+        assert!(
+            p.residual_mm < 0.5,
+            "pads {:?}: residual {}",
+            p.pads,
+            p.residual_mm
+        );
+    }
+}
+
+#[test]
 fn a_box_face_is_flat() {
     // The fingertips pinch the 40 mm faces of the box from above; the palm lies on its top.
     let patches = explored_patches("box:width=40,depth=100,height=150", "top");
@@ -149,7 +205,7 @@ fn a_plan_on_patches_is_taken_only_if_it_holds_under_their_uncertainty() {
         PoseError {
             x_mm: -20.0,
             y_mm: -10.0,
-            theta_deg: -15.0,
+            theta_deg: -20.0,
         },
     );
     let settings = counted();

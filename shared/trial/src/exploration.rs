@@ -111,9 +111,20 @@ pub fn felt_points(frame: &TactileFrame, base: &Isometry3<f32>, range_mm: f32) -
     let cells = hand::tactile_cells();
     let to_base = base.inverse() * hand::pose_from_array(&frame.hand_pose);
     let (_, ids) = frame.active_contacts();
+    let pad_of = |index: usize| (index / hand::CELLS_PER_PAD).min(3);
+    let mut strongest = [0.0f32; 4];
+    for &id in ids {
+        let i = id as usize;
+        if let Some(r) = frame.readings.get(i) {
+            strongest[pad_of(i)] = strongest[pad_of(i)].max(*r);
+        }
+    }
     ids.iter()
         .filter_map(|&id| cells.get(id as usize))
-        .filter(|cell| frame.readings[cell.index] >= MIN_READING)
+        .filter(|cell| {
+            let r = frame.readings[cell.index];
+            r > 0.0 && r >= MIN_READING.min(MIN_SHARE_OF_STRONGEST * strongest[pad_of(cell.index)])
+        })
         .map(|cell| {
             let link = links[cell.link.index()];
             let gap = (1.0 - frame.readings[cell.index]).clamp(0.0, 1.0) * range_mm;
@@ -124,7 +135,7 @@ pub fn felt_points(frame: &TactileFrame, base: &Isometry3<f32>, range_mm: f32) -
             FeltPoint {
                 position: position.coords.into(),
                 pad_normal: normal.into(),
-                pad: (cell.index / hand::CELLS_PER_PAD).min(3) as u8,
+                pad: pad_of(cell.index) as u8,
             }
         })
         .collect()
@@ -137,6 +148,13 @@ const FAR_BACKOFF_MM: f32 = 120.0;
 /// cell, which on a pad tilted to the surface is its edge, not its centre; the weaker the
 /// reading, the farther the centre may be from where the reading puts the surface.
 const MIN_READING: f32 = 0.5;
+
+/// ... unless the pad's strongest reading is itself weak: then the cells within this share
+/// of it are kept. Closing to touch in the dynamic world stops each finger at its first
+/// contact, with readings of 0.1 to 0.35: the fixed 0.5 alone left out every cell, and every
+/// exploration there felt nothing. A closure that presses reads near 1, where this share
+/// asks more than 0.5 and the fixed floor decides.
+const MIN_SHARE_OF_STRONGEST: f32 = 0.6;
 
 /// Explores around the grasp at `goal` (world) with `spread`: for every move of the pattern,
 /// open, guarded approach to the moved goal, a light closure, the points felt. `base` is the
