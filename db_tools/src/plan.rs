@@ -31,6 +31,11 @@ pub struct PlanArgs {
     /// Also draw the best grasp (hand, object, active cells) in three views to this SVG file.
     #[arg(long, value_name = "FILE")]
     pub svg: Option<PathBuf>,
+    /// Also run each grasp in the dynamic world, the object where it was planned on (rapier:
+    /// close to touch, squeeze, lift 100 mm, shake +-60 deg twice), and report the paper's
+    /// score beside the quasi-static analysis the planner judged it by.
+    #[arg(long)]
+    pub physics: bool,
 }
 
 #[derive(Serialize)]
@@ -45,6 +50,9 @@ struct GraspJson {
     shake_ok: bool,
     /// Share of the object displacements it still holds under (null: not checked).
     robustness: Option<f32>,
+    /// The dynamic world's outcome (with --physics).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    physics: Option<crate::probe::PhysicsReport>,
 }
 
 #[derive(Serialize)]
@@ -57,6 +65,9 @@ struct PlanJson {
     /// The budget cut the search short.
     budget_reached: bool,
     closures: usize,
+    /// Of the grasps, how many score 1 in the dynamic world (with --physics).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    dynamic_score_1: Option<usize>,
 }
 
 pub fn run(args: &PlanArgs) -> Result<()> {
@@ -96,12 +107,35 @@ pub fn run(args: &PlanArgs) -> Result<()> {
         );
         std::fs::write(path, drawing).with_context(|| format!("writing {}", path.display()))?;
     }
+    let physics: Vec<Option<crate::probe::PhysicsReport>> = plan
+        .grasps
+        .iter()
+        .map(|g| {
+            args.physics
+                .then(|| {
+                    crate::probe::run_physics(
+                        &item,
+                        PoseError::default(),
+                        table,
+                        world_settings,
+                        &g.hand_pose,
+                        g.spread,
+                    )
+                    .map(|(report, _, _)| report)
+                })
+                .transpose()
+        })
+        .collect::<Result<_>>()?;
+    let dynamic_score_1 = args
+        .physics
+        .then(|| physics.iter().flatten().filter(|p| p.score == 1.0).count());
     if args.json {
         let report = PlanJson {
             grasps: plan
                 .grasps
                 .iter()
-                .map(|g| GraspJson {
+                .zip(physics)
+                .map(|(g, physics)| GraspJson {
                     hand_pose: crate::probe::pose_json(&g.hand_pose),
                     spread: g.spread,
                     epsilon: g.analysis.epsilon,
@@ -109,12 +143,14 @@ pub fn run(args: &PlanArgs) -> Result<()> {
                     lift_ok: g.analysis.lift_ok,
                     shake_ok: g.analysis.shake_ok,
                     robustness: g.robustness,
+                    physics,
                 })
                 .collect(),
             planning_ms: plan.planning_ms,
             first_grasp_ms: plan.first_grasp_ms,
             budget_reached: plan.budget_reached,
             closures: plan.closures,
+            dynamic_score_1,
         };
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
@@ -133,7 +169,7 @@ pub fn run(args: &PlanArgs) -> Result<()> {
             plan.first_grasp_ms,
             if plan.budget_reached { " (budget reached)" } else { "" }
         );
-        for (i, g) in plan.grasps.iter().enumerate() {
+        for (i, (g, physics)) in plan.grasps.iter().zip(&physics).enumerate() {
             let t = g.hand_pose.translation.vector;
             let z = g.hand_pose.rotation * nalgebra::Vector3::z();
             println!(
@@ -146,6 +182,15 @@ pub fn run(args: &PlanArgs) -> Result<()> {
                 g.analysis.lift_ok,
                 g.analysis.shake_ok,
                 g.robustness.map_or("not checked".to_string(), |r| format!("{:.0}%", 100.0 * r))
+            );
+            if let Some(p) = physics {
+                println!("  physics     {}", p.describe());
+            }
+        }
+        if let Some(n) = dynamic_score_1 {
+            println!(
+                "dynamic       {n} of {} grasps score 1 in the dynamic world",
+                plan.grasps.len()
             );
         }
     }

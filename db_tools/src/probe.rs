@@ -72,11 +72,11 @@ impl ObjectPlacement {
 
 /// The dynamic world's outcome of the same grasp.
 #[derive(Serialize)]
-struct PhysicsReport {
+pub(crate) struct PhysicsReport {
     /// The paper's score, measured: 1 held, moving at most 5 mm / 5 deg during the closure
     /// (in the world) and from the squeeze to the end of the shake (in the hand); 0.5 held but
     /// moving more; 0 dropped.
-    score: f32,
+    pub(crate) score: f32,
     /// Largest displacement and rotation in the hand from the start of the squeeze on.
     max_displacement_mm: f32,
     max_rotation_deg: f32,
@@ -100,8 +100,29 @@ struct PhysicsReport {
     simulated_s: f32,
 }
 
+impl PhysicsReport {
+    /// The outcome in one line.
+    pub(crate) fn describe(&self) -> String {
+        let phase = |p: Option<sim_world::dynamics::Phase>| {
+            p.map_or("-".to_string(), |d| format!("{d:?}").to_lowercase())
+        };
+        format!(
+            "score {} (moved {:.1} mm / {:.1} deg in the hand from the squeeze on, past the thresholds during {}, dropped at {}), closure to touch pushed it {:.1} mm / {:.1} deg, {} cells active at touch, fingers {:?}",
+            self.score,
+            self.max_displacement_mm,
+            self.max_rotation_deg,
+            phase(self.moved_during),
+            phase(self.dropped_at),
+            self.closure_push_mm,
+            self.closure_turn_deg,
+            self.active_cells.len(),
+            self.finger_stops
+        )
+    }
+}
+
 /// The grasp in the dynamic world: its report, the scene after the closure and the closure.
-fn run_physics(
+pub(crate) fn run_physics(
     item: &world::CatalogObject,
     pose_error: PoseError,
     table: bool,
@@ -361,17 +382,7 @@ pub fn run(args: &ProbeArgs) -> Result<()> {
             report.epsilon, report.force_closure, report.lift_ok, report.shake_ok
         );
         if let Some(p) = &report.physics {
-            println!(
-                "physics       score {} (moved {:.1} mm / {:.1} deg in the hand from the squeeze on, past the thresholds during {}, dropped at {}), closure to touch pushed it {:.1} mm / {:.1} deg, fingers {:?}",
-                p.score,
-                p.max_displacement_mm,
-                p.max_rotation_deg,
-                p.moved_during.map_or("-".to_string(), |d| format!("{d:?}").to_lowercase()),
-                p.dropped_at.map_or("-".to_string(), |d| format!("{d:?}").to_lowercase()),
-                p.closure_push_mm,
-                p.closure_turn_deg,
-                p.finger_stops
-            );
+            println!("physics       {}", p.describe());
         }
     }
     Ok(())

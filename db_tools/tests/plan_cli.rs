@@ -131,6 +131,44 @@ fn a_cylinder_plans_and_a_300_mm_box_is_a_one_line_error() {
 }
 
 #[test]
+fn plan_with_physics_scores_each_grasp_in_the_dynamic_world() {
+    let out = run(&[
+        "plan",
+        "--object",
+        "cylinder:diameter=60,height=150",
+        "--json",
+        "--physics",
+        "--budget-ms",
+        "3600000",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let grasps = v["grasps"].as_array().unwrap();
+    let mut scored_1 = 0;
+    for g in grasps {
+        let p = &g["physics"];
+        let score = p["score"]
+            .as_f64()
+            .expect("every grasp run in the dynamic world");
+        assert!([0.0, 0.5, 1.0].contains(&score), "{p}");
+        // The paper's score and its reasons agree: 0 names where it fell, 0.5 when it moved.
+        assert_eq!(score == 0.0, !p["dropped_at"].is_null(), "{p}");
+        if score == 0.5 {
+            assert!(!p["moved_during"].is_null(), "{p}");
+        }
+        scored_1 += (score == 1.0) as u64;
+    }
+    assert_eq!(v["dynamic_score_1"].as_u64(), Some(scored_1));
+    // The planner's best side grasps on a standing 60 mm cylinder hold in the dynamic world
+    // too (on the tea box's top edges they do not: the README's planned-grasp figures).
+    assert!(scored_1 >= 1, "{v}");
+}
+
+#[test]
 fn shapes_writes_the_same_files_for_the_same_seed_and_names_the_families_on_a_bad_one() {
     let dir = std::env::temp_dir().join(format!("tgrasp-shapes-cli-{}", std::process::id()));
     let write = |to: &Path| {
