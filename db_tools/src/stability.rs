@@ -301,7 +301,9 @@ pub fn train_stability(args: &TrainArgs) -> Result<()> {
                 &report.analytic.evaluation,
             ),
         ]);
-        for (name, f) in rows {
+        // A set the data holds no grasp of (no `--evaluation` draws) has no figures, not
+        // zeros.
+        for (name, f) in rows.into_iter().filter(|(_, f)| f.samples > 0) {
             println!(
                 "| {name} | {} | {:.3} | {:.3} | {:.3} | {:.3} |",
                 f.samples, f.accuracy, f.balanced_accuracy, f.precision, f.recall

@@ -19,14 +19,21 @@ fn meshes() -> PathBuf {
 }
 
 fn plan_json(object: &str) -> serde_json::Value {
-    let out = run(&[
+    plan_json_with(object, &[])
+}
+
+/// `plan --json` with a budget no search reaches, and `extra` flags.
+fn plan_json_with(object: &str, extra: &[&str]) -> serde_json::Value {
+    let mut args = vec![
         "plan",
         "--object",
         object,
         "--json",
         "--budget-ms",
         "3600000",
-    ]);
+    ];
+    args.extend(extra);
+    let out = run(&args);
     assert!(
         out.status.success(),
         "{}",
@@ -132,21 +139,7 @@ fn a_cylinder_plans_and_a_300_mm_box_is_a_one_line_error() {
 
 #[test]
 fn plan_with_physics_scores_each_grasp_in_the_dynamic_world() {
-    let out = run(&[
-        "plan",
-        "--object",
-        "cylinder:diameter=60,height=150",
-        "--json",
-        "--physics",
-        "--budget-ms",
-        "3600000",
-    ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let v = plan_json_with("cylinder:diameter=60,height=150", &["--physics"]);
     let grasps = v["grasps"].as_array().unwrap();
     let mut scored_1 = 0;
     for g in grasps {
