@@ -21,6 +21,14 @@ const DATABASE_CONTENT: [&str; 5] = [
 /// The parts measured on the full database: their code includes `DATABASE_CONTENT`.
 const ON_DATABASE: [&str; 3] = ["e2e", "db_open", "query"];
 
+/// What the launched pipeline runs: every process and every crate they link (the simulated
+/// world that sets a trial's pace, the query, the judge, the local-geometry planning), the
+/// classifier's model and the configs. Its throughput and memory are the whole system's.
+const PIPELINE_CONTENT: [&str; 4] = ["shared", "services", "models", "configs"];
+
+/// The parts that launch the pipeline: their code includes `PIPELINE_CONTENT`.
+const ON_PIPELINE: [&str; 2] = ["pipeline", "soak"];
+
 /// Each part's result file and the code whose change makes it stale: its own bench module
 /// and the crates on its measured path.
 pub const MEASURED_CODE: [(&str, &[&str]); 10] = [
@@ -41,24 +49,8 @@ pub const MEASURED_CODE: [(&str, &[&str]); 10] = [
         "classify",
         &["shared/stability", "models", "bench/src/classify.rs"],
     ),
-    (
-        "pipeline",
-        &[
-            "shared/ipc",
-            "shared/trial",
-            "services",
-            "bench/src/pipeline.rs",
-        ],
-    ),
-    (
-        "soak",
-        &[
-            "shared/ipc",
-            "shared/trial",
-            "services",
-            "bench/src/soak.rs",
-        ],
-    ),
+    ("pipeline", &["bench/src/pipeline.rs"]),
+    ("soak", &["bench/src/soak.rs"]),
     ("db_open", &["shared/experience", "bench/src/db_open.rs"]),
     (
         "query",
@@ -152,6 +144,9 @@ pub fn standings(repo: &Path, results: &Path) -> Result<Vec<Standing>> {
         args.extend(code.iter().copied());
         if ON_DATABASE.contains(&part) {
             args.extend(DATABASE_CONTENT);
+        }
+        if ON_PIPELINE.contains(&part) {
+            args.extend(PIPELINE_CONTENT);
         }
         args.extend(NOT_MEASURED);
         let code_changed_in = git(repo, &args).filter(|c| !c.is_empty());
@@ -267,8 +262,14 @@ mod tests {
         }
 
         fn query_is_stale(&self) -> bool {
+            self.is_stale("query")
+        }
+
+        /// Whether the one result the repository holds, `part`'s, is stale.
+        fn is_stale(&self, part: &str) -> bool {
             let all = standings(&self.0, Path::new("bench/results")).unwrap();
             assert_eq!(all.len(), 1, "{all:?}");
+            assert_eq!(all[0].part, part);
             all[0].stale
         }
     }
@@ -295,6 +296,26 @@ mod tests {
         assert!(!repo.query_is_stale());
         repo.commit("shared/experience/lib.rs", "v2");
         assert!(repo.query_is_stale(), "the code changed after the run");
+    }
+
+    #[test]
+    fn the_launched_pipeline_s_results_go_stale_when_the_simulated_world_changes() {
+        let repo = Repo::new("pipeline");
+        std::fs::create_dir_all(repo.0.join("shared/sim_world/tests")).unwrap();
+        let code = repo.commit("shared/sim_world/lib.rs", "v1");
+        repo.commit(
+            "bench/results/pipeline.json",
+            &format!(
+                "{{\"part\": \"pipeline\", \"commit\": \"{}\"}}",
+                &code[..12]
+            ),
+        );
+        assert!(!repo.is_stale("pipeline"), "measured on the world as it is");
+        repo.commit("shared/sim_world/tests/dynamics.rs", "t1");
+        assert!(!repo.is_stale("pipeline"), "only a test changed");
+        // The trial's pace is the simulated world's: a change there stales the throughput.
+        repo.commit("shared/sim_world/lib.rs", "v2");
+        assert!(repo.is_stale("pipeline"), "the world changed after the run");
     }
 
     #[test]
