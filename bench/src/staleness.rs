@@ -8,9 +8,8 @@ use std::path::Path;
 use std::process::Command;
 
 /// What the full database's content comes from: its builder and config, and the simulated
-/// world that decides which grasps hold and what the hand feels. A change there changes the
-/// database the parts of `ON_DATABASE` measure on.
-const DATABASE_CONTENT: [&str; 5] = [
+/// world that decides which grasps hold and what the hand feels.
+const DATABASE_CONTENT: &[&str] = &[
     "shared/experience_build",
     "configs/db.toml",
     "shared/sim_world",
@@ -18,16 +17,17 @@ const DATABASE_CONTENT: [&str; 5] = [
     "shared/hand",
 ];
 
-/// The parts measured on the full database: their code includes `DATABASE_CONTENT`.
-const ON_DATABASE: [&str; 3] = ["e2e", "db_open", "query"];
-
 /// What the launched pipeline runs: every process and every crate they link (the simulated
 /// world that sets a trial's pace, the query, the judge, the local-geometry planning), the
 /// classifier's model and the configs. Its throughput and memory are the whole system's.
-const PIPELINE_CONTENT: [&str; 4] = ["shared", "services", "models", "configs"];
+const PIPELINE_CONTENT: &[&str] = &["shared", "services", "models", "configs"];
 
-/// The parts that launch the pipeline: their code includes `PIPELINE_CONTENT`.
-const ON_PIPELINE: [&str; 2] = ["pipeline", "soak"];
+/// Code that groups of parts measure beyond their own `MEASURED_CODE`: the parts measured on
+/// the full database count its content, the parts that launch the pipeline count all of it.
+const MEASURED_THROUGH: [(&[&str], &[&str]); 2] = [
+    (&["e2e", "db_open", "query"], DATABASE_CONTENT),
+    (&["pipeline", "soak"], PIPELINE_CONTENT),
+];
 
 /// Each part's result file and the code whose change makes it stale: its own bench module
 /// and the crates on its measured path.
@@ -142,11 +142,10 @@ pub fn standings(repo: &Path, results: &Path) -> Result<Vec<Standing>> {
         let measured_on = measured_on(repo, stamp, &relative.to_string_lossy());
         let mut args = vec!["log", "-1", "--format=%H", "--"];
         args.extend(code.iter().copied());
-        if ON_DATABASE.contains(&part) {
-            args.extend(DATABASE_CONTENT);
-        }
-        if ON_PIPELINE.contains(&part) {
-            args.extend(PIPELINE_CONTENT);
+        for (parts, content) in MEASURED_THROUGH {
+            if parts.contains(&part) {
+                args.extend(content.iter().copied());
+            }
         }
         args.extend(NOT_MEASURED);
         let code_changed_in = git(repo, &args).filter(|c| !c.is_empty());
