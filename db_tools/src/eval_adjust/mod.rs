@@ -99,11 +99,55 @@ pub struct EvalArgs {
     /// experience, for the local-geometry path).
     #[arg(long)]
     pub far: bool,
+    /// Each object's first grasp: `default` (its own: a novel object's predefined grasp, a
+    /// primitive's side grasp, a shape's or mesh's side grasp on its bounding box) or
+    /// `checked` (planned on its model and the planner's best 24 tried in the dynamic world
+    /// first, the one that holds best taken, as the launcher does for `grasp = "planned"`;
+    /// a few seconds an object).
+    #[arg(long, value_enum, default_value_t = FirstGrasp::Default)]
+    pub grasp: FirstGrasp,
     #[command(flatten)]
     pub query: QueryFlags,
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,
+}
+
+/// Where each object's first grasp comes from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FirstGrasp {
+    Default,
+    Checked,
+}
+
+/// `items` with each one's first grasp planned and checked in the dynamic world (its own
+/// grasps after it); an object the planner finds nothing on keeps its own.
+fn with_checked_grasps(items: Vec<CatalogObject>) -> Result<Vec<CatalogObject>> {
+    let bar = ProgressBar::new(items.len() as u64);
+    bar.set_style(ProgressStyle::with_template(
+        "plan and check [{elapsed_precise}] {wide_bar} {pos}/{len} objects",
+    )?);
+    let settings = planner::PlannerSettings {
+        budget_ms: 10_000,
+        ..planner::PlannerSettings::default()
+    };
+    let check = checked_grasps::CheckSettings::default();
+    let world = checked_grasps::TrialWorld::default();
+    let mut out = Vec::with_capacity(items.len());
+    for mut item in items {
+        match checked_grasps::plan_and_check(&item, &settings, &check, &world) {
+            Ok(c) => {
+                let entry = config::CheckedGrasp::new(&item.spec, &c.grasp, c.scores);
+                item.grasps.insert(0, ("checked".to_string(), entry.grasp));
+            }
+            Err(e) => bar.suspend(|| eprintln!("eval-adjust: {}: {e}; its own grasp", item.spec)),
+        }
+        out.push(item);
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    Ok(out)
 }
 
 /// A flag's two values.
@@ -162,6 +206,10 @@ pub fn eval_adjust(args: &EvalArgs) -> Result<()> {
                 item
             })
             .collect(),
+    };
+    let items = match args.grasp {
+        FirstGrasp::Default => items,
+        FirstGrasp::Checked => with_checked_grasps(items)?,
     };
     let judge_name = match args.judge {
         JudgeKind::Estimate => {
@@ -226,6 +274,7 @@ pub fn eval_adjust(args: &EvalArgs) -> Result<()> {
             objects: &'a str,
             judge: JudgeKind,
             physics: PhysicsKind,
+            grasp: FirstGrasp,
             trials: usize,
             seed: u64,
             max_adjustments: u32,
@@ -245,6 +294,7 @@ pub fn eval_adjust(args: &EvalArgs) -> Result<()> {
                 objects: set,
                 judge: args.judge,
                 physics: args.physics,
+                grasp: args.grasp,
                 trials: args.trials,
                 seed: args.seed,
                 max_adjustments: args.max_adjustments,

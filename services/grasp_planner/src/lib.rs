@@ -1,7 +1,9 @@
 //! The grasp planner's logic: the hand goes where the object's grasp (hand pose in the object
 //! frame) puts it, given the estimated object pose. The grasp is the object's predefined one,
 //! or planned by the eigengrasp planner (`shared/planner`) on the object's model at the first
-//! estimated pose, once per object, and cached.
+//! estimated pose, once per object, and cached; or, when the experiment's config brings one
+//! (`checked_grasps`: the launcher planned the object before the run and tried the planner's
+//! best in the dynamic world, which this process may not link), that one.
 
 use ipc::{GraspCommand, Header, MessageError, ObjectPoseEstimate};
 use nalgebra::Isometry3;
@@ -66,15 +68,18 @@ impl GraspPlanner {
             objects_dir,
             config::GraspSource::Predefined,
             PlannerSettings::default(),
+            &[],
         )
     }
 
-    /// Each object's grasp as the experiment says: predefined (meshes planned) or planned.
+    /// Each object's grasp as the experiment says: predefined (meshes planned) or planned;
+    /// an object to be planned that has a `checked` grasp gets that one.
     pub fn from_experiment(
         specs: &[String],
         objects_dir: &Path,
         source: config::GraspSource,
         settings: PlannerSettings,
+        checked: &[config::CheckedGrasp],
     ) -> Result<Self, SpecError> {
         let mut grasps = Vec::with_capacity(specs.len());
         for spec in specs {
@@ -88,9 +93,17 @@ impl GraspPlanner {
                 })?;
             // A mesh's only grasp is a side grasp on its bounding box, not a predefined one.
             let has_own_grasp = !spec.starts_with("mesh:");
+            let checked = checked.iter().find(|c| &c.object == spec);
             grasps.push(
                 if source == config::GraspSource::Predefined && has_own_grasp {
                     ObjectGrasp::Predefined(grasp)
+                } else if let Some(checked) = checked {
+                    let pose = checked.grasp.to_pose().map_err(|e| SpecError::BadSpec {
+                        spec: spec.clone(),
+                        why: format!("checked grasp: {e}"),
+                    })?;
+                    tracing::info!(object = %spec, scores = ?checked.scores, "grasp_planner: the grasp checked in the dynamic world");
+                    ObjectGrasp::Predefined(pose)
                 } else {
                     ObjectGrasp::Planned {
                         spec: spec.clone(),

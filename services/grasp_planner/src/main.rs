@@ -29,8 +29,13 @@ fn run(args: &Args) -> Result<()> {
         budget_ms: experiment.planner.budget_ms,
         ..planner::PlannerSettings::default()
     };
-    let planner =
-        GraspPlanner::from_experiment(&experiment.objects, &dir, experiment.grasp, settings)?;
+    let planner = GraspPlanner::from_experiment(
+        &experiment.objects,
+        &dir,
+        experiment.grasp,
+        settings,
+        &experiment.checked_grasps,
+    )?;
     let (node, names) = ipc::open_node(&args.service.prefix)?;
     let poses: Receiver<ObjectPoseEstimate> = Receiver::open(&node, &names.object_pose())?;
     let commands: Sender<GraspCommand> = Sender::open(&node, &names.grasp_command())?;

@@ -86,6 +86,7 @@ fn planning(settings: planner::PlannerSettings) -> GraspPlanner {
         &world::default_objects_dir(),
         config::GraspSource::Planned,
         settings,
+        &[],
     )
     .unwrap()
 }
@@ -143,4 +144,51 @@ fn a_search_that_ends_without_a_grasp_is_answered_no_grasp_found() {
     assert_eq!(c.plan, ipc::PlanOutcome::NoGraspFound as u32);
     assert_eq!((c.header.trial, c.header.sent_ns), (2, 3));
     assert!(c.validate().is_ok());
+}
+
+#[test]
+fn a_checked_grasp_in_the_experiment_is_taken_instead_of_a_plan() {
+    // The launcher's check chose a grasp on the cylinder: palm 40 mm off its axis along -y
+    // at 60 mm height, approaching along +y, spread 20 deg.
+    let spec = world::GraspSpec {
+        position_mm: [0.0, -40.0, 60.0],
+        approach: [0.0, 1.0, 0.0],
+        palm_y: [1.0, 0.0, 0.0],
+        spread_deg: 20.0,
+    };
+    let checked = config::CheckedGrasp {
+        object: CYLINDER.to_string(),
+        grasp: spec.clone(),
+        scores: vec![1.0, 1.0],
+    };
+    // A search that could find nothing (top_k 0): the answer is the checked grasp, so no
+    // search ran.
+    let planner = GraspPlanner::from_experiment(
+        &[CYLINDER.to_string()],
+        &world::default_objects_dir(),
+        config::GraspSource::Planned,
+        planner::PlannerSettings {
+            top_k: 0,
+            ..planner::PlannerSettings::default()
+        },
+        &[checked],
+    )
+    .unwrap();
+    // At an estimate 100 mm along x: the checked grasp carried by it.
+    let c = planner
+        .on_pose(&estimate(0, [100.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]), 4)
+        .unwrap();
+    assert_eq!(c.plan, ipc::PlanOutcome::Planned as u32);
+    let hand = hand::pose_from_array(&c.hand_pose);
+    let t = hand.translation.vector;
+    assert!(
+        (t.x - 100.0).abs() < 1e-3 && (t.y + 40.0).abs() < 1e-3 && (t.z - 60.0).abs() < 1e-3,
+        "{t:?}"
+    );
+    let approach = hand.rotation * nalgebra::Vector3::z();
+    assert!(
+        (approach - nalgebra::Vector3::y()).norm() < 1e-5,
+        "{approach:?}"
+    );
+    assert!((c.spread - 20f32.to_radians()).abs() < 1e-6);
 }

@@ -87,28 +87,103 @@ fn build_database(db_config: &Path, path: &Path) -> Result<()> {
     Ok(())
 }
 
-/// The experiment config with `trials_per_object` replaced, checked as a file would be; the
-/// path it is to be written to (`out/experiment.toml`) and its text.
-fn override_trials(
+/// The config the run is handed when it is not the file given: `trials_per_object` replaced
+/// and the planned grasps checked in the dynamic world added, checked as a file would be; the
+/// path it is to be written to (`out/experiment.toml`) and its text. None when the given file
+/// is the run's config as it is.
+fn run_config(
     config: &Path,
     experiment: &mut config::ExperimentConfig,
-    trials_per_object: usize,
+    trials_per_object: Option<usize>,
     out: &Path,
-) -> Result<(PathBuf, String)> {
-    experiment.trials_per_object = trials_per_object;
+) -> Result<Option<(PathBuf, String)>> {
+    let mut changes = Vec::new();
+    if let Some(n) = trials_per_object {
+        experiment.trials_per_object = n;
+        changes.push(format!(
+            "trials_per_object = {n} (tgrasp experiment --trials-per-object)"
+        ));
+    }
+    let checked = check_planned_grasps(experiment)?;
+    if !checked.is_empty() {
+        changes.push(format!(
+            "checked_grasps for {} planned objects (planner.dynamic_check)",
+            checked.len()
+        ));
+        experiment.checked_grasps = checked;
+    }
+    if changes.is_empty() {
+        return Ok(None);
+    }
     let text = toml::to_string(experiment)?;
     let written = out.join("experiment.toml");
-    *experiment = config::ExperimentConfig::parse(&text, &written).with_context(|| {
-        format!(
-            "{} with --trials-per-object {trials_per_object}",
-            config.display()
-        )
-    })?;
-    let header = format!(
-        "# {} with trials_per_object = {trials_per_object} (tgrasp experiment --trials-per-object)\n",
-        config.display()
+    *experiment = config::ExperimentConfig::parse(&text, &written)
+        .with_context(|| format!("{} with {}", config.display(), changes.join(" and ")))?;
+    let header = format!("# {} with {}\n", config.display(), changes.join(" and "));
+    Ok(Some((written, header + &text)))
+}
+
+/// With `planner.dynamic_check`, the grasp of every object the grasp planner would plan
+/// (all with `grasp = "planned"`, meshes otherwise) planned here and tried in the dynamic
+/// world (`checked_grasps`); none when the config brings its own.
+fn check_planned_grasps(
+    experiment: &config::ExperimentConfig,
+) -> Result<Vec<config::CheckedGrasp>> {
+    if !experiment.planner.dynamic_check || !experiment.checked_grasps.is_empty() {
+        return Ok(Vec::new());
+    }
+    let planned: Vec<&String> = experiment
+        .objects
+        .iter()
+        .filter(|spec| {
+            experiment.grasp == config::GraspSource::Planned || spec.starts_with("mesh:")
+        })
+        .collect();
+    if planned.is_empty() {
+        return Ok(Vec::new());
+    }
+    let settings = planner::PlannerSettings {
+        seed: experiment.planner.seed,
+        budget_ms: experiment.planner.budget_ms,
+        ..planner::PlannerSettings::default()
+    };
+    let world = checked_grasps::TrialWorld {
+        dynamics: experiment.dynamics,
+        thresholds: experiment.score,
+        ..Default::default()
+    };
+    let check = checked_grasps::CheckSettings::default();
+    eprintln!(
+        "tgrasp: planning {} objects and trying the planner's best {} grasps of each in the dynamic world (planner.dynamic_check)",
+        planned.len(),
+        check.candidates
     );
-    Ok((written, header + &text))
+    let bar = indicatif::ProgressBar::new(planned.len() as u64);
+    let objects_dir = world::default_objects_dir();
+    let mut out = Vec::with_capacity(planned.len());
+    for spec in planned {
+        let item = world::load_object(spec, &objects_dir)?;
+        match checked_grasps::plan_and_check(&item, &settings, &check, &world) {
+            Ok(c) => {
+                // Said whether or not the bar is drawn (println is dropped off a terminal).
+                bar.suspend(|| {
+                    eprintln!(
+                        "tgrasp: {spec}: the planner's grasp {} of {} (scores {:?}); {} of them held with no pose error",
+                        c.rank + 1,
+                        c.tried,
+                        c.scores,
+                        c.holding
+                    )
+                });
+                out.push(config::CheckedGrasp::new(spec, &c.grasp, c.scores));
+            }
+            // The grasp planner will plan it and say so; the trials end "no grasp found".
+            Err(e) => bar.suspend(|| eprintln!("tgrasp: {spec}: {e}")),
+        }
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    Ok(out)
 }
 
 /// What `tgrasp experiment` was asked to run (its command line).
@@ -136,20 +211,17 @@ pub fn experiment(request: ExperimentRequest<'_>) -> Result<()> {
         host,
     } = request;
     let mut experiment = config::ExperimentConfig::load(config)?;
-    let overridden = match trials_per_object {
-        Some(n) => Some(override_trials(config, &mut experiment, n, out)?),
-        None => None,
-    };
-    let config = overridden
-        .as_ref()
-        .map_or(config, |(path, _)| path.as_path());
-    // Every object is loaded (and its grasp checked) before any process starts.
+    // Every object is loaded (and its grasp checked) before anything is planned or started.
     let objects_dir = world::default_objects_dir();
     for (i, spec) in experiment.objects.iter().enumerate() {
         world::load_object(spec, &objects_dir)
             .and_then(|item| item.grasp(None).map(|_| ()))
             .with_context(|| format!("config {}: objects[{i}] = {spec:?}", config.display()))?;
     }
+    let overridden = run_config(config, &mut experiment, trials_per_object, out)?;
+    let config = overridden
+        .as_ref()
+        .map_or(config, |(path, _)| path.as_path());
     let pipeline_config = PipelineConfig::load(pipeline)?;
     // On one host of several, only what runs here is prepared here: the database where
     // experience_query runs, the model where stability does.
@@ -261,4 +333,61 @@ pub fn experiment(request: ExperimentRequest<'_>) -> Result<()> {
         );
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used)] // tests fail loudly by design
+
+    use super::*;
+
+    fn experiment(text: &str) -> config::ExperimentConfig {
+        config::ExperimentConfig::parse(text, Path::new("test.toml")).unwrap()
+    }
+
+    const CYLINDER: &str = "objects = [\"cylinder:diameter=60,height=150\", \"novel:mug\"]\ntrials_per_object = 2\nseed = 1\nmax_adjustments = 5\n[pose_error]\nx_mm = 30.0\ny_mm = 30.0\ntheta_deg = 20.0\n";
+
+    #[test]
+    fn only_planned_objects_are_checked_and_the_run_config_carries_them() {
+        // The paper's experiment: predefined grasps, no mesh: nothing to plan, and the
+        // config given is the run's.
+        let mut main = experiment(CYLINDER);
+        let out = Path::new("/nonexistent");
+        assert!(run_config(Path::new("c.toml"), &mut main, None, out)
+            .unwrap()
+            .is_none());
+        // Planned, with the check off: nothing checked either.
+        let mut unchecked = experiment(&CYLINDER.replace(
+            "[pose_error]",
+            "grasp = \"planned\"\n[planner]\ndynamic_check = false\n[pose_error]",
+        ));
+        assert!(check_planned_grasps(&unchecked).unwrap().is_empty());
+        assert!(run_config(Path::new("c.toml"), &mut unchecked, None, out)
+            .unwrap()
+            .is_none());
+        // Planned: both objects planned and tried; the run's config says so and parses with
+        // the grasps in it.
+        let mut planned =
+            experiment(&CYLINDER.replace("[pose_error]", "grasp = \"planned\"\n[pose_error]"));
+        let (path, text) = run_config(Path::new("c.toml"), &mut planned, Some(3), out)
+            .unwrap()
+            .unwrap();
+        assert_eq!(path, out.join("experiment.toml"));
+        assert!(
+            text.starts_with("# c.toml with trials_per_object = 3"),
+            "{text}"
+        );
+        let written = config::ExperimentConfig::parse(&text, &path).unwrap();
+        assert_eq!(written, planned);
+        assert_eq!(written.trials_per_object, 3);
+        let objects: Vec<&str> = written
+            .checked_grasps
+            .iter()
+            .map(|c| c.object.as_str())
+            .collect();
+        assert_eq!(objects, ["cylinder:diameter=60,height=150", "novel:mug"]);
+        for c in &written.checked_grasps {
+            assert_eq!(c.scores[0], 1.0, "{}: {:?}", c.object, c.scores);
+        }
+    }
 }

@@ -59,6 +59,13 @@ pub struct PlannerConfig {
     /// Wall-clock cap of one object's search, ms; generous, so that the search's own counts
     /// end it and the plan stays the same on a loaded machine.
     pub budget_ms: u64,
+    /// With `grasp = "planned"`, the launcher plans each object before the run, tries the
+    /// planner's best grasps in the dynamic world on the model where perception puts it, and
+    /// hands the one that holds best to the grasp planner (`checked_grasps`). The planner's
+    /// quasi-static analysis alone keeps grasps that drop on the lift: at zero pose error 9
+    /// of its best 69 on the novel objects and meshes scored 1 (README, "On the project's
+    /// own meshes"). Off, the planner's own choice is run as it is.
+    pub dynamic_check: bool,
 }
 
 impl Default for PlannerConfig {
@@ -66,6 +73,40 @@ impl Default for PlannerConfig {
         PlannerConfig {
             seed: 1,
             budget_ms: 10_000,
+            dynamic_check: true,
+        }
+    }
+}
+
+/// A planned grasp on one of the experiment's objects, already tried in the dynamic world:
+/// the grasp planner takes it instead of planning. The launcher writes these into the run's
+/// config (`OUT/experiment.toml`); they say nothing of the trials' pose errors.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CheckedGrasp {
+    /// The object spec, as in `objects`.
+    pub object: String,
+    /// The hand pose in the object frame.
+    pub grasp: world::GraspSpec,
+    /// The paper's score of the grasp in each of the check's runs (no pose error first).
+    pub scores: Vec<f32>,
+}
+
+impl CheckedGrasp {
+    /// The entry for a hand pose in the object frame (its z the approach, its y the palm's
+    /// y): `grasp.to_pose()` gives the pose back.
+    pub fn new(object: &str, pose: &world::GraspPose, scores: Vec<f32>) -> Self {
+        let r = pose.hand_in_object.rotation;
+        let t = pose.hand_in_object.translation.vector;
+        CheckedGrasp {
+            object: object.to_string(),
+            grasp: world::GraspSpec {
+                position_mm: [t.x, t.y, t.z],
+                approach: (r * nalgebra::Vector3::z()).into(),
+                palm_y: (r * nalgebra::Vector3::y()).into(),
+                spread_deg: pose.spread.to_degrees().clamp(0.0, 180.0),
+            },
+            scores,
         }
     }
 }
@@ -101,6 +142,9 @@ pub struct ExperimentConfig {
     /// `sim_settings::dynamics::DynamicsSettings`; every key optional.
     #[serde(default)]
     pub dynamics: sim_settings::dynamics::DynamicsSettings,
+    /// Planned grasps checked in the dynamic world before the run (`planner.dynamic_check`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub checked_grasps: Vec<CheckedGrasp>,
 }
 
 impl ExperimentConfig {
@@ -185,6 +229,19 @@ impl ExperimentConfig {
         self.dynamics
             .validate()
             .map_err(|e| invalid(&format!("dynamics.{}", e.field), e.value.to_string(), e.why))?;
+        for (i, checked) in self.checked_grasps.iter().enumerate() {
+            let field = |name: &str| format!("checked_grasps[{i}].{name}");
+            if !self.objects.contains(&checked.object) {
+                return Err(invalid(
+                    &field("object"),
+                    format!("{:?}", checked.object),
+                    "is not one of `objects`",
+                ));
+            }
+            if let Err(e) = checked.grasp.to_pose() {
+                return Err(invalid(&field("grasp"), e.to_string(), "not a hand pose"));
+            }
+        }
         Ok(())
     }
 }

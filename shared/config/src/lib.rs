@@ -10,7 +10,8 @@ pub mod pipeline;
 pub use db::{DbConfig, DistinctGrasps, GridConfig, PrimitiveSet, Range, StableGraspConfig};
 pub use evaluation::EvaluationSet;
 pub use experiment::{
-    ExperimentArgs, ExperimentConfig, GraspSource, Physics, PlannerConfig, PoseErrorRange,
+    CheckedGrasp, ExperimentArgs, ExperimentConfig, GraspSource, Physics, PlannerConfig,
+    PoseErrorRange,
 };
 pub use hosts::{HostConfig, TlsConfig, BRIDGE_BINARY, BRIDGE_PROCESS};
 pub use pipeline::{

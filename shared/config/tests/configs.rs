@@ -54,6 +54,76 @@ fn bad_experiment_configs_name_the_field() {
 }
 
 #[test]
+fn a_checked_grasp_made_from_a_pose_gives_the_pose_back() {
+    use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+    let pose = world::GraspPose {
+        hand_in_object: Isometry3::from_parts(
+            Translation3::new(-21.0, -20.5, 218.7),
+            UnitQuaternion::from_euler_angles(2.8, -0.4, 1.9),
+        ),
+        spread: 0.6,
+    };
+    let checked = config::CheckedGrasp::new("novel:mug", &pose, vec![1.0]);
+    let back = checked.grasp.to_pose().unwrap();
+    let shift =
+        (back.hand_in_object.translation.vector - pose.hand_in_object.translation.vector).norm();
+    let turn = back
+        .hand_in_object
+        .rotation
+        .angle_to(&pose.hand_in_object.rotation);
+    assert!(shift < 1e-4, "position off by {shift} mm");
+    assert!(turn < 1e-5, "orientation off by {turn} rad");
+    assert!((back.spread - 0.6).abs() < 1e-6, "spread {}", back.spread);
+    // The approach is the hand's z axis.
+    let approach = pose.hand_in_object.rotation * Vector3::z();
+    assert!((Vector3::from(checked.grasp.approach) - approach).norm() < 1e-6);
+}
+
+#[test]
+fn checked_grasps_go_round_a_written_config_and_a_stray_one_is_refused() {
+    let good = std::fs::read_to_string(shipped("experiment-meshes.toml")).unwrap();
+    let p = Path::new("run.toml");
+    let mut e = ExperimentConfig::parse(&good, p).unwrap();
+    assert!(
+        e.planner.dynamic_check,
+        "on unless the config says otherwise"
+    );
+    let checked = config::CheckedGrasp {
+        object: e.objects[1].clone(),
+        grasp: world::GraspSpec {
+            position_mm: [-20.5, 3.0, 210.0],
+            approach: [0.0, 0.2, -0.98],
+            palm_y: [1.0, 0.0, 0.0],
+            spread_deg: 12.5,
+        },
+        scores: vec![1.0, 0.5, 1.0],
+    };
+    e.checked_grasps = vec![checked.clone()];
+    // As the launcher writes the run's config, and the processes read it.
+    let back = ExperimentConfig::parse(&toml::to_string(&e).unwrap(), p).unwrap();
+    assert_eq!(back.checked_grasps, vec![checked.clone()]);
+    assert_eq!(back, e);
+    // One for an object the experiment does not list.
+    e.checked_grasps[0].object = "novel:teapot".into();
+    let e = ExperimentConfig::parse(&toml::to_string(&e).unwrap(), p).unwrap_err();
+    assert!(
+        e.to_string().contains("checked_grasps[0].object") && e.to_string().contains("teapot"),
+        "{e}"
+    );
+    // One whose approach is no direction.
+    let mut bad = ExperimentConfig::parse(&good, p).unwrap();
+    bad.checked_grasps = vec![config::CheckedGrasp {
+        grasp: world::GraspSpec {
+            approach: [0.0, 0.0, 0.0],
+            ..checked.grasp
+        },
+        ..checked
+    }];
+    let e = ExperimentConfig::parse(&toml::to_string(&bad).unwrap(), p).unwrap_err();
+    assert!(e.to_string().contains("checked_grasps[0].grasp"), "{e}");
+}
+
+#[test]
 fn pipeline_config_loads_and_orders_processes_by_dependency() {
     let p = config::PipelineConfig::load(&shipped("pipeline.toml")).unwrap();
     assert_eq!(p.processes.len(), 5);
