@@ -101,9 +101,9 @@ pub struct EvalArgs {
     pub far: bool,
     /// Each object's first grasp: `default` (its own: a novel object's predefined grasp, a
     /// primitive's side grasp, a shape's or mesh's side grasp on its bounding box) or
-    /// `checked` (planned on its model and the planner's best 24 tried in the dynamic world
-    /// first, the one that holds best taken, as the launcher does for `grasp = "planned"`;
-    /// a few seconds an object).
+    /// `checked` (planned on its model and the planner's best 24, with a mesh's bounding-box
+    /// grasp, tried in the dynamic world first, the one that holds best taken, as the
+    /// launcher does for `grasp = "planned"`; a few seconds an object).
     #[arg(long, value_enum, default_value_t = FirstGrasp::Default)]
     pub grasp: FirstGrasp,
     #[command(flatten)]
@@ -136,7 +136,8 @@ fn with_checked_grasps(items: Vec<CatalogObject>) -> Result<Vec<CatalogObject>> 
     let world = checked_grasps::TrialWorld::default();
     let mut out = Vec::with_capacity(items.len());
     for mut item in items {
-        match checked_grasps::plan_and_check(&item, &settings, &check, &world) {
+        let own = checked_grasps::competing_grasp(&item);
+        match checked_grasps::plan_and_check(&item, own, &settings, &check, &world) {
             Ok(c) => {
                 let entry = config::CheckedGrasp::new(&item.spec, &c.grasp, c.scores);
                 item.grasps.insert(0, ("checked".to_string(), entry.grasp));

@@ -163,13 +163,21 @@ fn check_planned_grasps(
     let mut out = Vec::with_capacity(planned.len());
     for spec in planned {
         let item = world::load_object(spec, &objects_dir)?;
-        match checked_grasps::plan_and_check(&item, &settings, &check, &world) {
+        match checked_grasps::plan_and_check(
+            &item,
+            checked_grasps::competing_grasp(&item),
+            &settings,
+            &check,
+            &world,
+        ) {
             Ok(c) => {
+                let which = c.rank.map_or("its bounding-box grasp".to_string(), |r| {
+                    format!("the planner's grasp {}", r + 1)
+                });
                 // Said whether or not the bar is drawn (println is dropped off a terminal).
                 bar.suspend(|| {
                     eprintln!(
-                        "tgrasp: {spec}: the planner's grasp {} of {} (scores {:?}); {} of them held with no pose error",
-                        c.rank + 1,
+                        "tgrasp: {spec}: {which} of {} tried (scores {:?}); {} of them held with no pose error",
                         c.tried,
                         c.scores,
                         c.holding

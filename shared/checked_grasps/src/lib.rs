@@ -10,6 +10,11 @@
 //! are run again under a few small errors of perception's order (`CheckSettings`). The one
 //! that holds best is kept. Nothing here knows the trials' pose errors.
 //!
+//! A mesh's side grasp on its bounding box (a shape-primitive planner's grasp, after Miller
+//! et al. 2003) competes too: the planner's grasps that hold where the model is are mostly
+//! fingertip grasps from above that a pose error undoes, and on the project's evaluation set
+//! the bounding-box grasps held better (README, "The experience query").
+//!
 //! The launcher calls it (it links the simulator); the grasp planner, which must not, gets the
 //! result through the run's experiment config (`config::CheckedGrasp`).
 
@@ -69,8 +74,9 @@ pub struct CheckedGrasp {
     /// Its scores: with no pose error first, then under each of `CheckSettings::pose_errors`
     /// (only the first when it did not score 1).
     pub scores: Vec<f32>,
-    /// Its place in the planner's order (0: the planner's own choice).
-    pub rank: usize,
+    /// Its place in the planner's order (0: the planner's own choice); None: the grasp the
+    /// caller brought (`plan_and_check`'s `own`).
+    pub rank: Option<usize>,
     /// Grasps tried, and of them those that scored 1 with no pose error.
     pub tried: usize,
     pub holding: usize,
@@ -109,12 +115,24 @@ pub fn dynamic_score(
     dynamic.squeeze_lift_and_shake(&world.thresholds).score
 }
 
+/// The grasp that competes with the planner's: a mesh's side grasp on its bounding box (what
+/// the grasp planner falls back on). An object's predefined grasp does not: where grasps are
+/// to be planned, it is not to be used.
+pub fn competing_grasp(item: &CatalogObject) -> Option<GraspPose> {
+    if !item.spec.starts_with("mesh:") {
+        return None;
+    }
+    item.grasp(None).ok()?.to_pose().ok()
+}
+
 /// Plans on `item`'s model where it stands (its frame, on its table when it has one) and
-/// keeps the planner's grasp that holds best in the dynamic world: the highest score with no
-/// pose error, then the highest mean under the check's errors, then the planner's order.
-/// When none holds at all, that is the planner's own choice.
+/// keeps the grasp that holds best in the dynamic world, of `own` (when given: tried first)
+/// and the planner's: the highest score with no pose error, then the highest mean under the
+/// check's errors, then the order tried. When none holds at all, that is `own`, or else the
+/// planner's own choice. A search that finds nothing is an error only without `own`.
 pub fn plan_and_check(
     item: &CatalogObject,
+    own: Option<GraspPose>,
     planner: &PlannerSettings,
     check: &CheckSettings,
     world: &TrialWorld,
@@ -129,14 +147,28 @@ pub fn plan_and_check(
         top_k: check.candidates.max(1),
         ..*planner
     };
-    let plan = target.plan(&settings)?;
+    // A search that finds nothing leaves `own` to be tried alone.
+    let planned = match target.plan(&settings) {
+        Ok(plan) => plan.grasps,
+        Err(PlanError::NoGraspFound { .. }) if own.is_some() => Vec::new(),
+        Err(e) => return Err(e),
+    };
+    let candidates = own
+        .map(|g| (None, g))
+        .into_iter()
+        .chain(planned.iter().enumerate().map(|(rank, p)| {
+            (
+                Some(rank),
+                GraspPose {
+                    hand_in_object: p.hand_pose,
+                    spread: p.spread,
+                },
+            )
+        }));
     let mut best: Option<CheckedGrasp> = None;
-    let mut holding = 0;
-    for (rank, planned) in plan.grasps.iter().enumerate() {
-        let grasp = GraspPose {
-            hand_in_object: planned.hand_pose,
-            spread: planned.spread,
-        };
+    let (mut holding, mut tried) = (0, 0);
+    for (rank, grasp) in candidates {
+        tried += 1;
         let mut scores = vec![dynamic_score(item, &grasp, PoseError::default(), world)];
         if scores[0] >= 1.0 {
             holding += 1;
@@ -158,11 +190,11 @@ pub fn plan_and_check(
     }
     // A plan holds one grasp at least; an empty one is no grasp found.
     let mut best = best.ok_or(PlanError::NoGraspFound {
-        closures: plan.closures,
-        chains: plan.chains,
-        planning_ms: plan.planning_ms,
+        closures: 0,
+        chains: 0,
+        planning_ms: 0.0,
     })?;
-    best.tried = plan.grasps.len();
+    best.tried = tried;
     best.holding = holding;
     Ok(best)
 }
