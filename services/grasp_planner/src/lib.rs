@@ -91,11 +91,10 @@ impl GraspPlanner {
                     spec: spec.clone(),
                     why: e.to_string(),
                 })?;
-            // A mesh's only grasp is a side grasp on its bounding box, not a predefined one.
             let has_own_grasp = !spec.starts_with("mesh:");
             let checked = checked.iter().find(|c| &c.object == spec);
             grasps.push(
-                if source == config::GraspSource::Predefined && has_own_grasp {
+                if !source.plans(spec) {
                     ObjectGrasp::Predefined(grasp)
                 } else if let Some(checked) = checked {
                     let pose = checked.grasp.to_pose().map_err(|e| SpecError::BadSpec {

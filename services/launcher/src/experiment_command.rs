@@ -91,9 +91,11 @@ fn build_database(db_config: &Path, path: &Path) -> Result<()> {
 /// and the planned grasps checked in the dynamic world added, checked as a file would be; the
 /// path it is to be written to (`out/experiment.toml`) and its text. None when the given file
 /// is the run's config as it is.
+/// `items` are the experiment's objects, loaded.
 fn run_config(
     config: &Path,
     experiment: &mut config::ExperimentConfig,
+    items: &[world::CatalogObject],
     trials_per_object: Option<usize>,
     out: &Path,
 ) -> Result<Option<(PathBuf, String)>> {
@@ -104,7 +106,7 @@ fn run_config(
             "trials_per_object = {n} (tgrasp experiment --trials-per-object)"
         ));
     }
-    let checked = check_planned_grasps(experiment)?;
+    let checked = check_planned_grasps(experiment, items);
     if !checked.is_empty() {
         changes.push(format!(
             "checked_grasps for {} planned objects (planner.dynamic_check)",
@@ -128,19 +130,19 @@ fn run_config(
 /// world (`checked_grasps`); none when the config brings its own.
 fn check_planned_grasps(
     experiment: &config::ExperimentConfig,
-) -> Result<Vec<config::CheckedGrasp>> {
+    items: &[world::CatalogObject],
+) -> Vec<config::CheckedGrasp> {
     if !experiment.planner.dynamic_check || !experiment.checked_grasps.is_empty() {
-        return Ok(Vec::new());
+        return Vec::new();
     }
-    let planned: Vec<&String> = experiment
+    let planned: Vec<(&String, &world::CatalogObject)> = experiment
         .objects
         .iter()
-        .filter(|spec| {
-            experiment.grasp == config::GraspSource::Planned || spec.starts_with("mesh:")
-        })
+        .zip(items)
+        .filter(|(spec, _)| experiment.grasp.plans(spec))
         .collect();
     if planned.is_empty() {
-        return Ok(Vec::new());
+        return Vec::new();
     }
     let settings = planner::PlannerSettings {
         seed: experiment.planner.seed,
@@ -159,13 +161,11 @@ fn check_planned_grasps(
         check.candidates
     );
     let bar = indicatif::ProgressBar::new(planned.len() as u64);
-    let objects_dir = world::default_objects_dir();
     let mut out = Vec::with_capacity(planned.len());
-    for spec in planned {
-        let item = world::load_object(spec, &objects_dir)?;
+    for (spec, item) in planned {
         match checked_grasps::plan_and_check(
-            &item,
-            checked_grasps::competing_grasp(&item),
+            item,
+            checked_grasps::competing_grasp(item),
             &settings,
             &check,
             &world,
@@ -191,7 +191,7 @@ fn check_planned_grasps(
         bar.inc(1);
     }
     bar.finish_and_clear();
-    Ok(out)
+    out
 }
 
 /// What `tgrasp experiment` was asked to run (its command line).
@@ -221,12 +221,17 @@ pub fn experiment(request: ExperimentRequest<'_>) -> Result<()> {
     let mut experiment = config::ExperimentConfig::load(config)?;
     // Every object is loaded (and its grasp checked) before anything is planned or started.
     let objects_dir = world::default_objects_dir();
-    for (i, spec) in experiment.objects.iter().enumerate() {
-        world::load_object(spec, &objects_dir)
-            .and_then(|item| item.grasp(None).map(|_| ()))
-            .with_context(|| format!("config {}: objects[{i}] = {spec:?}", config.display()))?;
-    }
-    let overridden = run_config(config, &mut experiment, trials_per_object, out)?;
+    let items = experiment
+        .objects
+        .iter()
+        .enumerate()
+        .map(|(i, spec)| {
+            world::load_object(spec, &objects_dir)
+                .and_then(|item| item.grasp(None).map(|_| ()).map(|()| item))
+                .with_context(|| format!("config {}: objects[{i}] = {spec:?}", config.display()))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let overridden = run_config(config, &mut experiment, &items, trials_per_object, out)?;
     let config = overridden
         .as_ref()
         .map_or(config, |(path, _)| path.as_path());
@@ -353,6 +358,15 @@ mod tests {
         config::ExperimentConfig::parse(text, Path::new("test.toml")).unwrap()
     }
 
+    fn loaded(experiment: &config::ExperimentConfig) -> Vec<world::CatalogObject> {
+        let dir = world::default_objects_dir();
+        experiment
+            .objects
+            .iter()
+            .map(|spec| world::load_object(spec, &dir).unwrap())
+            .collect()
+    }
+
     const CYLINDER: &str = "objects = [\"cylinder:diameter=60,height=150\", \"novel:mug\"]\ntrials_per_object = 2\nseed = 1\nmax_adjustments = 5\n[pose_error]\nx_mm = 30.0\ny_mm = 30.0\ntheta_deg = 20.0\n";
 
     #[test]
@@ -361,23 +375,28 @@ mod tests {
         // config given is the run's.
         let mut main = experiment(CYLINDER);
         let out = Path::new("/nonexistent");
-        assert!(run_config(Path::new("c.toml"), &mut main, None, out)
-            .unwrap()
-            .is_none());
+        let items = loaded(&main);
+        assert!(
+            run_config(Path::new("c.toml"), &mut main, &items, None, out)
+                .unwrap()
+                .is_none()
+        );
         // Planned, with the check off: nothing checked either.
         let mut unchecked = experiment(&CYLINDER.replace(
             "[pose_error]",
             "grasp = \"planned\"\n[planner]\ndynamic_check = false\n[pose_error]",
         ));
-        assert!(check_planned_grasps(&unchecked).unwrap().is_empty());
-        assert!(run_config(Path::new("c.toml"), &mut unchecked, None, out)
-            .unwrap()
-            .is_none());
+        assert!(check_planned_grasps(&unchecked, &items).is_empty());
+        assert!(
+            run_config(Path::new("c.toml"), &mut unchecked, &items, None, out)
+                .unwrap()
+                .is_none()
+        );
         // Planned: both objects planned and tried; the run's config says so and parses with
         // the grasps in it.
         let mut planned =
             experiment(&CYLINDER.replace("[pose_error]", "grasp = \"planned\"\n[pose_error]"));
-        let (path, text) = run_config(Path::new("c.toml"), &mut planned, Some(3), out)
+        let (path, text) = run_config(Path::new("c.toml"), &mut planned, &items, Some(3), out)
             .unwrap()
             .unwrap();
         assert_eq!(path, out.join("experiment.toml"));

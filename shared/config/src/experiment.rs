@@ -50,6 +50,15 @@ pub enum GraspSource {
     Planned,
 }
 
+impl GraspSource {
+    /// Whether the object of `spec` is planned: every one under `Planned`, a mesh (whose
+    /// only grasp is a side grasp on its bounding box, not a predefined one) under either.
+    /// The grasp planner plans these, and the launcher checks them first.
+    pub fn plans(self, spec: &str) -> bool {
+        self == GraspSource::Planned || spec.starts_with("mesh:")
+    }
+}
+
 /// The eigengrasp planner's settings in the pipeline.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
