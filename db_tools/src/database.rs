@@ -207,6 +207,11 @@ pub fn inspect(args: &InspectArgs) -> Result<()> {
 pub struct VerifyArgs {
     /// The database file.
     pub path: PathBuf,
+    /// Also simulate this many of its stable grasps again, each with one of its local
+    /// entries, and compare them with what the file holds: a database built by an older
+    /// simulator passes the structure and checksum checks but not this one (0: skip).
+    #[arg(long, value_name = "N", default_value_t = experience_build::RESIMULATED_STABLE_GRASPS)]
+    pub resimulate: usize,
 }
 
 pub fn verify(args: &VerifyArgs) -> Result<()> {
@@ -219,5 +224,22 @@ pub fn verify(args: &VerifyArgs) -> Result<()> {
         db.header().local_entries,
         db.header().checksum
     );
+    if args.resimulate > 0 {
+        let started = std::time::Instant::now();
+        let grasps = experience_build::resimulate_sample(db.data(), args.resimulate).with_context(
+            || {
+                format!(
+                    "{}: not what this build's simulator makes (rebuild it: tgrasp-db build --out {})",
+                    args.path.display(),
+                    args.path.display()
+                )
+            },
+        )?;
+        println!(
+            "{}: {grasps} sampled grasps simulated again, each as stored ({:.0} ms)",
+            args.path.display(),
+            started.elapsed().as_secs_f64() * 1e3
+        );
+    }
     Ok(())
 }

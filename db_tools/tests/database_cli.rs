@@ -43,7 +43,13 @@ fn build_inspect_verify_round_trip() {
     assert!(v["build_config"].as_str().unwrap().contains("[grid]"));
     let r = tgrasp_db(&["verify", path.to_str().unwrap()]);
     assert!(r.status.success());
-    assert!(String::from_utf8_lossy(&r.stdout).contains(": ok"));
+    let stdout = String::from_utf8_lossy(&r.stdout);
+    assert!(stdout.contains(": ok"), "{stdout}");
+    // Each of the 4 stable grasps closed again, with one of its entries.
+    assert!(
+        stdout.contains(": 8 sampled grasps simulated again, each as stored"),
+        "{stdout}"
+    );
     std::fs::remove_file(&path).unwrap();
 }
 

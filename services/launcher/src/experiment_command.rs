@@ -250,9 +250,10 @@ pub fn experiment(request: ExperimentRequest<'_>) -> Result<()> {
     };
     let local_database = database_path(&pipeline_config).filter(|_| runs_here("experience_query"));
     if let Some(db) = local_database.clone() {
-        // Missing, written by an older build (the format changed since), or built from
-        // another db config (configs/db.toml changed since): build it anew. Damaged: refused
-        // here, before anything starts (experience_query would refuse it).
+        // Missing, written by an older build (the format changed since), built from
+        // another db config (configs/db.toml changed since), or by a simulator that now
+        // closes its sampled grasps otherwise: build it anew. Damaged: refused here, before
+        // anything starts (experience_query would refuse it).
         let opened = experience::ExperienceDb::open(&db);
         let wanted = std::fs::read_to_string(db_config)
             .with_context(|| format!("reading {}", db_config.display()))?;
@@ -260,7 +261,12 @@ pub fn experiment(request: ExperimentRequest<'_>) -> Result<()> {
             Ok(found) if found.data().build_config.as_str() != wanted => {
                 Some(format!("was built from another {}", db_config.display()))
             }
-            Ok(_) => None,
+            Ok(found) => experience_build::resimulate_sample(
+                found.data(),
+                experience_build::RESIMULATED_STABLE_GRASPS,
+            )
+            .err()
+            .map(|drift| format!("was built by another version of the simulator ({drift})")),
             Err(experience::file::DbError::OlderVersion { .. }) => {
                 Some("has an older format".to_string())
             }

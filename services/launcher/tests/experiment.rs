@@ -476,27 +476,86 @@ fn empty_report() -> TrialReport {
     }
 }
 
-#[test]
-fn a_database_built_from_another_db_config_is_rebuilt_before_the_run() {
-    let prefix = ipc::testing::unique_prefix("launcher_rebuild");
+/// `setup`'s folder with a one-cylinder, one-error experiment in it: the folder, the pipeline
+/// config and the experiment config.
+fn one_cylinder(tag: &str) -> (std::path::PathBuf, std::path::PathBuf, std::path::PathBuf) {
+    let prefix = ipc::testing::unique_prefix(tag);
     let (dir, pipeline) = setup(&prefix);
     let experiment = dir.join("experiment.toml");
     std::fs::write(&experiment, "objects = [\"cylinder:diameter=60,height=150\"]\ntrials_per_object = 1\nseed = 3\nmax_adjustments = 1\n[pose_error]\nx_mm = 10.0\ny_mm = 10.0\ntheta_deg = 5.0\n").unwrap();
+    (dir, pipeline, experiment)
+}
+
+/// Runs the experiment of `one_cylinder`, which must succeed after rebuilding its database
+/// because it `was` what the message says; its stderr.
+fn run_rebuilding(dir: &Path, pipeline: &Path, experiment: &Path, was: &str) -> String {
+    let out = TGRASP
+        .experiment(experiment, pipeline, &dir.join("results"))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert_eq!(out.status.code(), Some(0), "{stderr}");
+    assert!(
+        stderr.contains(was) && stderr.contains("rebuilding it"),
+        "{stderr}"
+    );
+    stderr
+}
+
+#[test]
+fn a_database_built_from_another_db_config_is_rebuilt_before_the_run() {
+    let (dir, pipeline, experiment) = one_cylinder("launcher_rebuild");
     // The db config changed since the database was built (here: a comment more).
     let changed = format!("{SMALL_DB_CONFIG}\n# edited after the build\n");
     std::fs::write(dir.join("db.toml"), &changed).unwrap();
-    let out = TGRASP
-        .experiment(&experiment, &pipeline, &dir.join("results"))
-        .output()
-        .unwrap();
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(0), "{stderr}");
-    assert!(
-        stderr.contains("was built from another") && stderr.contains("rebuilding it"),
-        "{stderr}"
-    );
+    run_rebuilding(&dir, &pipeline, &experiment, "was built from another");
     let db = experience::ExperienceDb::open(&dir.join("db.rkyv")).unwrap();
     assert_eq!(db.data().build_config.as_str(), changed);
     let trials = std::fs::read_to_string(dir.join("results/trials.jsonl")).unwrap();
     assert_eq!(trials.lines().count(), 2, "1 error x with/without");
+}
+
+#[test]
+fn a_database_an_older_simulator_built_is_rebuilt_before_the_run() {
+    let (dir, pipeline, experiment) = one_cylinder("launcher_resim");
+    // The same db config, but one sampled entry as a simulator that closed the fingers
+    // 0.01 rad further would have stored it: sound structure and checksum, stale content.
+    let db_path = dir.join("db.rkyv");
+    let entry = {
+        let db = experience::ExperienceDb::open(&db_path).unwrap();
+        experience_build::sampled_grasps(db.data(), experience_build::RESIMULATED_STABLE_GRASPS)
+            .iter()
+            .find_map(|s| s.entry)
+            .unwrap()
+    };
+    let config = config::DbConfig::parse(SMALL_DB_CONFIG, Path::new("db.toml")).unwrap();
+    let mut data = experience_build::build(
+        &config,
+        SMALL_DB_CONFIG,
+        2,
+        &experience_build::Progress::default(),
+    )
+    .unwrap();
+    let joint = entry * experience::schema::JOINTS + 1;
+    let built = data.local_joints[joint];
+    data.local_joints[joint] += 0.01;
+    experience::write_database(&data, &db_path).unwrap();
+    run_rebuilding(
+        &dir,
+        &pipeline,
+        &experiment,
+        &format!(
+            "was built by another version of the simulator (local entry {entry} of stable grasp"
+        ),
+    );
+    let db = experience::ExperienceDb::open(&db_path).unwrap();
+    assert_eq!(db.data().entry_joints(entry)[1], built);
+    assert_eq!(
+        experience_build::resimulate_sample(db.data(), experience_build::RESIMULATED_STABLE_GRASPS),
+        Ok(experience_build::sampled_grasps(
+            db.data(),
+            experience_build::RESIMULATED_STABLE_GRASPS
+        )
+        .len())
+    );
 }

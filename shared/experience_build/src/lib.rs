@@ -16,6 +16,11 @@ use std::sync::Arc;
 use world::grasp::primitive_grasp;
 use world::{GraspPose, Object, Primitive};
 
+mod resimulate;
+pub use resimulate::{
+    resimulate_sample, sampled_grasps, Drift, SampledGrasp, RESIMULATED_STABLE_GRASPS,
+};
+
 /// A build that cannot go on.
 #[derive(Debug, thiserror::Error)]
 pub enum BuildError {
@@ -266,6 +271,46 @@ fn spread_in_range(spread: f32) -> f32 {
     spread.clamp(hand::barrett::SPREAD_RANGE.0, hand::barrett::SPREAD_RANGE.1)
 }
 
+/// The grasp `pose` on `object` closed with the object where the grasp was planned (a
+/// stable grasp's own record comes from this), and the world it closed in.
+fn closed_as_planned(
+    object: &Arc<Object>,
+    pose: &GraspPose,
+    table: bool,
+    settings: sim_world::WorldSettings,
+) -> Option<(SimWorld, GraspOutcome)> {
+    let sim = SimWorld::new(object.clone(), PoseError::default(), table, settings);
+    let outcome = sim.execute(&pose.hand_in_object, pose.spread).ok()?;
+    Some((sim, outcome))
+}
+
+/// One local entry: the stable grasp `pose` closed with the object moved by grid point `g`
+/// (x mm, y mm, theta rad, spread change rad), and the adjustment that undoes the move.
+fn local_entry(
+    object: &Arc<Object>,
+    pose: &GraspPose,
+    g: [f32; 4],
+    table: bool,
+    settings: sim_world::WorldSettings,
+) -> ([f32; 8], GraspRecord) {
+    let error = PoseError {
+        x_mm: g[0],
+        y_mm: g[1],
+        theta_deg: g[2].to_degrees(),
+    };
+    let spread = spread_in_range(pose.spread + g[3]);
+    let sim = SimWorld::new(object.clone(), error, table, settings);
+    let record = match sim.execute(&pose.hand_in_object, spread) {
+        Ok(outcome) => GraspRecord::from_outcome(&outcome),
+        Err(_) => GraspRecord::blocked(spread),
+    };
+    let adj = undoing_adjustment(&pose.hand_in_object, &error);
+    let mut adjustment = [0f32; 8];
+    adjustment[..7].copy_from_slice(&pose_to_array(&adj));
+    adjustment[7] = pose.spread - spread;
+    (adjustment, record)
+}
+
 /// `build` on a worker thread, calling `report(done, total)` every `every` until it ends:
 /// for callers that show progress (a progress bar) while the grasps are simulated.
 pub fn build_reporting(
@@ -325,8 +370,7 @@ pub fn build(
         let result = primitive_grasp(&models[m], &candidates[c])
             .and_then(|spec| spec.to_pose().ok())
             .and_then(|pose| {
-                let sim = SimWorld::new(objects[m].clone(), PoseError::default(), table, settings);
-                let outcome = sim.execute(&pose.hand_in_object, pose.spread).ok()?;
+                let (sim, outcome) = closed_as_planned(&objects[m], &pose, table, settings)?;
                 let a = sim.analyse(&outcome);
                 let holds = a.force_closure
                     && a.lift_ok
@@ -364,21 +408,7 @@ pub fn build(
     // Local experience: every stable grasp perturbed at every grid point.
     let entries = parallel_map(stable.len() * grid.len(), threads, |i| {
         let (s, g) = (&stable[i / grid.len()], grid[i % grid.len()]);
-        let error = PoseError {
-            x_mm: g[0],
-            y_mm: g[1],
-            theta_deg: g[2].to_degrees(),
-        };
-        let spread = spread_in_range(s.pose.spread + g[3]);
-        let sim = SimWorld::new(s.object.clone(), error, table, settings);
-        let record = match sim.execute(&s.pose.hand_in_object, spread) {
-            Ok(outcome) => GraspRecord::from_outcome(&outcome),
-            Err(_) => GraspRecord::blocked(spread),
-        };
-        let adj = undoing_adjustment(&s.pose.hand_in_object, &error);
-        let mut adjustment = [0f32; 8];
-        adjustment[..7].copy_from_slice(&pose_to_array(&adj));
-        adjustment[7] = s.pose.spread - spread;
+        let (adjustment, record) = local_entry(&s.object, &s.pose, g, table, settings);
         progress.done.fetch_add(1, Ordering::Relaxed);
         (g, adjustment, record)
     });
