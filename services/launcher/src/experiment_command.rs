@@ -227,7 +227,10 @@ pub fn experiment(request: ExperimentRequest<'_>) -> Result<()> {
         .enumerate()
         .map(|(i, spec)| {
             world::load_object(spec, &objects_dir)
-                .and_then(|item| item.grasp(None).map(|_| ()).map(|()| item))
+                .and_then(|item| {
+                    item.grasp(None)?;
+                    Ok(item)
+                })
                 .with_context(|| format!("config {}: objects[{i}] = {spec:?}", config.display()))
         })
         .collect::<Result<Vec<_>>>()?;

@@ -86,69 +86,72 @@ pub fn resimulate_sample(d: &ArchivedExperienceData, stable_grasps: usize) -> Re
     let grid = grid_points(&config);
     let (table, settings) = (config.stable_grasps.table, config.world);
     let sample = sampled_grasps(d, stable_grasps);
-    for s in &sample {
-        let record = &d.stable[s.stable];
+    let drift = |grasp: &str, what: String| Drift {
+        grasp: grasp.to_string(),
+        what,
+    };
+    // Per stable grasp: its model, pose and object once, then its own record and entries.
+    for of_one in sample.chunk_by(|a, b| a.stable == b.stable) {
+        let i = of_one[0].stable;
+        let record = &d.stable[i];
         let (m, c) = (
             record.model.to_native() as usize,
             record.grasp.to_native() as usize,
         );
-        let stable_name = format!("stable grasp {}", s.stable);
-        let drift = |grasp: &str, what: String| Drift {
-            grasp: grasp.to_string(),
-            what,
-        };
         let (Some(model), Some(candidate)) = (models.get(m), candidates.get(c)) else {
             return Err(drift(
-                &stable_name,
+                &format!("stable grasp {i}"),
                 format!("names model {m} and candidate {c}, which its build config does not have"),
             ));
         };
-        let stable_name = format!("{stable_name} ({}, {candidate})", model.spec());
+        let stable_name = format!("stable grasp {i} ({}, {candidate})", model.spec());
         let pose = primitive_grasp(model, candidate)
             .and_then(|spec| spec.to_pose().ok())
             .ok_or_else(|| drift(&stable_name, "this build has no such grasp".to_string()))?;
         let object = Arc::new(
             Object::from_primitive(model).map_err(|e| drift(&stable_name, e.to_string()))?,
         );
-        match s.entry {
-            None => {
-                let (_, outcome) = closed_as_planned(&object, &pose, table, settings)
-                    .ok_or_else(|| drift(&stable_name, "its approach is now blocked".into()))?;
-                let stored = Stored {
-                    joints: std::array::from_fn(|k| record.joints[k].to_native()),
-                    readings: &d.stable_readings[s.stable * READINGS..(s.stable + 1) * READINGS],
-                    contacts: d.stable_contacts_of(s.stable),
-                };
-                stored
-                    .compare(&GraspRecord::from_outcome(&outcome))
-                    .map_err(|what| drift(&stable_name, what))?;
-            }
-            Some(j) => {
-                let name = format!("local entry {j} of {stable_name}");
-                let offset = j - record.local_start.to_native() as usize;
-                let stored_point: [f32; PERTURBATION_LEN] = std::array::from_fn(|k| {
-                    d.local_perturbations[j * PERTURBATION_LEN + k].to_native()
-                });
-                let point = grid.get(offset).copied().filter(|g| *g == stored_point).ok_or_else(
-                    || drift(&name, format!("grid point {stored_point:?} is not its build config's grid point {offset}")),
-                )?;
-                let (adjustment, now) = local_entry(&object, &pose, point, table, settings);
-                let stored = Stored {
-                    joints: d.entry_joints(j),
-                    readings: &d.local_readings[j * READINGS..(j + 1) * READINGS],
-                    contacts: d.entry_contacts(j),
-                };
-                stored.compare(&now).map_err(|what| drift(&name, what))?;
-                let stored_adjustment: [f32; ADJUSTMENT_LEN] = std::array::from_fn(|k| {
-                    d.local_adjustments[j * ADJUSTMENT_LEN + k].to_native()
-                });
-                if stored_adjustment != adjustment {
-                    return Err(drift(
-                        &name,
-                        format!(
-                            "its adjustment was {stored_adjustment:?} and is now {adjustment:?}"
-                        ),
-                    ));
+        for s in of_one {
+            match s.entry {
+                None => {
+                    let (_, outcome) = closed_as_planned(&object, &pose, table, settings)
+                        .ok_or_else(|| drift(&stable_name, "its approach is now blocked".into()))?;
+                    let stored = Stored {
+                        joints: std::array::from_fn(|k| record.joints[k].to_native()),
+                        readings: &d.stable_readings[i * READINGS..(i + 1) * READINGS],
+                        contacts: d.stable_contacts_of(i),
+                    };
+                    stored
+                        .compare(&GraspRecord::from_outcome(&outcome))
+                        .map_err(|what| drift(&stable_name, what))?;
+                }
+                Some(j) => {
+                    let name = format!("local entry {j} of {stable_name}");
+                    let offset = j - record.local_start.to_native() as usize;
+                    let stored_point: [f32; PERTURBATION_LEN] = std::array::from_fn(|k| {
+                        d.local_perturbations[j * PERTURBATION_LEN + k].to_native()
+                    });
+                    let point = grid.get(offset).copied().filter(|g| *g == stored_point).ok_or_else(
+                        || drift(&name, format!("grid point {stored_point:?} is not its build config's grid point {offset}")),
+                    )?;
+                    let (adjustment, now) = local_entry(&object, &pose, point, table, settings);
+                    let stored = Stored {
+                        joints: d.entry_joints(j),
+                        readings: &d.local_readings[j * READINGS..(j + 1) * READINGS],
+                        contacts: d.entry_contacts(j),
+                    };
+                    stored.compare(&now).map_err(|what| drift(&name, what))?;
+                    let stored_adjustment: [f32; ADJUSTMENT_LEN] = std::array::from_fn(|k| {
+                        d.local_adjustments[j * ADJUSTMENT_LEN + k].to_native()
+                    });
+                    if stored_adjustment != adjustment {
+                        return Err(drift(
+                            &name,
+                            format!(
+                                "its adjustment was {stored_adjustment:?} and is now {adjustment:?}"
+                            ),
+                        ));
+                    }
                 }
             }
         }
